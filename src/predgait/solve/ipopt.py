@@ -1,0 +1,174 @@
+"""Solve a transcribed NLP with IPOPT: options, progress display, status and timing.
+
+A solve never silently returns a failure as a result: :class:`SolveResult` carries IPOPT's
+status string and ``success``; callers decide what to do with a non-converged result (the
+CLI saves it as a partial result and exits non-zero).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from ..problem.nlp import TranscribedNLP
+
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass
+class SolverOptions:
+    """IPOPT settings (the reference: limited-memory Hessian, adaptive μ, tol 1e−4, 20 000 iterations).
+
+    ``parallelization`` is how per-node functions are mapped: 'serial' or 'thread'
+    (``n_threads`` workers). ``max_wall_time_s`` stops IPOPT after that many seconds.
+    """
+
+    tol: float = 1e-4
+    max_iter: int = 20000
+    hessian_approximation: str = "limited-memory"
+    mu_strategy: str = "adaptive"
+    linear_solver: str = "mumps"
+    print_level: int = 0
+    max_wall_time_s: float | None = None
+    parallelization: str = "thread"
+    n_threads: int = 2
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not (self.tol > 0):
+            raise ConfigError("solver.tol", f"must be positive, got {self.tol}")
+        if int(self.max_iter) < 0:
+            raise ConfigError("solver.max_iter", f"must be >= 0, got {self.max_iter}")
+        if self.hessian_approximation not in ("limited-memory", "exact"):
+            raise ConfigError("solver.hessian_approximation", "must be 'limited-memory' or 'exact'")
+        if self.parallelization not in ("serial", "thread", "openmp"):
+            raise ConfigError("solver.parallelization", "must be 'serial', 'thread' or 'openmp'")
+
+    def ipopt_dict(self) -> dict:
+        opts = {"tol": self.tol, "max_iter": int(self.max_iter),
+                "hessian_approximation": self.hessian_approximation,
+                "mu_strategy": self.mu_strategy, "linear_solver": self.linear_solver,
+                "print_level": int(self.print_level)}
+        if self.max_wall_time_s is not None:
+            opts["max_wall_time"] = float(self.max_wall_time_s)
+        opts.update(self.extra)
+        return opts
+
+
+@dataclass
+class SolveResult:
+    """Outcome of one IPOPT run. ``w`` is the last iterate (scaled NLP variables)."""
+
+    status: str
+    success: bool
+    iterations: int
+    objective: float
+    w: np.ndarray
+    wall_time_s: float
+    build_time_s: float
+    timing: dict
+    max_infeasibility: float
+    history: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        d = asdict(self)
+        d.pop("w")
+        return d
+
+
+class _Progress(ca.Callback):
+    """IPOPT iteration callback: records (iteration, objective, infeasibility, elapsed)."""
+
+    def __init__(self, nlp: TranscribedNLP, report: Callable[[dict], None] | None, every: int = 1):
+        ca.Callback.__init__(self)
+        self.nx = nlp.n_variables
+        self.ng = nlp.n_constraints
+        self.lbg, self.ubg = nlp.lbg, nlp.ubg
+        self.report = report
+        self.every = max(1, every)
+        self.t0 = time.perf_counter()
+        self.history: list[dict] = []
+        self.last_w: np.ndarray | None = None
+        self.construct("progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n == "f":
+            return ca.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        x = np.asarray(arg[0]).reshape(-1)
+        f = float(arg[1])
+        g = np.asarray(arg[2]).reshape(-1)
+        inf = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0))) if g.size else 0.0
+        rec = {"iteration": len(self.history), "objective": f, "infeasibility": inf,
+               "elapsed_s": time.perf_counter() - self.t0}
+        self.history.append(rec)
+        self.last_w = x
+        if self.report is not None and rec["iteration"] % self.every == 0:
+            self.report(rec)
+        return [0]
+
+
+def print_progress(rec: dict, stream=sys.stderr) -> None:
+    """Default progress line: iteration, objective, infeasibility, elapsed time."""
+    stream.write(f"  iter {rec['iteration']:5d}  objective {rec['objective']:.6e}  "
+                 f"infeasibility {rec['infeasibility']:.2e}  elapsed {rec['elapsed_s']:7.1f} s\n")
+    stream.flush()
+
+
+def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None = None,
+              progress: Callable[[dict], None] | None = None, progress_every: int = 10) -> SolveResult:
+    """Run IPOPT on ``nlp`` from ``w0``; never raises on non-convergence (see ``success``)."""
+    options = options or SolverOptions()
+    w0 = np.asarray(w0, dtype=float).reshape(-1)
+    if w0.size != nlp.n_variables:
+        raise ValueError(f"initial guess has {w0.size} entries, the NLP {nlp.n_variables}")
+    if not np.all(np.isfinite(w0)):
+        raise ValueError("initial guess holds NaN or inf")
+    t_build = time.perf_counter()
+    cb = _Progress(nlp, progress, progress_every)
+    opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
+            "iteration_callback_ignore_errors": False}
+    solver = ca.nlpsol("solver", "ipopt", {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
+    build = time.perf_counter() - t_build
+    w0c = np.clip(w0, nlp.lbw, nlp.ubw)
+    t0 = time.perf_counter()
+    cb.t0 = t0
+    sol = solver(x0=w0c, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg)
+    wall = time.perf_counter() - t0
+    st = solver.stats()
+    status = str(st.get("return_status", "unknown"))
+    w = np.asarray(sol["x"]).reshape(-1)
+    g = np.asarray(sol["g"]).reshape(-1)
+    inf = float(np.max(np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0))) if g.size else 0.0
+    timing = {k: float(st[k]) for k in st if k.startswith("t_wall_") or k.startswith("t_proc_")}
+    fun_eval = sum(v for k, v in timing.items() if k.startswith("t_wall_nlp_"))
+    timing["function_evaluations_s"] = fun_eval
+    timing["ipopt_and_linear_algebra_s"] = max(wall - fun_eval, 0.0)
+    iters = int(st.get("iter_count", len(cb.history)))
+    return SolveResult(status=status, success=bool(st.get("success", False)) or status in SUCCESS_STATUSES,
+                       iterations=iters, objective=float(sol["f"]), w=w, wall_time_s=wall,
+                       build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history)
