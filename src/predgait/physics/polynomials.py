@@ -364,6 +364,10 @@ def load_reference_polynomials(side: str, root=None, coordinate_map: dict[str, s
     muscles: list[MusclePolynomial] = []
     for i, e in enumerate(entries):
         fld = f"{top}.muscle({i + 1})"
+        if isinstance(e, np.ndarray) and e.size == 1:  # a cell array of 1×1 structs
+            e = e.ravel()[0]
+        if getattr(e, "dtype", None) is None or e.dtype.names is None:
+            raise DataError(file, "expected a struct", field=fld)
         name = _scalar_str(file, _mat_field(file, e, i + 1, "m_name"), fld + ".m_name")
         dofs_raw = np.asarray(_mat_field(file, e, name, "DOF")).ravel()
         dofs = tuple(cmap.get(d, d) for d in (_scalar_str(file, d, fld + ".DOF") for d in dofs_raw))
