@@ -1,124 +1,61 @@
-"""Bridge handler ``path_geometry``: muscle-tendon lengths and moment arms over many poses.
+"""Bridge handlers on muscle path structure, for fitting and diagnosing path polynomials.
 
-Pose assembly (what the handler does with each row of ``q``):
-
-1. every coordinate is unlocked (``default_locked`` false before ``initSystem``), so locked
-   coordinates (e.g. toe_angle) can be posed and have moment arms;
-2. coordinates not named in ``coordinates`` take their default values;
-3. with ``constraints='functions'`` (default) each enabled CoordinateCouplerConstraint's
-   dependent coordinate is set to ``scale_factor · f(independents)`` using the coupler's own
-   OpenSim Function (given dependent columns are overwritten) -- exactly the pose the
-   constraint defines, without an iterative assembly; ``'assemble'`` calls
-   ``Model.assemble`` instead; ``'none'`` uses the given values as they are;
-4. ``realizePosition`` (activates ConditionalPathPoints), then ``getLength`` per muscle.
-
-Moment arms: ``method='speed'`` (default) computes, per moment-arm coordinate k, the
-generalized speeds of a unit speed of k projected onto the velocity constraints
-(``projectU``, which gives dependent coordinates their coupled speeds), realizes Velocity
-and takes r = −(dl/dt)/u_k for *all* muscles at once. This is the quantity OpenSim's
-``MomentArmSolver`` returns (it uses the same projected coupling vector); ``method='solver'``
-calls ``muscle.computeMomentArm(state, coordinate)`` per muscle and coordinate (slow; used to
-verify). Moment arms of a coordinate whose projected speed vanishes (a dependent
-coordinate) are NaN.
+``muscle_paths``: the path points of each muscle as OpenSim sees them after loading (so
+OpenSim 3 files are already upgraded), in particular ConditionalPathPoints with their
+coordinate and active range. Units: m, rad (a conditional range is in the coordinate's
+units). Lengths and moment arms themselves come from ``path_geometry`` (handlers_path.py).
 """
 from __future__ import annotations
 
-import numpy as np
 import opensim as osim
 
-from ._osim import CoordinateMap, as_batch, load_model, vec
-from .handlers_model import _couplers
+from ._osim import load_model
 from .registry import handler
 
 
-def _dependents(model, cmap):
-    cons = model.getConstraintSet()
-    out = []
-    for c in _couplers(model):
-        if c["enabled"]:
-            cc = osim.CoordinateCouplerConstraint.safeDownCast(cons.get(c["name"]))
-            out.append((cmap.order([c["dependent"]], complete=False)[0], cc.getFunction(),
-                        cmap.order(c["independent"], complete=False), c["scale_factor"]))
+def _point(pp) -> dict:
+    loc = pp.get_location() if hasattr(pp, "get_location") else None
+    out = {"name": pp.getName(), "type": pp.getConcreteClassName(),
+           "body": pp.getParentFrame().getName(),
+           "location": [loc.get(k) for k in range(3)] if loc is not None else None,
+           "kind": "fixed", "coordinate": None, "range": None}
+    cpp = osim.ConditionalPathPoint.safeDownCast(pp)
+    if cpp is not None:
+        out.update(kind="conditional", coordinate=cpp.getCoordinate().getName(),
+                   range=[float(cpp.get_range(0)), float(cpp.get_range(1))])
+        return out
+    mpp = osim.MovingPathPoint.safeDownCast(pp)
+    if mpp is not None:
+        names = set()
+        for getter in ("getXCoordinate", "getYCoordinate", "getZCoordinate"):
+            try:
+                names.add(getattr(mpp, getter)().getName())
+            except (AttributeError, RuntimeError):
+                pass
+        out.update(kind="moving", coordinate=sorted(names)[0] if len(names) == 1 else sorted(names))
+    elif pp.getConcreteClassName() != "PathPoint":
+        out["kind"] = "other"
     return out
 
 
-def _pose(model, state, cmap, full, deps, constraints):
-    """Write one CoordinateSet-order pose into ``state`` per the chosen constraint handling."""
-    if constraints == "functions":
-        for _ in range(2):  # twice: a dependent may feed another coupler
-            for dep, f, ind, scale in deps:
-                full[dep] = scale * f.calcValue(vec(full[ind]))
-    state.setQ(vec(cmap.to_q(full)))
-    if constraints == "assemble":
-        model.assemble(state)
-    model.realizePosition(state)
+@handler("muscle_paths", version="1")
+def muscle_paths(model_path: str, muscles=None) -> dict:
+    """Path structure of the model's muscles (all, or the names in ``muscles``).
 
-
-@handler("path_geometry", version="1")
-def path_geometry(model_path: str, coordinates, q, muscles=None, moment_arm_coordinates=(),
-                  constraints: str = "functions", method: str = "speed") -> dict:
-    """Muscle-tendon lengths and moment arms for S poses.
-
-    ``coordinates``: names of the columns of ``q`` (S×n, rad or m), any subset of the model's;
-    ``muscles``: M muscle names (default all, ForceSet order); ``moment_arm_coordinates``: K
-    coordinate names; ``constraints``: 'functions' | 'assemble' | 'none' and ``method``:
-    'speed' | 'solver' (see module doc).
-
-    Returns ``length`` S×M (m), ``moment_arm`` S×M×K (m for rotational coordinates, i.e.
-    N·m per N of tension; dimensionless for translational), ``muscles``,
-    ``moment_arm_coordinates``, and ``q_all`` S×n_model (the poses used, CoordinateSet order,
-    names in ``coordinates_all``).
+    Returns ``muscles`` (list of names) and ``paths``: per muscle a dict with ``points``
+    (list of {name, type, body, location (m, body frame), kind 'fixed' | 'conditional' |
+    'moving' | 'other', coordinate, range (conditional only; coordinate units)}) and
+    ``n_wrap`` (number of PathWrap entries).
     """
-    if constraints not in ("functions", "assemble", "none"):
-        raise ValueError(f"constraints must be 'functions', 'assemble' or 'none', got {constraints!r}")
-    if method not in ("speed", "solver"):
-        raise ValueError(f"method must be 'speed' or 'solver', got {method!r}")
-    model, state = load_model(model_path, unlock=True)
-    cmap = CoordinateMap(model, state)
-    order = cmap.order(coordinates, complete=False)
-    Q = as_batch(q, "q", len(order))
-    allm = model.getMuscles()
-    if muscles is None:
-        muscles = [allm.get(i).getName() for i in range(allm.getSize())]
-    names = {allm.get(i).getName() for i in range(allm.getSize())}
-    bad = [m for m in muscles if m not in names]
-    if bad:
-        raise ValueError(f"muscles not in the model: {bad}")
-    mus = [allm.get(str(m)) for m in muscles]
-    kidx = cmap.order(list(moment_arm_coordinates), complete=False)
-    kcoords = [cmap.coords[i] for i in kidx]
-    deps = _dependents(model, cmap) if constraints == "functions" else []
-    default = np.array([c.getDefaultValue() for c in cmap.coords])
-    S, M, K = Q.shape[0], len(mus), len(kidx)
-    length = np.empty((S, M))
-    arm = np.empty((S, M, K))
-    q_all = np.empty((S, len(cmap.names)))
-    units = [vec(cmap.to_u(np.eye(len(cmap.names))[i])) for i in kidx]
-    zero_u = vec(np.zeros(cmap.nu))
-    system = model.getSystem()
-    for s in range(S):
-        full = default.copy()
-        full[order] = Q[s]
-        _pose(model, state, cmap, full, deps, constraints)
-        q_all[s] = state.getQ().to_numpy()[cmap.q_index]
-        for j, m in enumerate(mus):
-            length[s, j] = m.getLength(state)
-        for k in range(K):
-            if method == "solver":
-                for j, m in enumerate(mus):
-                    arm[s, j, k] = m.computeMomentArm(state, kcoords[k])
-                continue
-            state.setU(units[k])
-            system.projectU(state, 1e-10)
-            uk = kcoords[k].getSpeedValue(state)
-            model.realizeVelocity(state)
-            if abs(uk) < 1e-12:
-                arm[s, :, k] = np.nan
-            else:
-                for j, m in enumerate(mus):
-                    arm[s, j, k] = -m.getLengtheningSpeed(state) / uk
-        if K and method == "speed":
-            state.setU(zero_u)
-    return {"length": length, "moment_arm": arm, "muscles": [str(m) for m in muscles],
-            "moment_arm_coordinates": [str(c) for c in moment_arm_coordinates],
-            "coordinates_all": cmap.names, "q_all": q_all}
+    model, _ = load_model(model_path)
+    ms = model.getMuscles()
+    names = [ms.get(i).getName() for i in range(ms.getSize())] if muscles is None else [str(m) for m in muscles]
+    paths = {}
+    for n in names:
+        if not ms.contains(n):
+            raise ValueError(f"muscle '{n}' not in the model")
+        gp = ms.get(n).getGeometryPath()
+        pps = gp.getPathPointSet()
+        paths[n] = {"points": [_point(pps.get(i)) for i in range(pps.getSize())],
+                    "n_wrap": int(gp.getWrapSet().getSize())}
+    return {"muscles": names, "paths": paths}
