@@ -1,0 +1,231 @@
+"""Multibody skeleton dynamics of an osim :class:`~predgait.osim.model.Model` as CasADi SX.
+
+:class:`Skeleton` turns the joint tree (Custom, Pin, Weld and any joint the reader expresses
+as a SpatialTransform) into symbolic expressions of the *independent* generalized
+coordinates ``q`` (every coordinate that is not the dependent of a CoordinateCouplerConstraint;
+locked coordinates stay coordinates). Dependent coordinates are replaced by their coupler
+functions of ``q``, so the reduced model is exactly the constrained OpenSim model.
+
+Inverse dynamics is a recursive Newton-Euler pass in ground components
+(:mod:`predgait.physics.kinematics` forward, wrench accumulation backward)::
+
+    tau = M(q) qdd + C(q, qd) - G(q) - sum_k J_k(q)^T [F_k; M_k]
+
+projected on the independent coordinates by the chain rule through the axis functions
+(``tau_i = sum_joint sum_axis (axis . wrench) d(axis value)/dq_i``), i.e. the OpenSim
+full-coordinate residual projected with ``d q_full / d q``. Units: ``q`` rad or m, ``qd``
+rad/s or m/s, ``qdd`` rad/s² or m/s², ``tau`` N·m or N; forces N, moments N·m, points m.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from ..osim.model import Model
+from .kinematics import BodyState, JointAxes, forward_pass
+from .spatial import cross, dot, sx, vec3
+
+__all__ = ["Skeleton"]
+
+
+class Skeleton:
+    """Symbolic skeleton of ``model``.
+
+    Attributes
+    ----------
+    coordinate_names : tuple[str, ...]
+        The independent coordinates, in model order; the order of ``q``, ``qd``, ``qdd`` and
+        ``tau`` everywhere.
+    q, qd, qdd : casadi.SX (n, 1)
+        The skeleton's own symbols (rad | m, per second, per second²).
+    gravity : numpy (3,)
+        Gravitational acceleration in ground [m/s²] (the model's unless overridden).
+    """
+
+    def __init__(self, model: Model, gravity=None):
+        self.model = model
+        self.gravity = np.asarray(model.gravity if gravity is None else gravity, dtype=float).reshape(3)
+        self.coordinate_names: tuple[str, ...] = model.independent_coordinates()
+        n = len(self.coordinate_names)
+        self.q = ca.SX.sym("q", n)
+        self.qd = ca.SX.sym("qd", n)
+        self.qdd = ca.SX.sym("qdd", n)
+        self._coord_expr = self._coordinate_expressions()
+        self._states, self._axes = forward_pass(model.joints, self._coord_expr, self.q, self.qd, self.qdd)
+        self._children: dict[str, list[str]] = {}
+        for j in model.joints:
+            self._children.setdefault(j.parent, []).append(j.name)
+        self._joint_by_name = {j.name: j for j in model.joints}
+        self._id_cache: dict = {}
+
+    # ------------------------------------------------------------------ coordinates
+    @property
+    def n(self) -> int:
+        """Number of independent coordinates."""
+        return len(self.coordinate_names)
+
+    def _coordinate_expressions(self) -> dict:
+        expr = {name: self.q[i] for i, name in enumerate(self.coordinate_names)}
+        couplers = {c.dependent: c for c in self.model.couplers}
+        resolving: set[str] = set()
+
+        def resolve(name):
+            if name in expr:
+                return expr[name]
+            if name not in couplers:
+                raise KeyError(f"coordinate '{name}' is neither independent nor coupled")
+            if name in resolving:
+                raise ValueError(f"cyclic CoordinateCouplerConstraint at '{name}'")
+            resolving.add(name)
+            c = couplers[name]
+            val = c.scale_factor * c.function(*[resolve(i) for i in c.independent])
+            expr[name] = sx(val)
+            return expr[name]
+
+        for name in self.model.coordinates:
+            resolve(name)
+        return expr
+
+    def coordinate_expression(self, name: str) -> ca.SX:
+        """Any model coordinate (independent or coupled) as an SX expression of ``q``."""
+        return self._coord_expr[name]
+
+    def full_coordinates(self) -> tuple[tuple[str, ...], ca.SX]:
+        """All model coordinates (model order) and their SX expressions (m, 1) in ``q``."""
+        names = tuple(self.model.coordinates)
+        return names, ca.vertcat(*[self._coord_expr[c] for c in names])
+
+    # ------------------------------------------------------------------ kinematics
+    def _state(self, body: str) -> BodyState:
+        try:
+            return self._states[body]
+        except KeyError:
+            raise KeyError(f"no body '{body}' in the skeleton") from None
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """Body names incl. 'ground', parent before child."""
+        return tuple(self._states)
+
+    def body_rotation(self, body: str) -> ca.SX:
+        """R_GB(q) (3, 3): maps body-frame components to ground."""
+        return self._state(body).R
+
+    def body_origin(self, body: str) -> ca.SX:
+        """Ground position [m] (3, 1) of the body frame's origin, in ``q``."""
+        return self._state(body).p
+
+    def point_position(self, body: str, point) -> ca.SX:
+        """Ground position [m] (3, 1) of ``point`` (3,) [m, body frame] of ``body``, in ``q``."""
+        s = self._state(body)
+        return s.p + ca.mtimes(s.R, vec3(point))
+
+    def point_velocity(self, body: str, point) -> ca.SX:
+        """Ground velocity [m/s] (3, 1) of the body-fixed ``point`` [m, body frame], in ``q, qd``."""
+        s = self._state(body)
+        return s.v + cross(s.w, ca.mtimes(s.R, vec3(point)))
+
+    def point_acceleration(self, body: str, point) -> ca.SX:
+        """Ground acceleration [m/s²] (3, 1) of the body-fixed ``point``, in ``q, qd, qdd``."""
+        s = self._state(body)
+        r = ca.mtimes(s.R, vec3(point))
+        return s.a + cross(s.dw, r) + cross(s.w, cross(s.w, r))
+
+    def body_angular_velocity(self, body: str) -> ca.SX:
+        """Angular velocity [rad/s] (3, 1) of ``body`` in ground components, in ``q, qd``."""
+        return self._state(body).w
+
+    # ------------------------------------------------------------------ dynamics
+    def _id_expression(self, loads) -> ca.SX:
+        """tau (n, 1) for ``loads``: list of (body, r (3,) body frame, F (3,) ground, M (3,) | None)."""
+        g = vec3(self.gravity)
+        ext: dict[str, list] = {}
+        for load in loads:
+            ext.setdefault(load[0], []).append(load[1:])
+        tau = ca.SX.zeros(self.n, 1)
+        force: dict[str, ca.SX] = {}     # joint -> subtree force (ground) [N]
+        moment: dict[str, ca.SX] = {}    # joint -> subtree moment about the joint's M origin [N·m]
+        for j in reversed(self.model.joints):
+            b = self.model.bodies[j.child]
+            s = self._states[j.child]
+            ax: JointAxes = self._axes[j.name]
+            o = ax.origin
+            F = ca.SX.zeros(3, 1)
+            N = ca.SX.zeros(3, 1)
+            if b.mass != 0.0 or np.any(b.inertia):
+                c = ca.mtimes(s.R, vec3(b.com))
+                a_c = s.a + cross(s.dw, c) + cross(s.w, cross(s.w, c))
+                F = b.mass * (a_c - g)
+                I = sx(b.inertia_matrix())
+                Rt = s.R.T
+                w_l = ca.mtimes(Rt, s.w)
+                N_l = ca.mtimes(I, ca.mtimes(Rt, s.dw)) + cross(w_l, ca.mtimes(I, w_l))
+                N = ca.mtimes(s.R, N_l) + cross(s.p + c - o, F)
+            for r, f, m in ext.get(j.child, ()):
+                rG = s.p + ca.mtimes(s.R, vec3(r))
+                F = F - vec3(f)
+                N = N - cross(rG - o, vec3(f))
+                if m is not None:
+                    N = N - vec3(m)
+            for k in self._children.get(j.child, ()):
+                F = F + force[k]
+                N = N + moment[k] + cross(self._axes[k].origin - o, force[k])
+            force[j.name], moment[j.name] = F, N
+            for u, t in ax.rotations:
+                tau = tau + dot(u, N) * ca.jacobian(t, self.q).T
+            for bvec, d in ax.translations:
+                tau = tau + dot(bvec, F) * ca.jacobian(d, self.q).T
+        return tau
+
+    def _id_function_for(self, signature: tuple) -> ca.Function:
+        """Cached Function for a load signature: tuple of (body, has_moment)."""
+        if signature not in self._id_cache:
+            args, names, loads = [self.q, self.qd, self.qdd], ["q", "qd", "qdd"], []
+            for k, (body, has_m) in enumerate(signature):
+                self._state(body)
+                r, f = ca.SX.sym(f"r{k}", 3), ca.SX.sym(f"F{k}", 3)
+                m = ca.SX.sym(f"M{k}", 3) if has_m else None
+                args += [r, f] + ([m] if has_m else [])
+                names += [f"r{k}", f"F{k}"] + ([f"M{k}"] if has_m else [])
+                loads.append((body, r, f, m))
+            tau = self._id_expression(loads)
+            self._id_cache[signature] = ca.Function("inverse_dynamics", args, [tau], names, ["tau"],
+                                                    {"cse": True})
+        return self._id_cache[signature]
+
+    def inverse_dynamics(self, q, qd, qdd, point_forces: Sequence = ()):
+        """Generalized forces tau (n, 1) [N·m | N] over :attr:`coordinate_names`.
+
+        ``q``, ``qd``, ``qdd``: (n,) numbers, SX or MX (e.g. the skeleton's own symbols).
+        ``point_forces``: sequence of ``(body, point, force)`` or ``(body, point, force,
+        moment)``: ``point`` (3,) [m] in the body frame, ``force`` (3,) [N] and ``moment`` (3,)
+        [N·m] in ground, applied *to* the body. Returns
+        ``M qdd + C - G - sum J^T [force; moment]`` (SX/MX like the inputs, DM for numbers).
+        """
+        sig = tuple((pf[0], len(pf) > 3 and pf[3] is not None) for pf in point_forces)
+        fn = self._id_function_for(sig)
+        args = [q, qd, qdd]
+        for pf in point_forces:
+            args += [pf[1], pf[2]] + ([pf[3]] if len(pf) > 3 and pf[3] is not None else [])
+        return fn(*args)
+
+    def id_function(self, point_force_bodies: Sequence[str] = (), with_moments: bool = False) -> ca.Function:
+        """``casadi.Function('inverse_dynamics', [q, qd, qdd, r0, F0, (M0), r1, F1, ...], [tau])``.
+
+        Inputs: ``q`` (n,) rad|m, ``qd`` (n,) rad/s|m/s, ``qdd`` (n,) rad/s²|m/s² in the order
+        of :attr:`coordinate_names`; then for each body in ``point_force_bodies`` the point
+        ``r{k}`` (3,) [m, body frame], the force ``F{k}`` (3,) [N, ground] and, if
+        ``with_moments``, the moment ``M{k}`` (3,) [N·m, ground] applied to the body.
+        Output ``tau`` (n,) [N·m | N] = M qdd + C - G - sum J^T [F; M].
+        """
+        return self._id_function_for(tuple((b, bool(with_moments)) for b in point_force_bodies))
+
+    def mass_matrix(self) -> ca.SX:
+        """M(q) (n, n) [kg·m² | kg·m | kg] as the Jacobian of tau w.r.t. qdd."""
+        return ca.jacobian(self.inverse_dynamics(self.q, self.qd, self.qdd), self.qdd)
+
+    def total_mass(self) -> float:
+        """Sum of the body masses [kg]."""
+        return self.model.total_mass()
