@@ -262,7 +262,7 @@ def call_many(calls: Iterable[dict], *, cache: bool = True, timeout: float = DEF
     return results  # type: ignore[return-value]
 
 
-def call(method: str, *, model: str | os.PathLike | None = None, cache: bool = True,
+def call(method: str, /, *, model: str | os.PathLike | None = None, cache: bool = True,
          timeout: float = DEFAULT_TIMEOUT, **params) -> dict:
     """Call bridge ``method`` on ``model`` (an .osim path) with keyword ``params``; see module doc.
 
