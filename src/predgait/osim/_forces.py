@@ -1,0 +1,176 @@
+"""Force-set, contact-geometry and marker parts of the .osim reader (see :mod:`.reader`).
+
+* A ForceSet element whose type ends in ``Muscle`` is a :class:`Muscle` (defaults as in
+  OpenSim: pennation 0 rad, max_contraction_velocity 10 lopt/s).
+* ``HuntCrossleyForce``, ``SmoothSphereHalfSpaceForce``, ``ElasticFoundationForce`` are
+  :class:`ContactForce`; everything else goes to ``Model.other_forces`` as (type, name).
+* Muscles with PathWrap entries get ``has_wrapping=True`` and an ``unsupported`` entry;
+  disabled forces (``isDisabled`` true / ``appliesForce`` false) an ``unsupported`` entry too.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from ._xml import Ctx, function_element, last_component, parse_function
+from .model import ContactForce, ContactGeometry, Marker, Muscle, PathPoint
+
+CONTACT_FORCES = ("HuntCrossleyForce", "SmoothSphereHalfSpaceForce", "ElasticFoundationForce")
+POINT_TYPES = {"PathPoint": "fixed", "ConditionalPathPoint": "conditional", "MovingPathPoint": "moving"}
+
+
+def _objects(parent: ET.Element, set_tag: str) -> list[ET.Element]:
+    s = parent.find(set_tag)
+    objs = None if s is None else s.find("objects")
+    return [] if objs is None else list(objs)
+
+
+def _body_ref(ctx: Ctx, el: ET.Element, bodies, tags=("socket_parent_frame", "body", "body_name",
+                                                       "socket_frame")) -> str:
+    for t in tags:
+        if el.find(t) is not None and (el.find(t).text or "").strip():
+            b = last_component(ctx.text(el, t))
+            if b not in bodies:
+                raise ctx.error(f"<{t}> names unknown body or frame '{b}' (only bodies are "
+                                "supported here)", el)
+            return b
+    raise ctx.error(f"missing required field <{tags[0]}> (or <{tags[1]}>)", el)
+
+
+def _coord_ref(ctx: Ctx, el, tags, coords) -> str:
+    for t in tags:
+        if el.find(t) is not None and (el.find(t).text or "").strip():
+            c = last_component(ctx.text(el, t))
+            if c not in coords:
+                raise ctx.error(f"<{t}> names unknown coordinate '{c}'", el)
+            return c
+    raise ctx.error(f"missing required field <{tags[0]}>", el)
+
+
+def _path_point(ctx: Ctx, el: ET.Element, bodies, coords) -> PathPoint:
+    kind = POINT_TYPES.get(el.tag)
+    if kind is None:
+        raise ctx.error(f"unsupported path point type '{el.tag}'", el)
+    body = _body_ref(ctx, el, bodies)
+    if kind == "fixed":
+        return PathPoint(el.get("name"), body, ctx.floats(el, "location", 3))
+    if kind == "conditional":
+        c = _coord_ref(ctx, el, ("socket_coordinate", "coordinate"), coords)
+        return PathPoint(el.get("name"), body, ctx.floats(el, "location", 3), kind, c,
+                         ctx.floats(el, "range", 2))
+    cs, fs = [], []
+    for ax, v3 in (("x", "XFunction"), ("y", "YFunction"), ("z", "ZFunction")):
+        cs.append(_coord_ref(ctx, el, (f"socket_{ax}_coordinate", f"{ax}_coordinate"), coords))
+        fel = function_element(ctx, el, f"{ax}_location", required=False)
+        if fel is None:
+            fel = function_element(ctx, el, v3)
+        fs.append(parse_function(ctx, fel, el))
+    if len(set(cs)) != 1:
+        raise ctx.error(f"MovingPathPoint with different coordinates per axis {cs} is not supported", el)
+    q0 = coords[cs[0]].default_value
+    loc = np.array([float(f(q0)) for f in fs])
+    return PathPoint(el.get("name"), body, loc, kind, cs[0], None, *fs)
+
+
+def _disabled(ctx: Ctx, el: ET.Element) -> bool:
+    return ctx.bool(el, "isDisabled", False) or not ctx.bool(el, "appliesForce", True)
+
+
+def _muscle(ctx: Ctx, el: ET.Element, bodies, coords, unsupported) -> Muscle:
+    gp = el.find("GeometryPath")
+    if gp is None:
+        raise ctx.error("muscle without <GeometryPath> (only GeometryPath muscles are supported)", el)
+    pts = tuple(_path_point(ctx, p, bodies, coords) for p in _objects(gp, "PathPointSet"))
+    if len(pts) < 2:
+        raise ctx.error(f"muscle path has {len(pts)} points, needs at least 2", el)
+    wraps = _objects(gp, "PathWrapSet")
+    if wraps:
+        unsupported.append((el.tag, el.get("name"), f"path wraps over {len(wraps)} wrap object(s); "
+                            "the path points alone do not give its length (use the bridge)"))
+    m = Muscle(el.get("name"), el.tag,
+               max_isometric_force=ctx.float(el, "max_isometric_force"),
+               optimal_fiber_length=ctx.float(el, "optimal_fiber_length"),
+               tendon_slack_length=ctx.float(el, "tendon_slack_length"),
+               pennation_angle=ctx.float(el, "pennation_angle_at_optimal", 0.0),
+               max_contraction_velocity=ctx.float(el, "max_contraction_velocity", 10.0),
+               path=pts, has_wrapping=bool(wraps))
+    for attr in ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
+                 "max_contraction_velocity"):
+        if getattr(m, attr) <= 0:
+            raise ctx.error(f"{attr} must be positive, got {getattr(m, attr)}", el)
+    return m
+
+
+def _numeric_children(ctx: Ctx, el: ET.Element) -> dict[str, float]:
+    out = {}
+    for child in el:
+        txt = (child.text or "").strip()
+        if len(child) or not txt:
+            continue
+        try:
+            out[child.tag] = float(txt)
+        except ValueError:
+            continue
+    return out
+
+
+def _contact_force(ctx: Ctx, el: ET.Element) -> ContactForce:
+    params = _numeric_children(ctx, el)
+    params.pop("isDisabled", None)
+    geoms = [last_component(ctx.text(el, t)) for t in ("socket_sphere", "socket_half_space",
+                                                        "socket_sphere_frame", "socket_half_space_frame")
+             if el.find(t) is not None and (el.find(t).text or "").strip()]
+    sets = [s for s in el if s.tag.endswith("ContactParametersSet")]
+    cps = [p for s in sets for p in (s.find("objects") if s.find("objects") is not None else [])]
+    if len(cps) > 1:
+        raise ctx.error(f"{len(cps)} contact parameter sets in one force are not supported", el)
+    for p in cps:
+        geoms += list(ctx.names(p, "geometry"))
+        params.update(_numeric_children(ctx, p))
+    if not geoms:
+        raise ctx.error("contact force without contact geometry", el)
+    return ContactForce(el.get("name"), el.tag, tuple(geoms), params)
+
+
+def read_forces(ctx: Ctx, m: ET.Element, bodies, coords, unsupported) -> dict:
+    muscles, other, cforces = [], [], []
+    for el in _objects(m, "ForceSet"):
+        name = el.get("name")
+        if _disabled(ctx, el):
+            unsupported.append((el.tag, name, "disabled in the file (still read)"))
+        if el.tag.endswith("Muscle"):
+            muscles.append(_muscle(ctx, el, bodies, coords, unsupported))
+        elif el.tag in CONTACT_FORCES:
+            cforces.append(_contact_force(ctx, el))
+        else:
+            other.append((el.tag, name))
+    geoms = tuple(_contact_geometry(ctx, g, bodies) for g in _objects(m, "ContactGeometrySet"))
+    known = {g.name for g in geoms}
+    for f in cforces:
+        missing = [g for g in f.geometry if g not in known]
+        if missing:
+            raise ctx.error(f"contact geometry {missing} not in the ContactGeometrySet",
+                            element=f.type, name=f.name)
+    names = [x.name for x in muscles]
+    if len(set(names)) != len(names):
+        raise ctx.error("two muscles with the same name", element="ForceSet")
+    return {"muscles": tuple(muscles), "other_forces": tuple(other),
+            "contact_geometry": geoms, "contact_forces": tuple(cforces)}
+
+
+def _contact_geometry(ctx: Ctx, el: ET.Element, bodies) -> ContactGeometry:
+    if el.tag not in ("ContactSphere", "ContactHalfSpace", "ContactMesh", "ContactEllipsoid",
+                      "ContactCylinder", "ContactTorus", "ContactBrick"):
+        raise ctx.error(f"unsupported contact geometry type '{el.tag}'", el)
+    body = _body_ref(ctx, el, bodies, ("socket_frame", "body_name", "socket_parent_frame", "body"))
+    radius = ctx.float(el, "radius") if el.tag == "ContactSphere" else None
+    if radius is not None and radius <= 0:
+        raise ctx.error(f"radius must be positive, got {radius}", el)
+    return ContactGeometry(el.get("name"), el.tag, body, ctx.floats(el, "location", 3, default=(0, 0, 0)),
+                           ctx.floats(el, "orientation", 3, default=(0, 0, 0)), radius)
+
+
+def read_markers(ctx: Ctx, m: ET.Element, bodies) -> tuple[Marker, ...]:
+    return tuple(Marker(el.get("name"), _body_ref(ctx, el, bodies), ctx.floats(el, "location", 3))
+                 for el in _objects(m, "MarkerSet"))

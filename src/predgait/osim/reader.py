@@ -1,0 +1,314 @@
+"""``read_osim(path) -> Model``: OpenSim 3 (Version 3xxxx) and 4 (4xxxx) .osim files, stdlib XML only.
+
+Bodies, joints (Custom, Pin, Weld), coordinates and CoordinateCouplerConstraints are read
+here; muscles, other forces, contact geometry/forces and markers in :mod:`._forces`.
+Anything that cannot be represented raises :class:`predgait.errors.ModelError` naming the
+file, the element type and its name. Display geometry is ignored.
+
+Conventions (same as OpenSim 4 after it loads the file):
+
+* ``Model.bodies`` holds ground first (OpenSim 3: the ``ground`` Body; OpenSim 4: ``<Ground>``),
+  then the BodySet in file order. For subject1_MRI.osim that is 17 bodies incl. ground.
+* Coordinates of a CustomJoint are ordered as they first appear in rotation1..translation3
+  (OpenSim ≥ 4.4 reorders them so); joints keep file order unless a child precedes its
+  parent, in which case they are reordered parent-before-child (stable).
+* ``motion_type`` is derived as OpenSim 4 does (the file's ``<motion_type>`` is ignored): a
+  coordinate driving some axis through a LinearFunction of slope ±1 is 'rotational' (axis
+  1-3) or 'translational' (4-6), the last such axis winning; otherwise 'coupled'.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ModelError
+from . import _forces
+from ._xml import Ctx, function_element, last_component, parse_function
+from .functions import LinearFunction
+from .model import Body, Coordinate, CoordinateCoupler, FrameOffset, Joint, Model, TransformAxis
+
+__all__ = ["read_osim"]
+
+AXIS_NAMES = ("rotation1", "rotation2", "rotation3", "translation1", "translation2", "translation3")
+DEFAULT_GRAVITY = (0.0, -9.80665, 0.0)
+
+
+def read_osim(path) -> Model:
+    """Read the .osim file at ``path`` into a :class:`~predgait.osim.model.Model`."""
+    path = Path(path)
+    ctx = Ctx(path)
+    if not path.is_file():
+        raise ModelError(path, "file not found")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(path, f"malformed XML: {exc}") from None
+    if root.tag != "OpenSimDocument":
+        raise ModelError(path, f"root element is <{root.tag}>, expected <OpenSimDocument>")
+    try:
+        version = int(root.get("Version", ""))
+    except ValueError:
+        raise ModelError(path, f"OpenSimDocument Version {root.get('Version')!r} is not an integer") from None
+    m = root.find("Model")
+    if m is None:
+        raise ModelError(path, "no <Model> element")
+    unsupported: list[tuple[str, str, str]] = []
+
+    bodies, v3_joints, ground = _read_bodies(ctx, m)
+    if version >= 40000 or m.find("JointSet") is not None:
+        joint_els = [(j, None) for j in _objects(m, "JointSet")]
+    else:
+        joint_els = v3_joints
+    joints, coords = [], {}
+    for el, child in joint_els:
+        joint, jcoords = _read_joint(ctx, el, child, bodies, ground)
+        joints.append(joint)
+        for c in jcoords:
+            if c.name in coords:
+                raise ctx.error(f"coordinate '{c.name}' defined twice", el)
+            coords[c.name] = c
+    joints = _tree_order(ctx, joints, bodies, ground)
+    coords = {n: coords[n] for j in joints for n in j.coordinates}
+    couplers = _read_constraints(ctx, m, coords, unsupported)
+    gravity = ctx.floats(m, "gravity", 3, default=DEFAULT_GRAVITY)
+    parts = _forces.read_forces(ctx, m, bodies, coords, unsupported)
+    return Model(file=path, name=m.get("name") or path.stem, version=version, gravity=gravity,
+                 bodies=bodies, joints=tuple(joints), coordinates=coords, couplers=tuple(couplers),
+                 muscles=parts["muscles"], other_forces=parts["other_forces"],
+                 contact_geometry=parts["contact_geometry"], contact_forces=parts["contact_forces"],
+                 markers=_forces.read_markers(ctx, m, bodies), unsupported=tuple(unsupported))
+
+
+def _objects(parent: ET.Element, set_tag: str) -> list[ET.Element]:
+    s = parent.find(set_tag)
+    if s is None:
+        return []
+    objs = s.find("objects")
+    return [] if objs is None else list(objs)
+
+
+# ---------------------------------------------------------------------- bodies
+def _body(ctx: Ctx, el: ET.Element) -> Body:
+    name = el.get("name")
+    if not name:
+        raise ctx.error("body without a name", el)
+    if el.find("inertia") is not None:
+        inertia = ctx.floats(el, "inertia", 6)
+    else:
+        inertia = np.array([ctx.float(el, f"inertia_{k}", 0.0)
+                            for k in ("xx", "yy", "zz", "xy", "xz", "yz")])
+    return Body(name, ctx.float(el, "mass"), ctx.floats(el, "mass_center", 3, default=(0, 0, 0)), inertia)
+
+
+def _read_bodies(ctx: Ctx, m: ET.Element):
+    bodies: dict[str, Body] = {}
+    v3_joints = []
+    g = m.find("Ground")
+    ground = g.get("name", "ground") if g is not None else "ground"
+    bodies[ground] = Body(ground, 0.0, np.zeros(3), np.zeros(6))
+    for el in _objects(m, "BodySet"):
+        if el.tag != "Body":
+            raise ctx.error("unsupported body type", el)
+        name = el.get("name")
+        b = Body(name, 0.0, np.zeros(3), np.zeros(6)) if name == ground else _body(ctx, el)
+        if b.mass < 0:
+            raise ctx.error(f"negative mass {b.mass}", el)
+        if name in bodies and name != ground:
+            raise ctx.error("body defined twice", el)
+        bodies[name] = b
+        jwrap = el.find("Joint")
+        if jwrap is not None and len(jwrap):
+            if len(jwrap) > 1:
+                raise ctx.error("more than one joint inside a body", el)
+            v3_joints.append((jwrap[0], name))
+    return bodies, v3_joints, ground
+
+
+# ---------------------------------------------------------------------- joints
+def _frame_target(ctx, ref: str, frames: dict, bodies, ground, el) -> tuple[str, FrameOffset]:
+    key = last_component(ref)
+    if key in frames:
+        fr = frames[key]
+        parent = last_component(ctx.text(fr, "socket_parent"))
+        if parent in frames:
+            raise ctx.error(f"offset frame '{key}' is attached to another offset frame "
+                            "(chained offset frames are not supported)", el)
+        if parent not in bodies:
+            raise ctx.error(f"offset frame '{key}' is attached to unknown frame '{parent}'", el)
+        return parent, FrameOffset(ctx.floats(fr, "translation", 3, default=(0, 0, 0)),
+                                   ctx.floats(fr, "orientation", 3, default=(0, 0, 0)))
+    if key in bodies:
+        return key, FrameOffset.identity()
+    raise ctx.error(f"frame '{ref}' is neither a body nor one of the joint's frames", el)
+
+
+def _coordinate_elements(el: ET.Element) -> list[ET.Element]:
+    c4 = el.find("coordinates")
+    if c4 is not None:
+        return list(c4.findall("Coordinate"))
+    return _objects(el, "CoordinateSet")
+
+
+def _read_joint(ctx: Ctx, el: ET.Element, child: str | None, bodies, ground):
+    jtype, jname = el.tag, el.get("name")
+    if not jname:
+        raise ctx.error("joint without a name", el)
+    if ctx.bool(el, "reverse", False):
+        raise ctx.error("reversed joints (<reverse>true</reverse>) are not supported", el)
+    if child is not None:  # OpenSim 3: the joint lives inside its child body
+        parent = ctx.text(el, "parent_body")
+        if parent not in bodies:
+            raise ctx.error(f"unknown parent body '{parent}'", el)
+        pofs = FrameOffset(ctx.floats(el, "location_in_parent", 3, default=(0, 0, 0)),
+                           ctx.floats(el, "orientation_in_parent", 3, default=(0, 0, 0)))
+        cofs = FrameOffset(ctx.floats(el, "location", 3, default=(0, 0, 0)),
+                           ctx.floats(el, "orientation", 3, default=(0, 0, 0)))
+    else:
+        frames_el = el.find("frames")
+        frames = {f.get("name"): f for f in (frames_el if frames_el is not None else [])}
+        parent, pofs = _frame_target(ctx, ctx.text(el, "socket_parent_frame"), frames, bodies, ground, el)
+        child, cofs = _frame_target(ctx, ctx.text(el, "socket_child_frame"), frames, bodies, ground, el)
+    if child == ground:
+        raise ctx.error("ground cannot be the child of a joint", el)
+    celems = {c.get("name"): c for c in _coordinate_elements(el)}
+    if jtype == "CustomJoint":
+        axes = _spatial_transform(ctx, el, celems)
+        order = []
+        for ax in axes:
+            order += [c for c in ax.coordinates if c not in order]
+        extra = sorted(set(celems) - set(order))
+        if extra:
+            raise ctx.error(f"coordinates {extra} are not used by any TransformAxis", el)
+    elif jtype == "PinJoint":
+        if len(celems) != 1:
+            raise ctx.error(f"a PinJoint needs exactly 1 coordinate, found {len(celems)}", el)
+        (cname,) = celems
+        lin = LinearFunction(1.0, 0.0)
+        axes = [TransformAxis("rotation1", "rotation", (0, 0, 1), (cname,), lin)]
+        axes += [TransformAxis(n, "rotation" if n.startswith("rot") else "translation",
+                               ax, (), None)
+                 for n, ax in zip(AXIS_NAMES[1:], ((1, 0, 0), (0, 1, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)))]
+        order = [cname]
+    elif jtype == "WeldJoint":
+        if celems:
+            raise ctx.error("a WeldJoint cannot have coordinates", el)
+        axes = [TransformAxis(n, "rotation" if n.startswith("rot") else "translation", ax, (), None)
+                for n, ax in zip(AXIS_NAMES, ((1, 0, 0), (0, 1, 0), (0, 0, 1)) * 2)]
+        order = []
+    else:
+        raise ctx.error(f"unsupported joint type '{jtype}' (supported: CustomJoint, PinJoint, "
+                        "WeldJoint)", el)
+    coords = [_coordinate(ctx, celems[n], jname, _motion_type(n, axes)) for n in order]
+    joint = Joint(jname, jtype, parent, child, pofs, cofs, tuple(order), tuple(axes))
+    return joint, coords
+
+
+def _spatial_transform(ctx: Ctx, el: ET.Element, celems: dict) -> list[TransformAxis]:
+    st = el.find("SpatialTransform")
+    if st is None:
+        raise ctx.error("CustomJoint without <SpatialTransform>", el)
+    found = {a.get("name"): a for a in st.findall("TransformAxis")}
+    if set(found) != set(AXIS_NAMES):
+        raise ctx.error(f"SpatialTransform must have the six TransformAxis {AXIS_NAMES}, "
+                        f"found {sorted(n or '?' for n in found)}", el)
+    axes = []
+    for n in AXIS_NAMES:
+        a = found[n]
+        vec = ctx.floats(a, "axis", 3)
+        norm = float(np.linalg.norm(vec))
+        if norm == 0.0:
+            raise ctx.error(f"{n} has a zero axis", a, name=f"{el.get('name')}/{n}")
+        cnames = ctx.names(a, "coordinates")
+        unknown = [c for c in cnames if c not in celems]
+        if unknown:
+            raise ctx.error(f"{n} uses coordinates {unknown} the joint does not define", el)
+        fel = function_element(ctx, a, "function", required=False)
+        f = None if fel is None else parse_function(ctx, fel, a)
+        if f is None and cnames:
+            raise ctx.error(f"{n} has coordinates {list(cnames)} but no function", el)
+        if f is not None and f.n_args not in (0, len(cnames)):
+            raise ctx.error(f"{n}: {type(f).__name__} takes {f.n_args} argument(s) but "
+                            f"{len(cnames)} coordinate(s) are given", el)
+        axes.append(TransformAxis(n, "rotation" if n.startswith("rot") else "translation",
+                                  vec / norm, cnames, f))
+    return axes
+
+
+def _motion_type(cname: str, axes) -> str:
+    mt = None
+    for i, ax in enumerate(axes):
+        if cname in ax.coordinates and ax.function is not None:
+            f = ax.function
+            if isinstance(f, LinearFunction) and abs(f.slope) == 1.0:
+                mt = "rotational" if i < 3 else "translational"
+            elif mt is None:
+                mt = "coupled"
+    return mt or "coupled"
+
+
+def _coordinate(ctx: Ctx, el: ET.Element, joint: str, motion_type: str) -> Coordinate:
+    rng = ctx.floats(el, "range", 2)
+    if rng[0] > rng[1]:
+        raise ctx.error(f"range minimum {rng[0]} exceeds maximum {rng[1]}", el)
+    return Coordinate(el.get("name"), joint, motion_type, ctx.float(el, "default_value", 0.0), rng,
+                      locked=ctx.bool(el, "locked", False), clamped=ctx.bool(el, "clamped", False))
+
+
+def _tree_order(ctx: Ctx, joints, bodies, ground):
+    by_child = {}
+    for j in joints:
+        if j.child in by_child:
+            raise ModelError(ctx.file, f"body '{j.child}' is the child of two joints "
+                             f"('{by_child[j.child].name}', '{j.name}'); closed loops are not supported",
+                             element=j.type, name=j.name)
+        by_child[j.child] = j
+    missing = [b for b in bodies if b != ground and b not in by_child]
+    if missing:
+        raise ModelError(ctx.file, f"bodies without a joint: {missing}", element="Body", name=missing[0])
+    ordered, placed = [], {ground}
+    pending = list(joints)
+    while pending:  # take the first joint (file order) whose parent is placed: stable
+        j = next((j for j in pending if j.parent in placed), None)
+        if j is None:
+            raise ModelError(ctx.file, "joints do not form a tree rooted at ground",
+                             element=pending[0].type, name=pending[0].name)
+        ordered.append(j)
+        placed.add(j.child)
+        pending.remove(j)
+    return ordered
+
+
+# ---------------------------------------------------------------------- constraints
+def _read_constraints(ctx: Ctx, m: ET.Element, coords, unsupported):
+    out = []
+    for el in _objects(m, "ConstraintSet"):
+        name = el.get("name")
+        enabled = (not ctx.bool(el, "isDisabled", False)) and ctx.bool(el, "isEnforced", True)
+        if el.tag != "CoordinateCouplerConstraint":
+            if enabled:
+                raise ctx.error(f"unsupported constraint type '{el.tag}' (only "
+                                "CoordinateCouplerConstraint)", el)
+            unsupported.append((el.tag, name, "disabled constraint, ignored"))
+            continue
+        if not enabled:
+            unsupported.append((el.tag, name, "disabled constraint, ignored"))
+            continue
+        indep = ctx.names(el, "independent_coordinate_names")
+        dep = ctx.text(el, "dependent_coordinate_name")
+        for c in indep + (dep,):
+            if c not in coords:
+                raise ctx.error(f"unknown coordinate '{c}'", el)
+        if not indep:
+            raise ctx.error("no independent coordinate", el)
+        f = parse_function(ctx, function_element(ctx, el, "coupled_coordinates_function"), el)
+        if f.n_args not in (0, len(indep)):
+            raise ctx.error(f"{type(f).__name__} takes {f.n_args} argument(s), "
+                            f"{len(indep)} independent coordinate(s) given", el)
+        out.append(CoordinateCoupler(name, indep, dep, f, ctx.float(el, "scale_factor", 1.0)))
+    deps = [c.dependent for c in out]
+    if len(set(deps)) != len(deps):
+        raise ModelError(ctx.file, "a coordinate is the dependent of two couplers",
+                         element="CoordinateCouplerConstraint")
+    return out
