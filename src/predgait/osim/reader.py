@@ -18,6 +18,7 @@ Conventions (same as OpenSim 4 after it loads the file):
 """
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -41,10 +42,7 @@ def read_osim(path) -> Model:
     ctx = Ctx(path)
     if not path.is_file():
         raise ModelError(path, "file not found")
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(path, f"malformed XML: {exc}") from None
+    root = _parse_xml(path)
     if root.tag != "OpenSimDocument":
         raise ModelError(path, f"root element is <{root.tag}>, expected <OpenSimDocument>")
     try:
@@ -79,6 +77,21 @@ def read_osim(path) -> Model:
                  muscles=parts["muscles"], other_forces=parts["other_forces"],
                  contact_geometry=parts["contact_geometry"], contact_forces=parts["contact_forces"],
                  markers=_forces.read_markers(ctx, m, bodies), unsupported=tuple(unsupported))
+
+
+def _parse_xml(path: Path) -> ET.Element:
+    """Root element; OpenSim 3 tags like ``HuntCrossleyForce::ContactParameters`` become ``_``."""
+    data = path.read_bytes()
+    try:
+        return ET.fromstring(data)
+    except ET.ParseError as exc:
+        first = exc
+    if b"::" in data:
+        try:
+            return ET.fromstring(re.sub(rb"(</?[A-Za-z_][\w.-]*)::", rb"\1_", data))
+        except ET.ParseError:
+            pass
+    raise ModelError(path, f"malformed XML: {first}") from None
 
 
 def _objects(parent: ET.Element, set_tag: str) -> list[ET.Element]:
