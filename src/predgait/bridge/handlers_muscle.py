@@ -90,7 +90,8 @@ def degroote_equilibrium(model_path, muscle: dict, activation, lmt, residual_inp
     is not assumed; the activation state is set). Returns ``norm_tendon_force``, ``fiber_length``
     (m), ``norm_fiber_length``, ``tendon_force`` (N), each (S,). If ``residual_inputs`` (R x 5:
     lMT m, vMT m/s, a, F̃T, dF̃T 1/s) is given, also ``residual`` (R,) =
-    ``calcEquilibriumResidual`` (N, tendon force minus fiber force along the tendon).
+    ``calcEquilibriumResidual`` (in OpenSim 4.6 normalized by FMo: F̃T minus the normalized fiber
+    force along the tendon, dimensionless).
     """
     model, state, mus, coord, _ = _one_muscle_model(muscle)
     out = {k: [] for k in ("norm_tendon_force", "fiber_length", "norm_fiber_length", "tendon_force")}
