@@ -1,1 +1,14 @@
-"""predgait.data"""
+"""predgait.data: gait-data readers and writers with explicit units.
+
+Modules:
+    motion        OpenSim .mot/.sto → :class:`Motion` (time s; ``in_degrees`` flag), atomic writer
+    grf           GRF .mot (ground_force_<side>_v*/p*, ground_torque_<side>_*) + ExternalLoads .xml
+    predictcpgait readers of the predictcpgait layout (MT parameters, experimental data, TD
+                  reference, CP IK, bounds inputs); re-exports the neuro readers
+    neuro         EMG envelopes, synergies, spasticity gains
+    subject       :class:`SubjectFiles` (every path of the subject layout, ``.check()``)
+    processing    filtfilt low-pass, resampling, spline derivatives, §1.10 bounds, heel strike
+    names         DOF / muscle name lists, body weight, unit tags
+"""
+from .motion import Motion, read_motion, write_motion  # noqa: F401
+from .subject import CpChildData, SubjectFiles  # noqa: F401
