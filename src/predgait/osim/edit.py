@@ -21,7 +21,7 @@ from .model import Body, FrameOffset, Joint, Model, TransformAxis
 
 __all__ = ["weld_joint", "lock_to_weld", "freeze_joint_translation", "remove_body",
            "merge_welded_body", "set_gravity", "reference_skeleton_model", "coordinate_values",
-           "joint_transform", "euler_xyz_from_matrix"]
+           "joint_transform", "euler_xyz_from_matrix", "opensim4_rounding"]
 
 
 # ---------------------------------------------------------------------------- pose helpers
@@ -238,6 +238,35 @@ def merge_welded_body(model: Model, body: str) -> Model:
         for g in model.contact_geometry)
     return dataclasses.replace(model, bodies=bodies, joints=tuple(joints), muscles=muscles,
                                markers=tuple(moved(mk) for mk in model.markers), contact_geometry=geoms)
+
+
+def _round_sig(v, digits=6):
+    return np.array([float(f"{x:.{digits}g}") for x in np.asarray(v, float)])
+
+
+def opensim4_rounding(model: Model) -> Model:
+    """The model as OpenSim 4 holds it after loading a pre-4.0 file.
+
+    OpenSim 4 converts an OpenSim 3 file (XML Version < 30505) through text with 6
+    significant digits: the joints' ``location(_in_parent)`` / ``orientation(_in_parent)``
+    become offset frames and the six ``inertia_xx..yz`` become one ``inertia`` property. So
+    e.g. subject1_MRI's ankle ``location_in_parent`` y = -0.386028856205262 becomes -0.386029 m,
+    the knee child orientations move by up to 3e-7 rad and HeadArmsTrunk's Ixx
+    0.215542616846467 becomes 0.215543 kg·m² (verified against OpenSim 4.6 with the bridge's
+    ``joint_frames`` and ``osim_model_info``; masses and COMs are kept as written). Compare with
+    OpenSim on this model; the reference external function (spec §2.7) uses the
+    full-precision file values. Files of Version >= 30505 are returned unchanged.
+    """
+    if model.version >= 30505:
+        return model
+
+    def frame(off):
+        return FrameOffset(_round_sig(off.translation), _round_sig(off.orientation))
+
+    joints = tuple(dataclasses.replace(j, parent_offset=frame(j.parent_offset), child_offset=frame(j.child_offset))
+                   for j in model.joints)
+    bodies = {n: dataclasses.replace(b, inertia=_round_sig(b.inertia)) for n, b in model.bodies.items()}
+    return dataclasses.replace(model, joints=joints, bodies=bodies)
 
 
 def set_gravity(model: Model, g) -> Model:

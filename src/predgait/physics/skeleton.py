@@ -23,6 +23,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ..errors import ModelError
 from ..osim.model import Model
 from .kinematics import BodyState, JointAxes, forward_pass
 from .spatial import cross, dot, sx, vec3
@@ -44,10 +45,19 @@ class Skeleton:
         Gravitational acceleration in ground [m/s²] (the model's unless overridden).
     """
 
-    def __init__(self, model: Model, gravity=None):
+    def __init__(self, model: Model, coordinates: Sequence[str] | None = None, gravity=None):
+        """``coordinates``: optional order of the independent coordinates (a permutation of
+        ``model.independent_coordinates()``; default model order). ``gravity`` (3,) [m/s²]
+        overrides the model's."""
         self.model = model
         self.gravity = np.asarray(model.gravity if gravity is None else gravity, dtype=float).reshape(3)
-        self.coordinate_names: tuple[str, ...] = model.independent_coordinates()
+        indep = model.independent_coordinates()
+        if coordinates is None:
+            coordinates = indep
+        if sorted(coordinates) != sorted(indep):
+            raise ModelError(model.file, f"coordinate order {list(coordinates)} is not a permutation of the "
+                             f"independent coordinates {list(indep)}")
+        self.coordinate_names: tuple[str, ...] = tuple(coordinates)
         n = len(self.coordinate_names)
         self.q = ca.SX.sym("q", n)
         self.qd = ca.SX.sym("qd", n)
@@ -133,13 +143,17 @@ class Skeleton:
         r = ca.mtimes(s.R, vec3(point))
         return s.a + cross(s.dw, r) + cross(s.w, cross(s.w, r))
 
+    def body_velocity(self, body: str) -> ca.SX:
+        """Ground velocity [m/s] (3, 1) of the body frame's origin, in ``q, qd``."""
+        return self._state(body).v
+
     def body_angular_velocity(self, body: str) -> ca.SX:
         """Angular velocity [rad/s] (3, 1) of ``body`` in ground components, in ``q, qd``."""
         return self._state(body).w
 
     # ------------------------------------------------------------------ dynamics
     def _id_expression(self, loads) -> ca.SX:
-        """tau (n, 1) for ``loads``: list of (body, r (3,) body frame, F (3,) ground, M (3,) | None)."""
+        """tau (n, 1) for ``loads``: list of (body, r (3,), F (3,) ground, M (3,) | None, r_in_ground)."""
         g = vec3(self.gravity)
         ext: dict[str, list] = {}
         for load in loads:
@@ -163,8 +177,8 @@ class Skeleton:
                 w_l = ca.mtimes(Rt, s.w)
                 N_l = ca.mtimes(I, ca.mtimes(Rt, s.dw)) + cross(w_l, ca.mtimes(I, w_l))
                 N = ca.mtimes(s.R, N_l) + cross(s.p + c - o, F)
-            for r, f, m in ext.get(j.child, ()):
-                rG = s.p + ca.mtimes(s.R, vec3(r))
+            for r, f, m, in_ground in ext.get(j.child, ()):
+                rG = vec3(r) if in_ground else s.p + ca.mtimes(s.R, vec3(r))
                 F = F - vec3(f)
                 N = N - cross(rG - o, vec3(f))
                 if m is not None:
@@ -179,9 +193,12 @@ class Skeleton:
                 tau = tau + dot(bvec, F) * ca.jacobian(d, self.q).T
         return tau
 
-    def _id_function_for(self, signature: tuple) -> ca.Function:
+    def _id_function_for(self, signature: tuple, points_in: str = "body") -> ca.Function:
         """Cached Function for a load signature: tuple of (body, has_moment)."""
-        if signature not in self._id_cache:
+        if points_in not in ("body", "ground"):
+            raise ValueError(f"points_in must be 'body' or 'ground', not {points_in!r}")
+        key = (signature, points_in)
+        if key not in self._id_cache:
             args, names, loads = [self.q, self.qd, self.qdd], ["q", "qd", "qdd"], []
             for k, (body, has_m) in enumerate(signature):
                 self._state(body)
@@ -189,38 +206,40 @@ class Skeleton:
                 m = ca.SX.sym(f"M{k}", 3) if has_m else None
                 args += [r, f] + ([m] if has_m else [])
                 names += [f"r{k}", f"F{k}"] + ([f"M{k}"] if has_m else [])
-                loads.append((body, r, f, m))
+                loads.append((body, r, f, m, points_in == "ground"))
             tau = self._id_expression(loads)
-            self._id_cache[signature] = ca.Function("inverse_dynamics", args, [tau], names, ["tau"],
-                                                    {"cse": True})
-        return self._id_cache[signature]
+            self._id_cache[key] = ca.Function("inverse_dynamics", args, [tau], names, ["tau"], {"cse": True})
+        return self._id_cache[key]
 
-    def inverse_dynamics(self, q, qd, qdd, point_forces: Sequence = ()):
+    def inverse_dynamics(self, q, qd, qdd, point_forces: Sequence = (), points_in: str = "body"):
         """Generalized forces tau (n, 1) [N·m | N] over :attr:`coordinate_names`.
 
         ``q``, ``qd``, ``qdd``: (n,) numbers, SX or MX (e.g. the skeleton's own symbols).
         ``point_forces``: sequence of ``(body, point, force)`` or ``(body, point, force,
-        moment)``: ``point`` (3,) [m] in the body frame, ``force`` (3,) [N] and ``moment`` (3,)
-        [N·m] in ground, applied *to* the body. Returns
+        moment)``: ``point`` (3,) [m] in the body frame (``points_in='body'``) or the ground
+        position of the application point (``points_in='ground'``, e.g. a contact point p*
+        that is not body-fixed), ``force`` (3,) [N] and ``moment`` (3,) [N·m] in ground,
+        applied *to* the body. Returns
         ``M qdd + C - G - sum J^T [force; moment]`` (SX/MX like the inputs, DM for numbers).
         """
         sig = tuple((pf[0], len(pf) > 3 and pf[3] is not None) for pf in point_forces)
-        fn = self._id_function_for(sig)
+        fn = self._id_function_for(sig, points_in)
         args = [q, qd, qdd]
         for pf in point_forces:
             args += [pf[1], pf[2]] + ([pf[3]] if len(pf) > 3 and pf[3] is not None else [])
         return fn(*args)
 
-    def id_function(self, point_force_bodies: Sequence[str] = (), with_moments: bool = False) -> ca.Function:
+    def id_function(self, point_force_bodies: Sequence[str] = (), with_moments: bool = False,
+                    points_in: str = "body") -> ca.Function:
         """``casadi.Function('inverse_dynamics', [q, qd, qdd, r0, F0, (M0), r1, F1, ...], [tau])``.
 
         Inputs: ``q`` (n,) rad|m, ``qd`` (n,) rad/s|m/s, ``qdd`` (n,) rad/s²|m/s² in the order
         of :attr:`coordinate_names`; then for each body in ``point_force_bodies`` the point
-        ``r{k}`` (3,) [m, body frame], the force ``F{k}`` (3,) [N, ground] and, if
+        ``r{k}`` (3,) [m, body frame, or ground if ``points_in='ground'``], the force ``F{k}`` (3,) [N, ground] and, if
         ``with_moments``, the moment ``M{k}`` (3,) [N·m, ground] applied to the body.
         Output ``tau`` (n,) [N·m | N] = M qdd + C - G - sum J^T [F; M].
         """
-        return self._id_function_for(tuple((b, bool(with_moments)) for b in point_force_bodies))
+        return self._id_function_for(tuple((b, bool(with_moments)) for b in point_force_bodies), points_in)
 
     def mass_matrix(self) -> ca.SX:
         """M(q) (n, n) [kg·m² | kg·m | kg] as the Jacobian of tau w.r.t. qdd."""
