@@ -17,7 +17,13 @@ Results are cached under ``predgait.paths.cache_dir()/bridge/`` keyed by the sha
 (method, the model file's content hash, the canonical params, the handler version string);
 pass file paths in params as :class:`pathlib.Path` so their *content* enters the key too.
 Batch many states in one call with arrays of leading sample dimension ``S``, or several
-calls in one subprocess with :func:`call_many`.
+calls in one subprocess with :func:`call_many`. The cache key does not include the OpenSim
+version: clear ``cache_dir()/bridge`` after changing OpenSim.
+
+Methods (see each handler's docstring for keys and units): ``ping``, ``echo``, ``fail``
+(handlers_core); ``model_info``, ``inverse_dynamics``, ``point_kinematics``,
+``coupled_coordinates`` (handlers_model); ``path_geometry`` (handlers_path); ``load_motion``,
+``load_grf`` (handlers_files). Writing a new handler: see :mod:`predgait.bridge.registry`.
 """
 from __future__ import annotations
 
@@ -37,7 +43,7 @@ import numpy as np
 from .. import paths
 from ..errors import BridgeError
 
-__all__ = ["available", "call", "call_many", "python_executable", "cache_key", "handler_versions"]
+__all__ = ["available", "call", "call_many", "python_executable", "cache_key", "handler_versions", "BridgeError"]
 
 _HERE = Path(__file__).resolve().parent
 _SRC = _HERE.parents[1]
@@ -266,7 +272,9 @@ def call(method: str, /, *, model: str | os.PathLike | None = None, cache: bool 
          timeout: float = DEFAULT_TIMEOUT, **params) -> dict:
     """Call bridge ``method`` on ``model`` (an .osim path) with keyword ``params``; see module doc.
 
-    ``timeout`` in seconds. Raises :class:`predgait.errors.BridgeError` with the handler's
+    ``model``, ``cache`` and ``timeout`` are the client's own keywords (a handler cannot take
+    params of those names); ``method`` is positional-only, so handlers may take a ``method``
+    param. ``timeout`` in seconds. Handler errors are not cached. Raises :class:`predgait.errors.BridgeError` with the handler's
     error type and message (``.remote_traceback`` holds the server-side traceback).
     """
     return call_many([{"method": method, "model": model, "params": params}], cache=cache, timeout=timeout)[0]
