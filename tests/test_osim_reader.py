@@ -285,3 +285,14 @@ def test_opensim3_pin_joint_and_contacts(tmp_path):
     assert f.geometry == ("heel", "ground_plane")
     assert f.parameters == {"stiffness": 1e6, "dissipation": 2.0, "static_friction": 0.8, "transition_velocity": 0.2}
     assert [g.body for g in m.contact_geometry] == ["calcn_r", "ground"]
+
+
+def test_opensim4_rounding_option(cp_model_path, gait2d_model_path):
+    exact, rounded = read_osim(cp_model_path), read_osim(cp_model_path, opensim4_rounding=True)
+    assert exact.bodies["pelvis"].inertia[0] == 0.0238289107 and rounded.bodies["pelvis"].inertia[0] == 0.0238289
+    assert exact.joint_of("talus_r").parent_offset.translation[1] == -0.386028856205262
+    assert rounded.joint_of("talus_r").parent_offset.translation[1] == -0.386029
+    assert rounded.bodies["pelvis"].mass == exact.bodies["pelvis"].mass  # masses are not converted
+    g_exact, g_round = read_osim(gait2d_model_path), read_osim(gait2d_model_path, opensim4_rounding=True)
+    assert all(np.array_equal(a.parent_offset.translation, b.parent_offset.translation)
+               for a, b in zip(g_exact.joints, g_round.joints))  # no effect on 4.x files

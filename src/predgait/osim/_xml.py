@@ -15,9 +15,16 @@ _MISSING = object()
 
 @dataclass
 class Ctx:
-    """Reading context: the file (for error messages)."""
+    """Reading context: the file (for error messages) and the OpenSim-4 rounding flag."""
 
     file: Path
+    round_v3: bool = False
+
+    def v3(self, a: np.ndarray) -> np.ndarray:
+        """``a`` rounded to 6 significant digits if ``round_v3`` (see ``read_osim``)."""
+        if not self.round_v3:
+            return a
+        return np.array([float("%g" % v) for v in np.ravel(a)], dtype=float)
 
     def error(self, message: str, el: ET.Element | None = None, *, element: str | None = None,
               name: str | None = None) -> ModelError:

@@ -36,8 +36,17 @@ AXIS_NAMES = ("rotation1", "rotation2", "rotation3", "translation1", "translatio
 DEFAULT_GRAVITY = (0.0, -9.80665, 0.0)
 
 
-def read_osim(path) -> Model:
-    """Read the .osim file at ``path`` into a :class:`~predgait.osim.model.Model`."""
+def read_osim(path, *, opensim4_rounding: bool = False) -> Model:
+    """Read the .osim file at ``path`` into a :class:`~predgait.osim.model.Model`.
+
+    By default every number is the file's own value. OpenSim 4 loads an OpenSim 3 file
+    (Version < 40000) by converting some fields through text with 6 significant digits (%g):
+    body ``inertia_xx..yz`` and joint ``location_in_parent``, ``orientation_in_parent``,
+    ``location``, ``orientation`` (verified with OpenSim 4.6 on subject1_MRI.osim: e.g. the
+    right ankle at y = -0.386028856205262 becomes -0.386029, relative changes up to ~1e-6).
+    ``opensim4_rounding=True`` applies the same rounding, so the model agrees with what
+    OpenSim (the bridge) simulates to machine precision; it has no effect on 4.x files.
+    """
     path = Path(path)
     ctx = Ctx(path)
     if not path.is_file():
@@ -49,6 +58,7 @@ def read_osim(path) -> Model:
         version = int(root.get("Version", ""))
     except ValueError:
         raise ModelError(path, f"OpenSimDocument Version {root.get('Version')!r} is not an integer") from None
+    ctx.round_v3 = opensim4_rounding and version < 40000
     m = root.find("Model")
     if m is None:
         raise ModelError(path, "no <Model> element")
@@ -110,8 +120,8 @@ def _body(ctx: Ctx, el: ET.Element) -> Body:
     if el.find("inertia") is not None:
         inertia = ctx.floats(el, "inertia", 6)
     else:
-        inertia = np.array([ctx.float(el, f"inertia_{k}", 0.0)
-                            for k in ("xx", "yy", "zz", "xy", "xz", "yz")])
+        inertia = ctx.v3(np.array([ctx.float(el, f"inertia_{k}", 0.0)
+                                   for k in ("xx", "yy", "zz", "xy", "xz", "yz")]))
     return Body(name, ctx.float(el, "mass"), ctx.floats(el, "mass_center", 3, default=(0, 0, 0)), inertia)
 
 
@@ -174,10 +184,10 @@ def _read_joint(ctx: Ctx, el: ET.Element, child: str | None, bodies, ground):
         parent = ctx.text(el, "parent_body")
         if parent not in bodies:
             raise ctx.error(f"unknown parent body '{parent}'", el)
-        pofs = FrameOffset(ctx.floats(el, "location_in_parent", 3, default=(0, 0, 0)),
-                           ctx.floats(el, "orientation_in_parent", 3, default=(0, 0, 0)))
-        cofs = FrameOffset(ctx.floats(el, "location", 3, default=(0, 0, 0)),
-                           ctx.floats(el, "orientation", 3, default=(0, 0, 0)))
+        pofs = FrameOffset(ctx.v3(ctx.floats(el, "location_in_parent", 3, default=(0, 0, 0))),
+                           ctx.v3(ctx.floats(el, "orientation_in_parent", 3, default=(0, 0, 0))))
+        cofs = FrameOffset(ctx.v3(ctx.floats(el, "location", 3, default=(0, 0, 0))),
+                           ctx.v3(ctx.floats(el, "orientation", 3, default=(0, 0, 0))))
     else:
         frames_el = el.find("frames")
         frames = {f.get("name"): f for f in (frames_el if frames_el is not None else [])}
