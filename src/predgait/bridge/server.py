@@ -28,6 +28,12 @@ import opensim  # noqa: F401  (first, before anything that could load casadi)
 
 from .registry import HANDLERS
 
+try:  # no opensim.log in the caller's working directory; warnings still go to stderr
+    opensim.Logger.removeFileSink()
+    opensim.Logger.setLevelString("warn")
+except Exception:  # noqa: BLE001 - older bindings
+    pass
+
 _HERE = Path(__file__).resolve().parent
 _IMPORT_ERRORS: dict[str, str] = {}
 
@@ -88,10 +94,6 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m predgait.bridge.server REQUEST.pkl RESPONSE.pkl", file=sys.stderr)
         return 2
     req_path, resp_path = argv
-    try:
-        opensim.Logger.setLevelString("warn")
-    except Exception:  # noqa: BLE001 - older bindings
-        pass
     try:
         with open(req_path, "rb") as fh:
             req = pickle.load(fh)
