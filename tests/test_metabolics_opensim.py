@@ -32,7 +32,7 @@ _PROPS = dict(use_smoothing=True, smoothing_type="tanh", velocity_smoothing=10.0
 
 def _states(lm_lo, lm_hi, n=40, seed=0):
     rng = np.random.default_rng(seed)
-    lm = np.linspace(lm_lo, lm_hi, n)
+    lm = rng.permutation(np.linspace(lm_lo, lm_hi, n))
     w = LOPT * np.sin(ALPHA0)
     lmt = LTS + np.sqrt((lm * LOPT) ** 2 - w ** 2)  # rigid tendon
     # include near-zero speeds (smooth switches active) and slow states near the heat floor
