@@ -152,14 +152,17 @@ def bhargava_metabolics(model_path, muscle: dict, metabolics: dict, activation, 
     return res
 
 
-@handler("smooth_sphere_contact", version="1")
-def smooth_sphere_contact(model_path, contact: dict, radius: float, sphere_location, q, u) -> dict:
+@handler("smooth_sphere_contact", version="2")
+def smooth_sphere_contact(model_path, contact: dict, radius: float, sphere_location, q, u,
+                          centre_height=None) -> dict:
     """``SmoothSphereHalfSpaceForce`` on a free body; ground half-space with normal +y, offset 0.
 
     ``contact``: property values (stiffness, dissipation, static_friction, dynamic_friction,
     viscous_friction, transition_velocity, constant_contact_force, hertz_smoothing,
     hunt_crossley_smoothing). ``sphere_location`` (3,, m in the body). ``q``, ``u``: S x 6 free
-    joint coordinates / speeds. Returns per state ``centre`` (sphere centre in ground), ``origin``
+    joint coordinates / speeds (rotations X, Y, Z in rad, then translations in m). If
+    ``centre_height`` (S,) is given, the y translation is adjusted so the sphere centre is at that
+    height (m) above the plane. Returns per state ``centre`` (sphere centre in ground), ``origin``
     (body origin), ``omega`` (rad/s) and ``velocity`` (m/s of the origin) in ground, and the
     ``force`` (N) and ``torque`` (N·m, about the body origin) applied to the body, in ground.
     """
@@ -183,10 +186,15 @@ def smooth_sphere_contact(model_path, contact: dict, radius: float, sphere_locat
     body = model.getBodySet().get("body")
     coords = model.getCoordinateSet()
     out = {k: [] for k in ("centre", "origin", "omega", "velocity", "force", "torque")}
-    for qi, ui in zip(np.asarray(q, float), np.asarray(u, float)):
+    heights = [None] * len(q) if centre_height is None else list(np.asarray(centre_height, float))
+    for qi, ui, h in zip(np.asarray(q, float), np.asarray(u, float), heights):
         for i in range(6):
             coords.get(i).setValue(state, float(qi[i]), False)
             coords.get(i).setSpeedValue(state, float(ui[i]))
+        if h is not None:
+            model.realizePosition(state)
+            y = body.findStationLocationInGround(state, loc).get(1)
+            coords.get(4).setValue(state, float(qi[4]) + h - y, False)
         model.realizeDynamics(state)
         vel = body.getVelocityInGround(state)
         sf = force.getSphereForce(state)
