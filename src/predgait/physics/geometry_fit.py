@@ -108,7 +108,8 @@ def _rmse(x) -> float:
 
 def diagnose_residuals(q: np.ndarray, coordinates: Sequence[str], lmt_res: np.ndarray,
                        ma_res: np.ndarray, ranges: np.ndarray,
-                       conditional: Sequence[ConditionalPoint] = (), window: float = 0.1) -> str:
+                       conditional: Sequence[ConditionalPoint] = (), window: float = 0.1,
+                       ma: np.ndarray | None = None) -> str:
     """Explain why a fit misses its thresholds.
 
     A ConditionalPathPoint switches on/off where its coordinate crosses an end of its
@@ -119,7 +120,11 @@ def diagnose_residuals(q: np.ndarray, coordinates: Sequence[str], lmt_res: np.nd
 
     Args:
         q: (S, n) poses (rad); coordinates: their names; lmt_res (S,), ma_res (S, n): residuals (m);
-        ranges: (n, 2) sampled ranges (rad); conditional: the muscle's conditional points.
+        ranges: (n, 2) sampled ranges (rad); conditional: the muscle's conditional points;
+        ma: (S, n) the observed moment arms (m), to tell a sign change (path through the axis).
+
+    Otherwise the window (``window`` × range wide) of any coordinate holding the most squared
+    residual is reported when it holds over a third of it and twice its share of poses.
     """
     err = np.sum(np.square(ma_res), axis=1) + np.square(lmt_res)
     total = float(err.sum()) or 1.0
@@ -145,9 +150,43 @@ def diagnose_residuals(q: np.ndarray, coordinates: Sequence[str], lmt_res: np.nd
                 f"[{cp.range[0]:.4f}, {cp.range[1]:.4f}] rad) makes the path kink and the moment "
                 f"arm jump at {cp.coordinate} = {t:.4f} rad: {share:.0%} of the squared residual "
                 f"lies within ±{w:.3f} rad of it ({frac:.0%} of the poses)")
+    loc = _localized(q, coordinates, err, ranges, window)
+    if loc is not None:
+        share, frac, i, a, b = loc
+        msg = (f"residuals concentrated at {coordinates[i]} in [{a:.3f}, {b:.3f}] rad ({share:.0%} of the "
+               f"squared residual in {frac:.0%} of the poses)")
+        if ma is not None:
+            sel = (q[:, i] >= a) & (q[:, i] <= b)
+            v = ma[sel, i]
+            if v.size and v.max() > 5e-3 and v.min() < -5e-3:
+                msg += (f": the moment arm about {coordinates[i]} changes sign there "
+                        f"({v.max() * 1e3:.0f} to {v.min() * 1e3:.0f} mm), i.e. the straight-line path "
+                        "crosses the joint axis (no wrapping surface), too abrupt for the polynomial")
+            else:
+                msg += ": the moment arm varies abruptly there"
+        return msg
     worst = int(np.argmax(np.sqrt(np.mean(np.square(ma_res), axis=0)))) if ma_res.size else 0
-    return (f"residuals not localized at a conditional path point (worst moment arm about "
-            f"{coordinates[worst]}); the polynomial basis up to the order cap cannot follow the path")
+    return (f"residuals not localized (worst moment arm about {coordinates[worst]}); the polynomial "
+            "basis up to the order cap cannot follow the path's curvature")
+
+
+def _localized(q, coordinates, err, ranges, window):
+    """(share, fraction, coordinate index, lo, hi) of the window with the most squared residual."""
+    total = float(err.sum()) or 1.0
+    best = None
+    for i in range(len(coordinates)):
+        lo, hi = ranges[i]
+        w = window * (hi - lo)
+        for a in np.linspace(lo, hi - w, 19):
+            sel = (q[:, i] >= a) & (q[:, i] <= a + w)
+            if not sel.any():
+                continue
+            share, frac = float(err[sel].sum()) / total, float(sel.mean())
+            if best is None or share - 2 * frac > best[0] - 2 * best[1]:
+                best = (share, frac, i, float(a), float(a + w))
+    if best is not None and best[0] >= max(2 * best[1], 1 / 3):
+        return best
+    return None
 
 
 def fit_muscle(name: str, coordinates: Sequence[str], center: np.ndarray, scale: np.ndarray,
@@ -206,7 +245,8 @@ def fit_muscle(name: str, coordinates: Sequence[str], center: np.ndarray, scale:
     ma_dof = {coords[i]: _rmse(mp_h[:, i] - mh[:, i]) for i in range(n)}
     reason = None
     if not met_orders:
-        reason = diagnose_residuals(qh, coords, lp_h - lh, mp_h - mh, np.asarray(ranges), conditional)
+        reason = diagnose_residuals(qh, coords, lp_h - lh, mp_h - mh, np.asarray(ranges), conditional,
+                                    ma=mh)
         reason = (f"thresholds ({lmt_tol * 1e3:g} mm length, {ma_tol * 1e3:g} mm moment arm) not met "
                   f"up to order {max(tried)}; best order {p}: " + reason)
     report = FitReport(
