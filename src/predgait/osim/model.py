@@ -34,8 +34,12 @@ successive intermediate frame). The translation is expressed in F, *not* rotated
 origin of M is displaced in F, then M is rotated about its own origin. ``Rot(a, t)`` is the
 right-handed rotation by ``t`` about unit axis ``a`` (Rodrigues). Only the stored axis
 vectors are used; OpenSim orthogonalizes nothing for rotations, so non-orthogonal axes are
-allowed and honoured as written. (Verified against opensim-core / Simbody sources, see
-``predgait.osim`` package docs and tests.)
+allowed and honoured as written (Simbody's FunctionBased mobilizer normalizes each axis and
+builds exactly this product). Verified numerically against OpenSim 4.6 body poses to 2e-15
+on subject1_MRI.osim and gait10dof18musc.osim (tests/test_osim_opensim.py).
+
+Note: OpenSim 4 rounds some fields of OpenSim 3 files (body inertias, joint offsets) to 6
+significant digits on load; ``read_osim(..., opensim4_rounding=True)`` reproduces that.
 
 An axis with ``function None`` contributes nothing (its value is 0). A TransformAxis whose
 function takes several coordinates evaluates ``function(*q_of(coordinates))``; with one
