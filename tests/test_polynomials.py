@@ -199,3 +199,19 @@ def test_reference_errors(tmp_path):
     # a cell array of structs (as MATLAB writes {struct, ...}) loads the same
     _fake_root(tmp_path, muscle_info={"MuscleInfo_l": {"muscle": [m]}})
     assert load_reference_polynomials("l", root=root)["x_l"].order == 3
+
+
+def test_fit_reports_moment_arm_sign_change():
+    """A path crossing a joint axis (abrupt sign change of the moment arm) is located and named."""
+    rng = np.random.default_rng(5)
+    lo, hi = -0.52, 0.87
+    q = rng.uniform(lo, hi, (3000, 2))
+    k, t = 60.0, 0.77  # switch within a few degrees around 44°
+    lmt = 0.35 + (0.035 / k) * np.log(np.cosh(k * (q[:, 0] - t))) + 0.01 * q[:, 1]
+    ma = np.stack([-0.035 * np.tanh(k * (q[:, 0] - t)), np.full(q.shape[0], -0.01)], axis=1)  # +35 → -35 mm
+    c, s = np.array([(lo + hi) / 2] * 2), np.array([(hi - lo) / 2] * 2)
+    _, rep = fit_muscle("ext", ("ankle", "subt"), c, s, (q[:2500], lmt[:2500], ma[:2500]),
+                        (q[2500:], lmt[2500:], ma[2500:]), ranges=np.array([[lo, hi]] * 2))
+    assert not rep.met and rep.order == 9
+    assert "concentrated at ankle" in rep.reason and "changes sign" in rep.reason
+    assert rep.ma_rmse_held_out_per_dof["ankle"] > 1.5e-3 > rep.ma_rmse_held_out_per_dof["subt"]
