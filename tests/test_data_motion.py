@@ -7,7 +7,7 @@ import pytest
 
 from predgait import paths
 from predgait.data.grf import grf_labels, write_external_loads, write_grf_motion
-from predgait.data.motion import Motion, read_motion, write_motion
+from predgait.data.motion import Motion, read_motion, write_kinematics, write_motion
 from predgait.data.names import DOF_NAMES, TRANSLATION_DOFS
 from predgait.errors import DataError
 
@@ -186,3 +186,16 @@ def test_grf_motion_rejects_bad_shapes(tmp_path):
     with pytest.raises(DataError, match="sides differ"):
         write_grf_motion(tmp_path / "g.mot", t, {"r": np.zeros((5, 3))}, {"l": np.zeros((5, 3))})
     assert not (tmp_path / "g.mot").exists()
+
+
+def test_write_kinematics_from_radians(tmp_path):
+    t = np.linspace(0, 1, 6)
+    q = np.column_stack([0.1 * t, 0.9 + 0 * t, -0.5 * t])
+    out = write_kinematics(tmp_path / "IK.mot", t, q, ("hip_flex_r", "lower_torso_TY", "knee_flex_r"),
+                           extra={"soleus_r": 0.2 + 0 * t})
+    back = read_motion(out)
+    assert back.in_degrees is True
+    assert back.labels == ("hip_flex_r", "lower_torso_TY", "knee_flex_r", "soleus_r")
+    np.testing.assert_allclose(back.column("hip_flex_r"), np.degrees(0.1 * t), atol=1e-8)
+    np.testing.assert_allclose(back.column("lower_torso_TY"), 0.9, atol=1e-12)
+    np.testing.assert_allclose(back.column("soleus_r"), 0.2, atol=1e-12)

@@ -26,8 +26,9 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..errors import DataError
+from .names import is_translation
 
-__all__ = ["Motion", "read_motion", "write_motion", "atomic_write_text"]
+__all__ = ["Motion", "read_motion", "write_motion", "write_kinematics", "atomic_write_text"]
 
 
 @dataclass(frozen=True)
@@ -268,3 +269,23 @@ def write_motion(path: str | os.PathLike, motion: Motion, name: str | None = Non
     tools expect IK-style files in degrees.
     """
     return atomic_write_text(path, format_storage(motion, name=name or Path(path).name, precision=precision))
+
+
+def write_kinematics(path: str | os.PathLike, time, q, names: Sequence[str], extra: dict | None = None,
+                     translations: Iterable[str] | None = None) -> Path:
+    """Write joint kinematics given in rad (m) as an OpenSim ``.mot`` in degrees (atomic).
+
+    Args:
+        time: (T,) s. q: (T, len(names)) rad for rotations, m for translations.
+        names: coordinate names. translations: names kept in m (default: by name,
+            ``lower_torso_T*``/``pelvis_t*``).
+        extra: further columns written unchanged, name → (T,) (e.g. muscle activations).
+    """
+    q = np.asarray(q, dtype=float)
+    trans = set(translations) if translations is not None else {n for n in names if is_translation(n)}
+    extra = extra or {}
+    labels = tuple(names) + tuple(extra)
+    values = np.column_stack([q] + [np.asarray(v, dtype=float).reshape(-1) for v in extra.values()]) \
+        if extra else q
+    m = Motion(time=time, labels=labels, values=values, in_degrees=False, source=str(path))
+    return write_motion(path, m.to_degrees([n for n in names if n not in trans]))
