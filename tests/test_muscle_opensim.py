@@ -74,7 +74,7 @@ def test_force_velocity(curves):
     os = curves[1.0]["fv"]
     assert np.allclose(M.force_velocity(V, M.OPENSIM_CURVES), os, atol=1e-13)
     diff = M.force_velocity(V) - os
-    # documented: spec curve sits up to ~0.011 above OpenSim's (largest at v = -1), smaller at 0
+    # documented: spec - OpenSim ranges from -0.005 to +0.011 on [-1, 1] (largest at v = -1), 0.0021 at 0
     assert np.max(np.abs(diff)) == pytest.approx(abs(diff[0]), rel=1e-6)
     assert 0.010 < diff[0] < 0.012 and 0.001 < diff[50] < 0.003
 
