@@ -1,5 +1,4 @@
 """DeGroote 2016 muscle (spec §2.2): curve values, smoothness, tendon inverse, equilibrium, options."""
-import math
 
 import casadi as ca
 import numpy as np
@@ -157,3 +156,18 @@ def test_static_equilibrium_solves_residual():
     assert st.FT_tilde.shape == (5, 4)
     assert np.max(np.abs(st.residual)) < 1e-9
     assert np.all(st.FT_tilde > 0)
+
+
+def test_mx_graph_and_single_muscle_scalars():
+    p = params(2)
+    syms = [ca.MX.sym(s, 2) for s in ("a", "l", "v", "F", "dF")]
+    st = M.hill_equilibrium(p, *syms)
+    f = ca.Function("f", syms, [st.residual, st.FT, st.Fce, st.Fpass])
+    vals = (np.array([0.3, 0.6]), p.ltslack * 1.01 + p.lopt, np.array([0.1, -0.1]), np.array([0.3, 0.5]),
+            np.array([1.0, -1.0]))
+    ref = M.hill_equilibrium(p, *vals)
+    for out, r in zip(f(*vals), (ref.residual, ref.FT, ref.Fce, ref.Fpass)):
+        assert np.allclose(np.asarray(out).ravel(), r)
+    one = p.select(["m0"])
+    s1 = M.hill_equilibrium(one, 0.3, float(vals[1][0]), 0.1, 0.3, 1.0)
+    assert np.allclose(s1.residual, ref.residual[0])
