@@ -161,3 +161,16 @@ def test_static_gravity_load_of_free_base(skel):
     from predgait.physics.spatial import euler_xyz
     R_GF = euler_xyz(skel.model.joints[0].parent_offset.orientation)   # translations are along F's axes
     assert np.allclose(tau[i], -skel.total_mass() * R_GF.T @ skel.gravity, atol=1e-10)
+
+
+def test_ground_application_point_equals_body_point(skel):
+    point = np.array([0.05, -0.02, 0.01])
+    F = ca.SX.sym("F", 3)
+    P = skel.point_position("shank", point)
+    body = skel.inverse_dynamics(skel.q, skel.qd, skel.qdd, [("shank", point, F)])
+    ground = skel.inverse_dynamics(skel.q, skel.qd, skel.qdd, [("shank", P, F)], points_in="ground")
+    f = ca.Function("f", [skel.q, skel.qd, skel.qdd, F], [body - ground])
+    for s in _random_states(skel.n, 5):
+        assert float(np.max(np.abs(np.array(f(*s, RNG.normal(size=3) * 100))))) < 1e-11
+    fn = skel.id_function(["shank", "foot"], with_moments=True, points_in="ground")
+    assert fn.name_in() == ["q", "qd", "qdd", "r0", "F0", "M0", "r1", "F1", "M1"]

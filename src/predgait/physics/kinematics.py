@@ -4,8 +4,8 @@ One recursive pass over the joints (parent before child) gives, for every body b
 ``R_b`` (ground <- body), origin ``p_b`` [m], angular velocity ``w_b`` [rad/s], origin velocity
 ``v_b`` [m/s], angular acceleration ``dw_b`` [rad/s²] and origin acceleration ``a_b`` [m/s²],
 all in ground components, as functions of the generalized coordinate symbols ``q``, ``qd``,
-``qdd``. It also records, per joint, the ground-frame joint axes that the inverse-dynamics
-backward pass projects the transmitted wrench on.
+``qdd`` (used for point kinematics and for placing external loads; inverse dynamics itself
+runs in joint frames, :mod:`predgait.physics.rnea`).
 
 Joint semantics are those of OpenSim / Simbody, as documented in :mod:`predgait.osim.model`::
 
@@ -20,7 +20,7 @@ and coupled-coordinate functions need no special treatment.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -28,7 +28,7 @@ import numpy as np
 from ..osim.model import Joint
 from .spatial import cross, euler_xyz, is_zero, rot_axis, sx, vec3
 
-__all__ = ["BodyState", "JointAxes", "forward_pass"]
+__all__ = ["BodyState", "forward_pass"]
 
 
 @dataclass
@@ -41,22 +41,6 @@ class BodyState:
     v: ca.SX
     dw: ca.SX
     a: ca.SX
-
-
-@dataclass
-class JointAxes:
-    """A joint's motion axes in ground, for projecting the wrench it transmits.
-
-    ``origin`` the ground position of the child-side joint frame M's origin [m];
-    ``rotations`` pairs (unit axis in ground, angle expression t_i(q) [rad]);
-    ``translations`` pairs (unit axis in ground, displacement expression s_i(q) [m]).
-    Axes whose value does not depend on ``q`` are left out.
-    """
-
-    joint: Joint
-    origin: ca.SX
-    rotations: list = field(default_factory=list)
-    translations: list = field(default_factory=list)
 
 
 def _ground_state() -> BodyState:
@@ -85,8 +69,7 @@ def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
 
     ``coord_expr`` maps every coordinate name used by the joints to its SX expression in the
     independent symbols ``q`` (a dependent coordinate is a coupler function of ``q``).
-    Returns ``(states, axes)``: dicts body name -> :class:`BodyState` (incl. 'ground') and
-    joint name -> :class:`JointAxes`.
+    Returns a dict body name -> :class:`BodyState` (incl. 'ground').
     """
 
     def d1(e):
@@ -96,7 +79,6 @@ def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
         return ca.jtimes(e, q, qdd) + ca.jtimes(e_dot, q, qd)
 
     states: dict[str, BodyState] = {"ground": _ground_state()}
-    axes: dict[str, JointAxes] = {}
     for j in joints:
         P = states[j.parent]
         R_PF = euler_xyz(j.parent_offset.orientation)
@@ -108,7 +90,6 @@ def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
         R_J = sx(np.eye(3))
         w_rel = ca.SX.zeros(3, 1)   # angular velocity of the partial product, in F
         dw_rel = ca.SX.zeros(3, 1)  # its derivative (in F)
-        rot_axes = []
         for ta in j.rotations:
             args = [coord_expr[c] for c in ta.coordinates]
             t = _folded(ta.value(*args))
@@ -120,14 +101,12 @@ def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
                 t_dd = d2(t, t_d)
                 dw_rel = dw_rel + u * t_dd + cross(w_rel, u) * t_d
                 w_rel = w_rel + u * t_d
-                rot_axes.append((u, t))
             R_J = ca.mtimes(R_J, rot_axis(ta.axis, t))
 
         # --- translations along b1, b2, b3 (in F)
         p_J = ca.SX.zeros(3, 1)
         v_rel = ca.SX.zeros(3, 1)
         a_rel = ca.SX.zeros(3, 1)
-        tr_axes = []
         for ta in j.translations:
             args = [coord_expr[c] for c in ta.coordinates]
             s = _folded(ta.value(*args))
@@ -140,7 +119,6 @@ def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
                 s_dd = d2(s, s_d)
                 v_rel = v_rel + b * s_d
                 a_rel = a_rel + b * s_dd
-                tr_axes.append((b, s))
 
         # --- compose: M frame, then the child body
         R_M = ca.mtimes(R_F, R_J)
@@ -165,8 +143,4 @@ def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
             v_B = v_oM + wxe
             a_B = a_oM + cross(dw_B, e) + cross(w_B, wxe)
         states[j.child] = BodyState(R_B, p_B, w_B, v_B, dw_B, a_B)
-        axes[j.name] = JointAxes(
-            j, o_M,
-            [(ca.mtimes(R_F, u), t) for u, t in rot_axes],
-            [(ca.mtimes(R_F, b), s) for b, s in tr_axes])
-    return states, axes
+    return states

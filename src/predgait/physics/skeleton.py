@@ -6,8 +6,8 @@ coordinates ``q`` (every coordinate that is not the dependent of a CoordinateCou
 locked coordinates stay coordinates). Dependent coordinates are replaced by their coupler
 functions of ``q``, so the reduced model is exactly the constrained OpenSim model.
 
-Inverse dynamics is a recursive Newton-Euler pass in ground components
-(:mod:`predgait.physics.kinematics` forward, wrench accumulation backward)::
+Inverse dynamics is a recursive Newton-Euler pass in joint frames (:mod:`predgait.physics.rnea`);
+point kinematics come from a ground-frame pass (:mod:`predgait.physics.kinematics`)::
 
     tau = M(q) qdd + C(q, qd) - G(q) - sum_k J_k(q)^T [F_k; M_k]
 
@@ -25,8 +25,9 @@ import numpy as np
 
 from ..errors import ModelError
 from ..osim.model import Model
-from .kinematics import BodyState, JointAxes, forward_pass
-from .spatial import cross, dot, sx, vec3
+from . import rnea
+from .kinematics import BodyState, forward_pass
+from .spatial import cross, euler_xyz, sx, vec3
 
 __all__ = ["Skeleton"]
 
@@ -63,10 +64,7 @@ class Skeleton:
         self.qd = ca.SX.sym("qd", n)
         self.qdd = ca.SX.sym("qdd", n)
         self._coord_expr = self._coordinate_expressions()
-        self._states, self._axes = forward_pass(model.joints, self._coord_expr, self.q, self.qd, self.qdd)
-        self._children: dict[str, list[str]] = {}
-        for j in model.joints:
-            self._children.setdefault(j.parent, []).append(j.name)
+        self._states = forward_pass(model.joints, self._coord_expr, self.q, self.qd, self.qdd)
         self._joint_by_name = {j.name: j for j in model.joints}
         self._id_cache: dict = {}
 
@@ -154,44 +152,17 @@ class Skeleton:
     # ------------------------------------------------------------------ dynamics
     def _id_expression(self, loads) -> ca.SX:
         """tau (n, 1) for ``loads``: list of (body, r (3,), F (3,) ground, M (3,) | None, r_in_ground)."""
-        g = vec3(self.gravity)
-        ext: dict[str, list] = {}
-        for load in loads:
-            ext.setdefault(load[0], []).append(load[1:])
-        tau = ca.SX.zeros(self.n, 1)
-        force: dict[str, ca.SX] = {}     # joint -> subtree force (ground) [N]
-        moment: dict[str, ca.SX] = {}    # joint -> subtree moment about the joint's M origin [N·m]
-        for j in reversed(self.model.joints):
-            b = self.model.bodies[j.child]
-            s = self._states[j.child]
-            ax: JointAxes = self._axes[j.name]
-            o = ax.origin
-            F = ca.SX.zeros(3, 1)
-            N = ca.SX.zeros(3, 1)
-            if b.mass != 0.0 or np.any(b.inertia):
-                c = ca.mtimes(s.R, vec3(b.com))
-                a_c = s.a + cross(s.dw, c) + cross(s.w, cross(s.w, c))
-                F = b.mass * (a_c - g)
-                I = sx(b.inertia_matrix())
-                Rt = s.R.T
-                w_l = ca.mtimes(Rt, s.w)
-                N_l = ca.mtimes(I, ca.mtimes(Rt, s.dw)) + cross(w_l, ca.mtimes(I, w_l))
-                N = ca.mtimes(s.R, N_l) + cross(s.p + c - o, F)
-            for r, f, m, in_ground in ext.get(j.child, ()):
-                rG = vec3(r) if in_ground else s.p + ca.mtimes(s.R, vec3(r))
-                F = F - vec3(f)
-                N = N - cross(rG - o, vec3(f))
-                if m is not None:
-                    N = N - vec3(m)
-            for k in self._children.get(j.child, ()):
-                F = F + force[k]
-                N = N + moment[k] + cross(self._axes[k].origin - o, force[k])
-            force[j.name], moment[j.name] = F, N
-            for u, t in ax.rotations:
-                tau = tau + dot(u, N) * ca.jacobian(t, self.q).T
-            for bvec, d in ax.translations:
-                tau = tau + dot(bvec, F) * ca.jacobian(d, self.q).T
-        return tau
+        loads_M: dict[str, list] = {}
+        for body, r, f, m, in_ground in loads:
+            s = self._state(body)
+            R_BM, p_BM = euler_xyz(self.model.joint_of(body).child_offset.orientation), \
+                self.model.joint_of(body).child_offset.translation
+            R_GM = ca.mtimes(s.R, sx(R_BM))
+            o_M = s.p + ca.mtimes(s.R, vec3(p_BM))
+            rG = vec3(r) if in_ground else s.p + ca.mtimes(s.R, vec3(r))
+            n = cross(rG - o_M, vec3(f)) + (vec3(m) if m is not None else 0)
+            loads_M.setdefault(body, []).append((ca.mtimes(R_GM.T, vec3(f)), ca.mtimes(R_GM.T, n)))
+        return rnea.inverse_dynamics(self.model, self._coord_expr, self.q, self.qd, self.qdd, self.gravity, loads_M)
 
     def _id_function_for(self, signature: tuple, points_in: str = "body") -> ca.Function:
         """Cached Function for a load signature: tuple of (body, has_moment)."""
