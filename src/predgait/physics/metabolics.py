@@ -109,6 +109,8 @@ def bhargava2004_smooth(u, a, lM_tilde, vM, Fce, Fpass, f_L, fmax, muscle_mass, 
     (–); ``b`` is the tanh smoothing constant. Parameters may be numpy vectors; they are
     shaped like the inputs.
     """
+    if variant not in ("spec", "opensim"):
+        raise ValueError(f"bhargava2004_smooth: variant must be 'spec' or 'opensim', got {variant!r}")
     m = xp(u, a, lM_tilde, vM, Fce, Fpass, f_L)
     if m is np:
         nd = max(np.ndim(x) for x in (u, a, lM_tilde, vM, Fce, Fpass, f_L))
