@@ -282,7 +282,11 @@ def reference_skeleton_model(model: Model, sides: Iterable[str] = ("r", "l"), gr
     ``knee_flexion_s`` translation at knee angle 0 (a pin at the 0-rad SimmSpline values),
     weld the locked toes at their default, merge the massless ``foot_marker_s`` into the foot;
     gravity ``(0, -gravity, 0)``. The result has 12 bodies + ground and the 21 coordinates of
-    spec §1.2 (in model order, not §1.2's order).
+    spec §1.2 (in model order, not §1.2's order; pass ``coordinates=`` to :class:`Skeleton` to
+    reorder). Muscles with a path point on a patella (rectus femoris, vasti, pat_lig) are
+    dropped with it: the reference takes muscle geometry from polynomials fitted on the full
+    model (§2.5), not from this skeleton. Body names stay the .osim ones (HeadArmsTrunk =
+    §2.7 torso, foot_s = calcn_s).
     """
     out = model
     for s in sides:

@@ -25,8 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..osim.model import Joint
-from .spatial import cross, euler_xyz, is_zero, rot_axis, sx, vec3
+from .spatial import cross, euler_xyz, fold_constant as _folded, is_zero, rot_axis, sx, vec3
 
 __all__ = ["BodyState", "forward_pass"]
 
@@ -50,18 +49,6 @@ def _ground_state() -> BodyState:
 
 def _mat(R) -> ca.SX:
     return sx(R)
-
-
-def _folded(x):
-    """An axis value as a float when it is constant, else as SX."""
-    if isinstance(x, (ca.SX, ca.DM)):
-        x = ca.SX(x)
-        if x.is_constant():
-            return float(ca.DM(x))
-        return x
-    if isinstance(x, ca.MX):
-        raise TypeError("joint functions must be evaluated on SX, got MX")
-    return float(x)
 
 
 def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):

@@ -24,8 +24,7 @@ import casadi as ca
 import numpy as np
 
 from ..osim.model import Model
-from .kinematics import _folded
-from .spatial import cross, dot, euler_xyz, is_zero, rot_axis, sx, vec3
+from .spatial import cross, dot, euler_xyz, fold_constant as _folded, is_zero, rot_axis, sx, vec3
 
 __all__ = ["inverse_dynamics"]
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["sx", "vec3", "skew", "cross", "dot", "rot_axis", "euler_xyz", "is_zero"]
+__all__ = ["sx", "vec3", "skew", "cross", "dot", "rot_axis", "euler_xyz", "is_zero", "fold_constant"]
 
 
 def sx(x) -> ca.SX:
@@ -113,3 +113,15 @@ def euler_xyz(angles) -> np.ndarray:
     ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
     rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
     return rx @ ry @ rz
+
+
+def fold_constant(x):
+    """A joint-function value as a float when it is constant, else as SX (MX is refused)."""
+    if isinstance(x, (ca.SX, ca.DM)):
+        x = ca.SX(x)
+        if x.is_constant():
+            return float(ca.DM(x))
+        return x
+    if isinstance(x, ca.MX):
+        raise TypeError("joint functions must be evaluated on SX, got MX")
+    return float(x)
