@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from .ocp import CONTROL, PARAMETER, STATE, BoundaryContext, OptimalControlProblem, Var, concat
+from .jacobian import structured_jacobian
 from .transcription import Collocation, radau
 
 
@@ -70,6 +71,18 @@ class TranscribedNLP:
     cost_function: ca.Function  # w -> per-term contributions (vector)
     outputs_function: ca.Function | None
     output_names: list[str] = field(default_factory=list)
+    node_functions: dict = field(default_factory=dict)  # 'dynamics', 'path' (SX, per node)
+    constraint_function: ca.Function | None = None  # g(w) with the structured Jacobian attached
+    objective_function: ca.Function | None = None
+
+    def solver_problem(self) -> dict:
+        """``{'x', 'f', 'g'}`` for ``nlpsol``: the constraints carry the structured Jacobian
+        (:func:`structured_jacobian`), so IPOPT's Jacobian costs a few node-Jacobian
+        evaluations instead of one forward sweep per graph colour."""
+        if self.constraint_function is None:
+            return {"x": self.w, "f": self.f, "g": self.g}
+        x = ca.MX.sym("w", self.w.sparsity())
+        return {"x": x, "f": self.objective_function(x), "g": self.constraint_function(x)}
 
     # ------------------------------------------------------------------ guesses
     def initial_guess(self, overrides: dict[str, np.ndarray] | None = None, tf: float | None = None) -> np.ndarray:
@@ -182,7 +195,8 @@ def _node_symbols(blocks: list[Var], prefix: str) -> tuple[ca.SX, dict[str, ca.S
 
 
 def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
-               parallelization: str = "thread", n_threads: int = 2) -> TranscribedNLP:
+               parallelization: str = "thread", n_threads: int = 2,
+               node_options: dict | None = None) -> TranscribedNLP:
     """Transcribe ``problem`` on ``N`` mesh intervals with Radau points of ``degree``.
 
     ``parallelization`` is CasADi's map mode for the per-node functions: ``'serial'``,
@@ -219,7 +233,8 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     if missing:
         raise ValueError(f"states without dynamics: {missing}")
     xdot = ca.vertcat(*[derivs[v.name] / ca.DM(v.scale) for v in states])
-    f_dyn = ca.Function("dynamics", [xs, xms, us, ps], [xdot])
+    nopts = dict(node_options or {})
+    f_dyn = ca.Function("dynamics", [xs, xms, us, ps], [xdot], nopts)
 
     path_mesh_ctx = problem.context({**xmvals, **uvals, **pvals}, "mesh", data=dsyms)
     cons, cost_terms, outputs = [], [], {}
@@ -230,7 +245,7 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
             outputs.update(p.outputs(path_mesh_ctx))
     g_path = ca.vertcat(*[ca.vec(c.expr) for c in cons]) if cons else ca.SX(0, 1)
     L = ca.vertcat(*[c.value for c in cost_terms]) if cost_terms else ca.SX(0, 1)
-    f_path = ca.Function("path", [xms, us, ps, dsym], [g_path, L])
+    f_path = ca.Function("path", [xms, us, ps, dsym], [g_path, L], nopts)
 
     # --- NLP symbols ---------------------------------------------------------------------
     tf = ca.MX.sym("tf")
@@ -259,11 +274,6 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
         coll.append(ca.vec(lhs - rhs))
     coll = ca.vertcat(*coll)
     g_blocks.append(("collocation", coll, np.zeros(coll.numel()), np.zeros(coll.numel())))
-    end = col.D[0] * Xm0
-    for j in range(d):
-        end = end + col.D[j + 1] * Xcr[j]
-    cont = ca.vec(Xm[:, 1:] - end)
-    g_blocks.append(("continuity", cont, np.zeros(cont.numel()), np.zeros(cont.numel())))
 
     data_mat = np.vstack([np.asarray(problem.data[n], dtype=float) for n in data_names]) if data_names \
         else np.zeros((0, N))
@@ -280,6 +290,12 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
         blk = G[o:o + n, :]
         g_blocks.append((c.name, ca.vec(blk), np.tile(lo, N), np.tile(up, N)))
         o += n
+    n_structured = sum(int(b[1].numel()) for b in g_blocks)  # collocation + path rows
+    end = col.D[0] * Xm0
+    for j in range(d):
+        end = end + col.D[j + 1] * Xcr[j]
+    cont = ca.vec(Xm[:, 1:] - end)
+    g_blocks.append(("continuity", cont, np.zeros(cont.numel()), np.zeros(cont.numel())))
 
     # boundary constraints
     scales_x = np.concatenate([v.scale for v in states])
@@ -292,6 +308,7 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
             idx = [xsl[v.name].start + v.labels.index(lab) for lab in v.periodic]
             per = Xm[idx, N] - Xm[idx, 0]
             g_blocks.append((f"periodicity.{v.name}", per, np.zeros(len(idx)), np.zeros(len(idx))))
+    n_linear = sum(int(b[1].numel()) for b in g_blocks)  # + continuity and periodicity (linear in w)
     for p in problem.pieces:
         for c in p.boundary(bctx):
             n = int(c.expr.numel())
@@ -332,6 +349,14 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     lbw += [np.tile(xl, N + 1), np.tile(xl, d * N), np.tile(ul, N)]
     ubw += [np.tile(xu, N + 1), np.tile(xu, d * N), np.tile(uu, N)]
 
+    jac = structured_jacobian(f_dyn, f_path, F, h, col, N, layout, Xm, Xc, U, P, ca.DM(data_mat),
+                              mapped, [int(c.expr.numel()) for c in cons])
+    # continuity and periodicity are linear: their Jacobian is a constant, computed once
+    lin = ca.Function("jac_linear", [w], [ca.jacobian(g[n_structured:n_linear], w)])(np.zeros(w.numel()))
+    jac = ca.vertcat(jac, ca.MX(ca.DM(lin)), ca.jacobian(g[n_linear:], w))
+    g_fn = ca.Function("constraints", [w], [g], {"custom_jacobian": ca.Function("jac_constraints", [w, ca.MX.sym(
+        "g_out", g.sparsity())], [jac]), "jac_penalty": 0})
+
     out_fn, out_names = None, []
     if outputs:
         out_names = list(outputs)
@@ -344,4 +369,6 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
                           lbw=np.concatenate(lbw), ubw=np.concatenate(ubw), lbg=lbg, ubg=ubg,
                           constraint_blocks=blocks_idx, cost_names=[c.name for c in cost_terms],
                           cost_function=ca.Function("cost_terms", [w], [contrib_vec]),
-                          outputs_function=out_fn, output_names=out_names)
+                          outputs_function=out_fn, output_names=out_names,
+                          node_functions={"dynamics": f_dyn, "path": f_path}, constraint_function=g_fn,
+                          objective_function=ca.Function("objective", [w], [f]))

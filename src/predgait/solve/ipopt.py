@@ -152,7 +152,7 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     cb = _Progress(nlp, progress, progress_every)
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
-    solver = ca.nlpsol("solver", "ipopt", {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
+    solver = ca.nlpsol("solver", "ipopt", nlp.solver_problem(), opts)
     build = time.perf_counter() - t_build
     w0c = np.clip(w0, nlp.lbw, nlp.ubw)
     t0 = time.perf_counter()
