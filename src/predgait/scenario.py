@@ -1,0 +1,420 @@
+"""TOML scenarios: one file fully determines a predictive-simulation run.
+
+A scenario file (see ``configs/*.toml``) has the top-level keys ``name``, ``description``,
+``data_root`` and ``guesses`` and the tables ``[model]``, ``[problem]`` (with
+``[problem.weights]``) and ``[solver]`` (with an optional free ``[solver.extra]`` of IPOPT
+options). :func:`load_scenario` reads it into a typed :class:`Scenario`, checking every field:
+an unknown key, a value of the wrong type or out of range raises
+:class:`~predgait.errors.ConfigError` naming the dotted field (``problem.weights.activation``,
+``guesses[1].previous``) and the file.
+
+Overrides (``predgait simulate --set key=value``) address a field by its dotted path
+(``problem.mesh_intervals=30``) or by its leaf name when that name is unique
+(``mesh_intervals=30``). The value is a TOML literal (``30``, ``1e-3``, ``true``,
+``"generic"``, ``["td"]``); a value that is not valid TOML is taken as a plain string, so
+``model.muscle_parameters=generic`` works too.
+
+Relative paths (``data_root``, ``model.muscle_parameters``, ``guesses[i].previous``) are
+relative to the scenario file's folder (the current folder for a scenario without a file).
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+import types
+import typing
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from . import paths
+from .errors import ConfigError
+from .problem.settings import ProblemSettings, Weights
+from .solve.ipopt import SolverOptions
+
+__all__ = ["Scenario", "ModelSpec", "GuessSpec", "load_scenario", "scenario_from_dict", "apply_overrides",
+           "parse_override", "TRAJECTORIES_FILE"]
+
+#: File a previous result holds its trajectories in (written by ``analysis.report.write_results``).
+TRAJECTORIES_FILE = "trajectories.nc"
+MODEL_KINDS = ("cp_child",)
+MUSCLE_PARAMETER_SETS = ("personalized", "generic")
+FRICTION_LAWS = ("reference", "smooth")
+DATA_GUESSES = ("td", "cp")
+MU_STRATEGIES = ("adaptive", "monotone")
+LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
+#: ProblemSettings fields a scenario does not expose: the child's contact-body separations are
+#: fixed by the system (spec §2.7), so a value here would have no effect.
+_PROBLEM_HIDDEN = ("min_separation_calcn", "min_separation_tibia")
+_TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver")
+_MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction")
+_NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Which model: ``kind`` (only ``"cp_child"``, the predictcpgait child), ``muscle_parameters``
+    (``"personalized"``, ``"generic"`` or an absolute path to an MTParameters .mat file) and the
+    contact ``contact_friction`` law (``"reference"``: the C++ model's; ``"smooth"``)."""
+
+    kind: str = "cp_child"
+    muscle_parameters: str = "personalized"
+    contact_friction: str = "reference"
+
+
+@dataclass(frozen=True)
+class GuessSpec:
+    """One initial guess: ``kind`` ``"td"`` (TD tracking result), ``"cp"`` (the child's mean IK) or
+    ``"previous"`` (the trajectories of an earlier result folder ``path``)."""
+
+    kind: str
+    path: Path | None = None
+
+    @property
+    def label(self) -> str:
+        return self.kind if self.path is None else f"previous:{self.path.name}"
+
+    def to_toml_value(self):
+        return self.kind if self.path is None else {"previous": str(self.path)}
+
+
+@dataclass
+class Scenario:
+    """A validated scenario. ``file`` is where it was read from (None if built from a dict) and
+    ``overrides`` the ``--set`` texts applied on top of it."""
+
+    name: str
+    description: str
+    data_root: Path
+    model: ModelSpec
+    problem: ProblemSettings
+    guesses: tuple[GuessSpec, ...]
+    solver: SolverOptions
+    file: Path | None = None
+    overrides: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict:
+        """The effective scenario as JSON-able data (every value, defaults included)."""
+        prob = asdict(self.problem)
+        for k in _PROBLEM_HIDDEN:
+            prob.pop(k, None)
+        prob["final_time"] = list(prob["final_time"])
+        solver = asdict(self.solver)
+        if solver["max_wall_time_s"] is None:
+            solver.pop("max_wall_time_s")
+        return {"name": self.name, "description": self.description, "data_root": str(self.data_root),
+                "model": asdict(self.model), "problem": prob,
+                "guesses": [g.to_toml_value() for g in self.guesses], "solver": solver}
+
+    def to_toml(self) -> str:
+        """TOML text of :meth:`to_dict`; :func:`load_scenario` of it gives this scenario back."""
+        d = self.to_dict()
+        head = [f"{k} = {_toml_value(d[k])}" for k in ("name", "description", "data_root", "guesses")]
+        if self.file is not None:
+            head.insert(0, f"# effective scenario of {self.file}" +
+                        (f" with --set {' '.join(self.overrides)}" if self.overrides else ""))
+        out = head + [""]
+        prob = dict(d["problem"])
+        weights = prob.pop("weights")
+        solver = dict(d["solver"])
+        extra = solver.pop("extra")
+        for title, table in (("model", d["model"]), ("problem", prob), ("problem.weights", weights),
+                             ("solver", solver), ("solver.extra", extra)):
+            if title == "solver.extra" and not table:
+                continue
+            out.append(f"[{title}]")
+            out += [f"{k} = {_toml_value(v)}" for k, v in table.items()] + [""]
+        return "\n".join(out)
+
+
+# --------------------------------------------------------------------------- TOML writing
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+# --------------------------------------------------------------------------- typed checks
+def _hints(cls) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _check_value(value, hint, where: str, file):
+    """``value`` converted to ``hint`` (int, float, bool, str, tuple[float, ...], float | None,
+    dict), or ConfigError naming ``where``."""
+    def bad(expected):
+        raise ConfigError(where, f"expected {expected}, got {type(value).__name__} {value!r}", file)
+
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        return _check_value(value, args[0], where, file)
+    if hint is bool:
+        if not isinstance(value, bool):
+            bad("true or false")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            bad("an integer")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            bad("a number")
+        if not math.isfinite(value):
+            raise ConfigError(where, f"must be finite, got {value}", file)
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            bad("a string")
+        return value
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, list) or len(value) != len(args):
+            bad(f"an array of {len(args)} numbers")
+        return tuple(_check_value(v, a, f"{where}[{i}]", file) for i, (v, a) in enumerate(zip(value, args)))
+    if hint is dict or origin is dict:
+        if not isinstance(value, dict):
+            bad("a table")
+        for k, v in value.items():
+            if not isinstance(v, (str, int, float)) or isinstance(v, bool):
+                raise ConfigError(f"{where}.{k}", f"expected a string or a number, got {v!r}", file)
+        return dict(value)
+    raise TypeError(f"no scenario check for type {hint!r} ({where})")
+
+
+def _check_keys(table, allowed, where: str, file) -> dict:
+    if not isinstance(table, dict):
+        raise ConfigError(where, f"expected a table, got {type(table).__name__} {table!r}", file)
+    for k in table:
+        if k not in allowed:
+            raise ConfigError(f"{where}.{k}" if where else k,
+                              f"unknown key (allowed: {', '.join(allowed)})", file)
+    return table
+
+
+def _typed_table(table, cls, where: str, file, skip=(), nested=None) -> dict:
+    """kwargs for dataclass ``cls`` from a TOML table, every value type-checked."""
+    hints = _hints(cls)
+    nested = nested or {}
+    allowed = [f.name for f in fields(cls) if f.name not in skip]
+    _check_keys(table, allowed, where, file)
+    out = {}
+    for k, v in table.items():
+        if k in nested:
+            out[k] = nested[k](v, f"{where}.{k}")
+        else:
+            out[k] = _check_value(v, hints[k], f"{where}.{k}", file)
+    return out
+
+
+def _relocated(err: ConfigError, section: str, file) -> ConfigError:
+    """A dataclass's own ConfigError with its field under ``section`` and the file attached."""
+    f = err.field
+    if not f.startswith(section + "."):
+        f = f"{section}.{f}"
+    msg = str(err).split(f"field '{err.field}': ", 1)[-1]
+    return ConfigError(f, msg, file)
+
+
+def _path(value, where: str, base: Path, file) -> Path:
+    if not isinstance(value, str) or not value:
+        raise ConfigError(where, f"expected a path (string), got {value!r}", file)
+    p = Path(value).expanduser()
+    return (p if p.is_absolute() else base / p).resolve()
+
+
+def _choice(value, choices, where, file) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(where, f"expected a string, got {type(value).__name__} {value!r}", file)
+    if value not in choices:
+        raise ConfigError(where, f"must be one of {', '.join(map(repr, choices))}, got {value!r}", file)
+    return value
+
+
+# --------------------------------------------------------------------------- sections
+def _model(table, base: Path, file) -> ModelSpec:
+    _check_keys(table, _MODEL_KEYS, "model", file)
+    kind = _choice(table.get("kind", "cp_child"), MODEL_KINDS, "model.kind", file)
+    mp = table.get("muscle_parameters", "personalized")
+    if not isinstance(mp, str) or not mp:
+        raise ConfigError("model.muscle_parameters", f"expected 'personalized', 'generic' or a path, got {mp!r}", file)
+    if mp not in MUSCLE_PARAMETER_SETS:
+        p = _path(mp, "model.muscle_parameters", base, file)
+        if p.suffix != ".mat" or not p.is_file():
+            raise ConfigError("model.muscle_parameters",
+                              f"not 'personalized' or 'generic', and {p} is not an existing .mat file", file)
+        mp = str(p)
+    fr = _choice(table.get("contact_friction", "reference"), FRICTION_LAWS, "model.contact_friction", file)
+    return ModelSpec(kind, mp, fr)
+
+
+def _problem(table, file) -> ProblemSettings:
+    def weights(t, where):
+        try:
+            return Weights(**_typed_table(t, Weights, where, file))
+        except ConfigError as e:
+            raise _relocated(e, "problem", file) from None
+
+    kw = _typed_table(table, ProblemSettings, "problem", file, skip=_PROBLEM_HIDDEN, nested={"weights": weights})
+    syn = kw.get("synergies", 0)
+    if not 0 <= syn <= 43:
+        raise ConfigError("problem.synergies", f"synergies per leg must be 0 (off) .. 43 (muscles per leg), got {syn}",
+                          file)
+    try:
+        return ProblemSettings(**kw)
+    except ConfigError as e:
+        raise _relocated(e, "problem", file) from None
+
+
+def _solver(table, file) -> SolverOptions:
+    kw = _typed_table(table, SolverOptions, "solver", file)
+    checks = {"mu_strategy": MU_STRATEGIES, "linear_solver": LINEAR_SOLVERS}
+    for k, choices in checks.items():
+        if k in kw:
+            _choice(kw[k], choices, f"solver.{k}", file)
+    if kw.get("max_iter", 0) < 0:
+        raise ConfigError("solver.max_iter", f"must be >= 0, got {kw['max_iter']}", file)
+    if not 0 <= kw.get("print_level", 0) <= 12:
+        raise ConfigError("solver.print_level", f"must be 0..12, got {kw['print_level']}", file)
+    if kw.get("n_threads", 1) < 1:
+        raise ConfigError("solver.n_threads", f"must be >= 1, got {kw['n_threads']}", file)
+    if "max_wall_time_s" in kw and not kw["max_wall_time_s"] > 0:
+        raise ConfigError("solver.max_wall_time_s", f"must be > 0 s, got {kw['max_wall_time_s']}", file)
+    if not kw.get("tol", 1.0) > 0:
+        raise ConfigError("solver.tol", f"must be > 0, got {kw['tol']}", file)
+    try:
+        return SolverOptions(**kw)
+    except ConfigError as e:
+        raise _relocated(e, "solver", file) from None
+
+
+def _guesses(value, base: Path, file) -> tuple[GuessSpec, ...]:
+    if not isinstance(value, list) or not value:
+        raise ConfigError("guesses", f"expected a non-empty array of guesses, got {value!r}", file)
+    out = []
+    for i, g in enumerate(value):
+        where = f"guesses[{i}]"
+        if isinstance(g, dict):
+            _check_keys(g, ("previous",), where, file)
+            if "previous" not in g:
+                raise ConfigError(where, "a table guess needs 'previous = \"result folder\"'", file)
+            p = _path(g["previous"], f"{where}.previous", base, file)
+            if not (p / TRAJECTORIES_FILE).is_file():
+                raise ConfigError(f"{where}.previous", f"{p} holds no {TRAJECTORIES_FILE} (not a result folder)",
+                                  file)
+            spec = GuessSpec("previous", p)
+        elif isinstance(g, str):
+            spec = GuessSpec(_choice(g, DATA_GUESSES, where, file))
+        else:
+            raise ConfigError(where, f"expected 'td', 'cp' or {{previous = \"folder\"}}, got {g!r}", file)
+        if spec in out:
+            raise ConfigError(where, f"guess {spec.label!r} is listed twice", file)
+        out.append(spec)
+    return tuple(out)
+
+
+def scenario_from_dict(raw: dict, file: str | Path | None = None, base_dir: str | Path | None = None,
+                       overrides: tuple[str, ...] = ()) -> Scenario:
+    """Validate a parsed scenario table; relative paths resolve against ``base_dir`` (default: the
+    folder of ``file``, else the current folder)."""
+    file = None if file is None else Path(file).resolve()
+    base = Path(base_dir).resolve() if base_dir is not None else (file.parent if file else Path.cwd())
+    _check_keys(raw, _TOP_KEYS, "", file)
+    for k in ("name", "guesses"):
+        if k not in raw:
+            raise ConfigError(k, "missing (required)", file)
+    name = raw["name"]
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise ConfigError("name", f"expected a non-empty string of letters, digits, '_', '.', '-', got {name!r}", file)
+    desc = raw.get("description", "")
+    if not isinstance(desc, str):
+        raise ConfigError("description", f"expected a string, got {desc!r}", file)
+    if "data_root" in raw:
+        root = _path(raw["data_root"], "data_root", base, file)
+        if not root.is_dir():
+            raise ConfigError("data_root", f"{root} is not a folder", file)
+    else:
+        root = paths.data_root()
+    return Scenario(name=name, description=desc, data_root=root, model=_model(raw.get("model", {}), base, file),
+                    problem=_problem(raw.get("problem", {}), file), guesses=_guesses(raw["guesses"], base, file),
+                    solver=_solver(raw.get("solver", {}), file), file=file, overrides=tuple(overrides))
+
+
+# --------------------------------------------------------------------------- overrides
+def _known_paths() -> list[str]:
+    """Dotted paths of every settable field."""
+    out = ["name", "description", "data_root", "guesses"] + [f"model.{k}" for k in _MODEL_KEYS]
+    out += [f"problem.{f.name}" for f in fields(ProblemSettings) if f.name not in _PROBLEM_HIDDEN + ("weights",)]
+    out += [f"problem.weights.{f.name}" for f in fields(Weights)]
+    out += [f"solver.{f.name}" for f in fields(SolverOptions)]
+    return out
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"key=value"`` → (key, value); value parsed as a TOML literal, else kept as a string."""
+    if "=" not in text:
+        raise ConfigError(text, "an override must read key=value (e.g. problem.mesh_intervals=30)")
+    key, value = (s.strip() for s in text.split("=", 1))
+    if not key:
+        raise ConfigError(text, "empty key in override")
+    try:
+        val = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        val = value
+    return key, val
+
+
+def _resolve_key(key: str, file) -> list[str]:
+    known = _known_paths()
+    if key in known or key.startswith("solver.extra."):
+        return key.split(".")
+    hits = [p for p in known if p.rsplit(".", 1)[-1] == key]
+    if len(hits) == 1:
+        return hits[0].split(".")
+    if hits:
+        raise ConfigError(key, f"ambiguous override, use one of {', '.join(hits)}", file)
+    raise ConfigError(key, "unknown field to override (use a dotted path such as problem.mesh_intervals)", file)
+
+
+def apply_overrides(raw: dict, overrides, file=None) -> dict:
+    """A copy of ``raw`` with each ``key=value`` of ``overrides`` set (tables created as needed)."""
+    import copy
+
+    out = copy.deepcopy(raw)
+    for text in overrides:
+        key, val = parse_override(text)
+        parts = _resolve_key(key, file)
+        node = out
+        for i, p in enumerate(parts[:-1]):
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise ConfigError(".".join(parts[:i + 1]), f"is not a table, cannot set {key}", file)
+            node = nxt
+        node[parts[-1]] = val
+    return out
+
+
+def load_scenario(path: str | Path, overrides=()) -> Scenario:
+    """Read, override and validate the scenario file at ``path``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("(file)", "scenario file not found", path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError("(syntax)", f"not valid TOML: {e}", path) from None
+    except UnicodeDecodeError as e:
+        raise ConfigError("(file)", f"not UTF-8 text: {e}", path) from None
+    overrides = tuple(overrides)
+    return scenario_from_dict(apply_overrides(raw, overrides, path), file=path, overrides=overrides)
