@@ -1,0 +1,93 @@
+"""Benchmark: predictive full-cycle solves of the CP child (issue #3).
+
+For each case (MT parameter set) and initial guess it records the NLP size, iterations,
+wall time, peak memory (RSS) and IPOPT's split between function evaluations and the rest
+(linear algebra + IPOPT internals), and writes one JSON per run into benchmarks/results/.
+
+Usage (each run in its own process so peak memory is per run)::
+
+    python benchmarks/cp_child.py --cases personalized generic --guesses td cp \
+        --mesh 150 --hessian limited-memory --parallelization thread
+
+``--max-iter`` / ``--max-wall`` cap a run; a capped run is recorded with its status.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def run_one(case: str, guess: str, mesh: int, hessian: str, parallelization: str, max_iter: int,
+            max_wall: float | None) -> dict:
+    from predgait.data.subject import SubjectFiles
+    from predgait.problem.cp_child import cp_child_problem, data_guess
+    from predgait.problem.nlp import transcribe
+    from predgait.problem.settings import ProblemSettings
+    from predgait.solve.ipopt import SolverOptions, print_progress, solve_nlp
+
+    files = SubjectFiles.locate()
+    t0 = time.perf_counter()
+    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=mesh), mt_variant=case)
+    nlp = transcribe(gp.ocp, mesh, parallelization=parallelization)
+    t_build = time.perf_counter() - t0
+    w0 = nlp.initial_guess(data_guess(files, gp.system, guess, mesh))
+    opts = SolverOptions(max_iter=max_iter, hessian_approximation=hessian, parallelization=parallelization,
+                         max_wall_time_s=max_wall)
+    res = solve_nlp(nlp, w0, opts, progress=print_progress, progress_every=100)
+    out = nlp.unpack(res.w)
+    return {
+        "case": case, "guess": guess, "mesh_intervals": mesh, "hessian_approximation": hessian,
+        "parallelization": parallelization, "n_variables": nlp.n_variables, "n_constraints": nlp.n_constraints,
+        "status": res.status, "success": res.success, "iterations": res.iterations, "objective": res.objective,
+        "wall_time_s": res.wall_time_s, "build_time_s": t_build + res.build_time_s,
+        "function_evaluations_s": res.timing.get("function_evaluations_s"),
+        "ipopt_and_linear_algebra_s": res.timing.get("ipopt_and_linear_algebra_s"),
+        "timing": res.timing, "final_time_s": out["tf"],
+        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "cost_terms": nlp.cost_contributions(res.w),
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cases", nargs="+", default=["personalized", "generic"])
+    ap.add_argument("--guesses", nargs="+", default=["td", "cp"])
+    ap.add_argument("--mesh", type=int, default=150)
+    ap.add_argument("--hessian", default="limited-memory", choices=["limited-memory", "exact"])
+    ap.add_argument("--parallelization", default="thread", choices=["serial", "thread"])
+    ap.add_argument("--max-iter", type=int, default=20000)
+    ap.add_argument("--max-wall", type=float, default=None, help="seconds")
+    ap.add_argument("--one", nargs=2, metavar=("CASE", "GUESS"), help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    if a.one:
+        rec = run_one(a.one[0], a.one[1], a.mesh, a.hessian, a.parallelization, a.max_iter, a.max_wall)
+        name = f"cp_child_{rec['case']}_{rec['guess']}_N{a.mesh}_{a.hessian}_{a.parallelization}.json"
+        tmp = RESULTS / (name + ".tmp")
+        tmp.write_text(json.dumps(rec, indent=2))
+        os.replace(tmp, RESULTS / name)
+        print(json.dumps({k: rec[k] for k in ("case", "guess", "status", "iterations", "wall_time_s")}))
+        return 0 if rec["success"] else 1
+    rc = 0
+    for case in a.cases:
+        for guess in a.guesses:
+            cmd = [sys.executable, __file__, "--one", case, guess, "--mesh", str(a.mesh), "--hessian", a.hessian,
+                   "--parallelization", a.parallelization, "--max-iter", str(a.max_iter)]
+            if a.max_wall:
+                cmd += ["--max-wall", str(a.max_wall)]
+            rc |= subprocess.call(cmd)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
