@@ -21,12 +21,16 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 import types
 import typing
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 from . import paths
 from .errors import ConfigError

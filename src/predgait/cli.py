@@ -1,0 +1,156 @@
+"""The ``predgait`` command line.
+
+Subcommands:
+
+* ``predgait check-model MODEL.osim [--against-opensim] [--samples N] [--json REPORT.json]``
+  prints what predgait reads from the model (coordinates independent/dependent/locked, bodies,
+  muscles, contacts, unsupported elements). ``--against-opensim`` also compares predgait's
+  inverse dynamics with OpenSim's over random states (``id_max_abs_error``, N·m or N);
+  ``--samples N`` fits muscle-tendon length / moment-arm polynomials to N OpenSim path samples
+  and reports the worst muscle's held-out RMSE (``lmt_rmse_max_m``, ``moment_arm_rmse_max_m``, m).
+  Both need OpenSim (reached through the bridge subprocess).
+* ``predgait simulate CONFIG.toml --out DIR [--set key=value ...]`` runs a scenario
+  (:mod:`predgait.scenario`), printing IPOPT progress on stderr.
+
+Exit codes: 0 success; 2 a user-facing error (:class:`~predgait.errors.PredgaitError`: bad
+config, missing data, unreadable model, OpenSim unavailable), printed on stderr without a
+traceback; 3 the solver did not converge (the partial result is still written); 130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from .errors import PredgaitError, SolverError
+
+__all__ = ["main", "check_model"]
+
+EXIT_OK, EXIT_ERROR, EXIT_SOLVER, EXIT_INTERRUPT = 0, 2, 3, 130
+ID_STATES = 60  # random states of the inverse-dynamics comparison (>= 50)
+
+
+def check_model(model_path, against_opensim: bool = False, samples: int | None = None, seed: int = 0,
+                n_states: int = ID_STATES, log=None) -> dict:
+    """Report on ``model_path``: the :func:`~predgait.osim.summary.summarize` dict plus
+    ``id_max_abs_error`` (N·m or N; None unless ``against_opensim``) and ``lmt_rmse_max_m``,
+    ``moment_arm_rmse_max_m`` (m; None unless ``samples``). ``log`` receives progress text."""
+    from .osim.reader import read_osim
+    from .osim.summary import summarize
+
+    model = read_osim(model_path)
+    rep = summarize(model)
+    rep.update({"id_max_abs_error": None, "lmt_rmse_max_m": None, "moment_arm_rmse_max_m": None})
+    if against_opensim or samples:
+        from . import bridge
+        from .errors import BridgeError
+
+        if not bridge.available():
+            raise BridgeError("OpenSim is not importable by the bridge python: install opensim (pip install "
+                              "'predgait[opensim]') or set the bridge interpreter; needed for --against-opensim "
+                              "and --samples")
+    if against_opensim:
+        from .physics.verification import inverse_dynamics_error
+
+        t = time.perf_counter()
+        rep.update(inverse_dynamics_error(model_path, n_states=n_states, seed=seed))
+        rep["id_time_s"] = time.perf_counter() - t
+        if log:
+            log(f"inverse dynamics vs OpenSim over {n_states} random states: max |dtau| = "
+                f"{rep['id_max_abs_error']:.3g} (N·m or N) at coordinate {rep['id_worst_coordinate']}, "
+                f"largest |tau| {rep['id_tau_max_abs']:.4g}")
+    if samples:
+        from .physics.geometry_sampling import check_model_geometry
+
+        geo = check_model_geometry(model_path, samples=samples, seed=seed)
+        rep["geometry"] = geo
+        rep["lmt_rmse_max_m"] = geo["lmt_rmse_max_m"]
+        rep["moment_arm_rmse_max_m"] = geo["moment_arm_rmse_max_m"]
+        if log:
+            log(f"polynomial fit on {samples} OpenSim samples ({geo['held_out']} held out): worst lMT RMSE "
+                f"{geo['lmt_rmse_max_m'] * 1e3:.3f} mm ({geo['worst_lmt_muscle']}), worst moment-arm RMSE "
+                f"{geo['moment_arm_rmse_max_m'] * 1e3:.3f} mm ({geo['worst_moment_arm_muscle']}); "
+                f"all within tolerance: {geo['all_met']}")
+    return rep
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _cmd_check_model(args) -> int:
+    from .osim.summary import format_summary
+
+    if args.samples is not None and args.samples < 8:
+        raise SystemExit("predgait check-model: --samples must be >= 8")
+    rep = check_model(args.model, args.against_opensim, args.samples, seed=args.seed,
+                      log=lambda s: print(s, flush=True))
+    print(format_summary(rep))
+    if args.json:
+        _write_json(Path(args.json), rep)
+        print(f"report written to {args.json}")
+    return EXIT_OK
+
+
+def _cmd_simulate(args) -> int:
+    from .scenario import load_scenario
+    from .study.simulate import run_scenario
+
+    sc = load_scenario(args.config, args.set or ())
+    summary = run_scenario(sc, args.out, progress=not args.quiet)
+    sel = next((g for g in summary.get("guesses", []) if g.get("selected")), None) if isinstance(summary, dict) else None
+    msg = f"converged; result written to {args.out}"
+    if sel:
+        msg = f"converged from guess '{sel['guess']}' (objective {sel['objective']:.6g}); result written to {args.out}"
+    print(msg)
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="predgait", description="Predictive gait simulation with personalized "
+                                                              "OpenSim models (CasADi + IPOPT).")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    c = sub.add_parser("check-model", help="summarize an .osim model; optionally verify it against OpenSim",
+                       description="Summarize what predgait reads from an .osim file.")
+    c.add_argument("model", metavar="MODEL.osim")
+    c.add_argument("--against-opensim", action="store_true",
+                   help=f"compare inverse dynamics with OpenSim over {ID_STATES} random states")
+    c.add_argument("--samples", type=int, metavar="N",
+                   help="fit path polynomials to N OpenSim samples and report held-out RMSE (m)")
+    c.add_argument("--seed", type=int, default=0, help="random seed of states and samples (default 0)")
+    c.add_argument("--json", metavar="REPORT.json", help="also write the report as JSON")
+    c.set_defaults(func=_cmd_check_model)
+    s = sub.add_parser("simulate", help="run a TOML scenario", description="Solve a predictive-simulation scenario.")
+    s.add_argument("config", metavar="CONFIG.toml")
+    s.add_argument("--out", required=True, metavar="DIR", help="result folder")
+    s.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario field (dotted path or unique leaf name; TOML value); repeatable")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.set_defaults(func=_cmd_simulate)
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of ``predgait``; returns the exit code (see module doc)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SolverError as e:
+        print(f"predgait {args.command}: {e}", file=sys.stderr)
+        return EXIT_SOLVER
+    except PredgaitError as e:
+        print(f"predgait {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print(f"predgait {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPT
+
+
+if __name__ == "__main__":
+    sys.exit(main())
