@@ -1,1 +1,14 @@
-"""predgait.analysis"""
+"""predgait.analysis: post-processing of a solved gait cycle (spec §1.16, §5.3).
+
+Modules:
+    metrics     pure metric functions on time-major arrays (COT, stride, step width, speed,
+                heel-strike cycle reconstruction, knee RMSE, stance knee flexion)
+    trajectory  :class:`GaitTrajectory` (named, unit-tagged unpack + outputs), xarray / NetCDF
+    export      OpenSim kinematics .mot, GRF .mot + ExternalLoads .xml (centre of pressure)
+    figures     Fig-2-style PNG panels against the measured mean ± 2 SD
+    report      :func:`write_results` — the results folder and ``summary.json``
+    compare     :func:`compare_summaries` — markdown table over scenarios
+"""
+from .compare import compare_summaries  # noqa: F401
+from .report import gait_metrics, write_results  # noqa: F401
+from .trajectory import GaitTrajectory, read_netcdf  # noqa: F401
