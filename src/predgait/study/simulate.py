@@ -31,62 +31,66 @@ __all__ = ["run_scenario", "build_guess", "previous_guess", "guess_outcome"]
 PROGRESS_EVERY = 10  # IPOPT iterations between progress lines
 
 
-def _resample(arr: np.ndarray, n: int) -> np.ndarray:
-    """Rows of ``arr`` (labels × m samples, uniform in normalized time) linearly resampled to n."""
+def _resample(arr: np.ndarray, n_from: int, n_to: int, with_end: bool) -> np.ndarray:
+    """Time-major ``arr`` (samples × labels) on mesh points k/n_from (k = 0 … n_from, or … n_from−1
+    without the end point), linearly resampled in normalized time to labels × (n_to[+1])."""
     arr = np.asarray(arr, dtype=float)
-    if arr.shape[1] == n:
-        return arr
-    x0 = np.linspace(0.0, 1.0, arr.shape[1])
-    x1 = np.linspace(0.0, 1.0, n)
-    return np.vstack([np.interp(x1, x0, row) for row in arr])
+    m = n_from + 1 if with_end else n_from
+    if arr.shape[0] != m:
+        raise ValueError(f"expected {m} samples, got {arr.shape[0]}")
+    x0 = np.arange(m) / n_from
+    x1 = np.arange(n_to + 1 if with_end else n_to) / n_to
+    return np.vstack([np.interp(x1, x0, arr[:, j]) for j in range(arr.shape[1])])
 
 
-def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], float | None]:
-    """Guess from an earlier result's ``trajectories.nc``: every NLP block the file holds (a
-    variable named as the block, one label dimension matching the block's labels and one time
-    dimension), resampled in normalized time to the mesh (states N+1, controls N samples), and
-    the final time ``tf`` (s) when the file records it.
+def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], float]:
+    """Guess from an earlier result's ``trajectories.nc`` (spec §1.11 IG = 3, but every variable,
+    not only the kinematics): each NLP state and control block the file holds, resampled in
+    normalized time t/tf to this mesh, static parameters (synergy weights) when their sizes match,
+    and the final time tf (s).
 
-    Blocks the file lacks keep their default guesses; labels the block has but the file lacks
-    raise DataError (the result is of another model).
+    Blocks the file lacks keep their default guesses; a block whose labels the file does not all
+    hold raises DataError (the result is of another model).
     """
-    import xarray as xr
+    import json
+
+    from ..analysis.trajectory import read_netcdf
 
     path = Path(folder) / TRAJECTORIES_FILE
     if not path.is_file():
         raise DataError(path, "previous result has no trajectories file")
+    try:
+        traj = read_netcdf(path)
+    except (OSError, ValueError, KeyError) as e:
+        raise DataError(path, f"cannot read the previous result: {e}") from None
     N = nlp.layout.N
+    params = json.loads(traj.attrs.get("parameters", "{}")) if isinstance(traj.attrs.get("parameters"), str) else {}
     out: dict[str, np.ndarray] = {}
-    with xr.open_dataset(path) as ds:
-        for name, var in nlp.layout.blocks.items():
-            if name not in ds.data_vars:
-                continue
-            da = ds[name]
-            label_dims = [d for d in da.dims if d in da.coords and da.coords[d].dtype.kind in "OUS"]
-            if var.kind == PARAMETER:
-                vals = np.asarray(da.values, dtype=float).reshape(-1)
-                if vals.size != var.size:
-                    raise DataError(path, f"holds {vals.size} values, the problem {var.size}", field=name)
+    for name, var in nlp.layout.blocks.items():
+        if var.kind == PARAMETER:
+            vals = np.asarray(params.get(name, []), dtype=float).reshape(-1)
+            if vals.size == var.size:
                 out[name] = vals
-                continue
-            if len(label_dims) != 1 or da.ndim != 2:
-                raise DataError(path, f"expected dims (labels, time), got {da.dims}", field=name)
-            ld = label_dims[0]
-            labels = [str(x) for x in da.coords[ld].values]
-            missing = [lab for lab in var.labels if lab not in labels]
-            if missing:
-                raise DataError(path, f"lacks labels {missing[:5]} of the problem", field=name)
-            da = da.transpose(ld, ...)
-            arr = np.asarray(da.values, dtype=float)[[labels.index(lab) for lab in var.labels]]
-            out[name] = _resample(arr, N + 1 if var.kind == STATE else N)
-        tf = None
-        if "tf" in ds.data_vars:
-            tf = float(np.asarray(ds["tf"].values).reshape(-1)[0])
-        elif "tf" in ds.attrs:
-            tf = float(ds.attrs["tf"])
-    if not out:
+            continue
+        if name not in traj.quantities:
+            continue
+        qn = traj.quantities[name]
+        labels = traj.labels.get(qn.dim, ())
+        missing = [lab for lab in var.labels if lab not in labels]
+        if missing:
+            raise DataError(path, f"lacks labels {missing[:5]} of the problem", field=name)
+        cols = [labels.index(lab) for lab in var.labels]
+        vals = np.asarray(qn.values, dtype=float).reshape(traj.n, -1)[:, cols]
+        if var.kind == STATE and qn.end is not None:
+            vals = np.vstack([vals, np.asarray(qn.end, dtype=float).reshape(-1)[cols]])
+            out[name] = _resample(vals, traj.n, N, with_end=True)
+        else:
+            out[name] = _resample(vals, traj.n, N, with_end=False)
+            if var.kind == STATE:
+                out[name] = np.hstack([out[name], out[name][:, -1:]])
+    if not any(n in out for n, v in nlp.layout.blocks.items() if v.kind != PARAMETER):
         raise DataError(path, f"holds none of the problem's variables {list(nlp.layout.blocks)}")
-    return out, tf
+    return out, float(traj.tf)
 
 
 def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict, float | None]:
@@ -141,10 +145,9 @@ def run_scenario(scenario: Scenario, out_dir, progress: bool | Callable[[dict], 
     ``guesses`` entry lists every guess's outcome). Raises DataError for missing data files
     (before any work), SolverError(status) after writing when no guess converged.
     """
-    from ..analysis.report import write_results
-
     out_dir = Path(out_dir)
     files = SubjectFiles.locate(scenario.data_root).check()
+    from ..analysis.report import write_results   # after the data check: it pulls in matplotlib
     if scenario.model.kind != "cp_child":
         raise ConfigError("model.kind", f"unsupported model kind {scenario.model.kind!r}", scenario.file)
     t0 = time.perf_counter()
@@ -172,9 +175,9 @@ def run_scenario(scenario: Scenario, out_dir, progress: bool | Callable[[dict], 
     best_label, best = results[ib]
     for i, o in enumerate(outcomes):
         o["selected"] = i == ib
-    extra = {"scenario": scenario.to_dict(), "scenario_file": None if scenario.file is None else str(scenario.file),
+    extra = {**scenario.to_dict(), "file": None if scenario.file is None else str(scenario.file),
              "overrides": list(scenario.overrides), "selected_guess": best_label, "converged": bool(best.success),
-             "build_time_s": build_s, "n_variables": nlp.n_variables, "n_constraints": nlp.n_constraints}
+             "build_time_s": build_s}
     summary = write_results(out_dir, gp, nlp, best, guesses=outcomes, files=files, extra=extra)
     _write_text_atomic(out_dir / "scenario.toml", scenario.to_toml())
     if not best.success:

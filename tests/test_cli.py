@@ -1,0 +1,126 @@
+"""The predgait command line: check-model and simulate (exit codes, messages, files)."""
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from predgait import bridge
+from predgait.cli import EXIT_ERROR, EXIT_SOLVER, main
+from predgait.osim.reader import read_osim
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+REPORT_KEYS = {"n_coordinates", "n_muscles", "id_max_abs_error", "lmt_rmse_max_m", "moment_arm_rmse_max_m"}
+HAVE_REPORT = importlib.util.find_spec("predgait.analysis.report") is not None
+
+
+def _run(*args):
+    """The installed entry point in a fresh interpreter (what a user sees)."""
+    return subprocess.run([sys.executable, "-m", "predgait.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.mark.parametrize("which, n_muscles", [("gait2d_model_path", 18), ("cp_model_path", 88)])
+def test_check_model_summary_without_opensim(request, which, n_muscles, tmp_path, capsys):
+    path = request.getfixturevalue(which)
+    rep = tmp_path / "sub" / "report.json"
+    assert main(["check-model", str(path), "--json", str(rep)]) == 0
+    out = capsys.readouterr().out
+    model = read_osim(path)
+    assert f"coordinates: {len(model.coordinates)} ({len(model.independent_coordinates())} independent" in out
+    assert f"muscles: {n_muscles}" in out and "contact geometry" in out and "unsupported" in out
+    data = json.loads(rep.read_text())
+    assert REPORT_KEYS <= set(data)
+    assert data["n_coordinates"] == len(model.coordinates) and data["n_muscles"] == n_muscles
+    assert data["id_max_abs_error"] is None and data["lmt_rmse_max_m"] is None   # not measured
+
+
+def test_check_model_child_lists_dependent_and_locked(cp_model_path, capsys):
+    assert main(["check-model", str(cp_model_path)]) == 0
+    out = capsys.readouterr().out
+    dep = out.split("   dependent:")[1].split("   locked:")[0]
+    assert "tib_pat_r_r3" in dep          # patella couplers are dependent coordinates
+
+
+def test_check_model_malformed_file(tmp_path):
+    bad = tmp_path / "broken model.osim"
+    bad.write_text('<OpenSimDocument Version="30000"><Model name="m"><BodySet>')
+    r = _run("check-model", bad)
+    assert r.returncode == EXIT_ERROR
+    assert str(bad) in r.stderr and "Traceback" not in r.stderr
+    r = _run("check-model", tmp_path / "absent.osim")
+    assert r.returncode == EXIT_ERROR and "file not found" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.opensim
+@pytest.mark.skipif(not bridge.available(), reason="opensim not importable by the bridge")
+def test_check_model_against_opensim(gait2d_model_path, tmp_path):
+    rep = tmp_path / "report.json"
+    r = _run("check-model", gait2d_model_path, "--against-opensim", "--samples", 300, "--json", rep)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(rep.read_text())
+    assert REPORT_KEYS <= set(data)
+    assert data["n_coordinates"] == 10 and data["n_muscles"] == 18
+    assert data["id_n_states"] >= 50 and data["id_tau_max_abs"] > 10.0
+    assert 0.0 <= data["id_max_abs_error"] <= 1e-6
+    assert 0.0 < data["lmt_rmse_max_m"] < 0.05 and 0.0 < data["moment_arm_rmse_max_m"] < 0.05   # metres, not mm
+    assert data["geometry"]["samples"] == 300
+    assert "inverse dynamics vs OpenSim" in r.stdout and "polynomial fit" in r.stdout
+
+
+def test_simulate_config_errors_exit_2(tmp_path, capsys):
+    assert main(["simulate", str(CONFIG), "--out", str(tmp_path / "o"), "--set", "problem.mesh_interval=3"]) == EXIT_ERROR
+    err = capsys.readouterr().err
+    assert "problem.mesh_interval" in err and "unknown field" in err
+    assert main(["simulate", str(CONFIG), "--out", str(tmp_path / "o"), "--set", "speed=-1"]) == EXIT_ERROR
+    err = capsys.readouterr().err
+    assert "problem.speed" in err and str(CONFIG) in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_simulate_missing_data_exit_2(tmp_path, capsys):
+    empty = tmp_path / "data"
+    empty.mkdir()
+    assert main(["simulate", str(CONFIG), "--out", str(tmp_path / "o"), "--set", f'data_root="{empty}"']) == EXIT_ERROR
+    err = capsys.readouterr().err
+    assert "no predictcpgait data" in err and str(empty) in err
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """predgait simulate on the shipped config, 10 intervals, 3 IPOPT iterations (cannot converge)."""
+    out = tmp_path_factory.mktemp("smoke") / "run"
+    r = _run("simulate", CONFIG, "--out", out, "--set", "mesh_intervals=10", "--set", "solver.max_iter=3")
+    return out, r
+
+
+@pytest.mark.skipif(not HAVE_REPORT, reason="predgait.analysis.report (write_results) not there yet")
+def test_simulate_smoke_not_converged(smoke):
+    out, r = smoke
+    assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
+    assert "Maximum_Iterations_Exceeded" in r.stderr and "Traceback" not in r.stderr
+    assert "iter" in r.stderr and "objective" in r.stderr and "infeasibility" in r.stderr and "elapsed" in r.stderr
+    assert (out / "trajectories.nc").is_file() and (out / "summary.json").is_file()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "Maximum_Iterations_Exceeded" and summary["success"] is False
+    assert summary["scenario"]["name"] == "cp_child_personalized" and summary["scenario"]["converged"] is False
+    assert summary["scenario"]["problem"]["mesh_intervals"] == 10
+    guesses = summary["guesses"]
+    assert [g["guess"] for g in guesses] == ["td", "cp"]
+    assert all(g["iterations"] == 3 and not g["success"] for g in guesses)
+    assert sum(g["selected"] for g in guesses) == 1
+    eff = (out / "scenario.toml").read_text()
+    assert "mesh_intervals = 10" in eff and "max_iter = 3" in eff
+
+
+@pytest.mark.skipif(not HAVE_REPORT, reason="predgait.analysis.report (write_results) not there yet")
+def test_simulate_from_previous_result(smoke, tmp_path):
+    prev, _ = smoke
+    out = tmp_path / "again"
+    r = _run("simulate", prev / "scenario.toml", "--out", out, "--set", f'guesses=[{{previous = "{prev}"}}]',
+             "--set", "mesh_intervals=12", "--set", "max_iter=1")
+    assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert [g["guess"] for g in summary["guesses"]] == [f"previous:{prev.name}"]

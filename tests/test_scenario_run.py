@@ -1,0 +1,88 @@
+"""study.simulate: guesses from a previous result, choice of the best solve, data checks."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from predgait.analysis.trajectory import GaitTrajectory
+from predgait.data.subject import SubjectFiles
+from predgait.errors import DataError
+from predgait.problem.cp_child import cp_child_problem, data_guess
+from predgait.problem.nlp import transcribe
+from predgait.problem.settings import ProblemSettings
+from predgait.scenario import TRAJECTORIES_FILE, scenario_from_dict
+from predgait.solve.ipopt import SolveResult
+from predgait.study.simulate import _best, previous_guess, run_scenario
+
+
+def _problem(N):
+    files = SubjectFiles.locate().check()
+    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=N), "personalized")
+    return files, gp, transcribe(gp.ocp, N, parallelization="serial")
+
+
+@pytest.fixture(scope="module")
+def previous(tmp_path_factory):
+    """A 10-interval 'result' (the TD guess itself) written as trajectories.nc, and its w."""
+    files, gp, nlp = _problem(10)
+    w = nlp.initial_guess(data_guess(files, gp.system, "td", 10), tf=0.8)
+    w[nlp.layout.w_slices()["U"]] += 0.01          # controls not all at their default guess
+    folder = tmp_path_factory.mktemp("prev")
+    traj = GaitTrajectory.from_solution(gp, nlp, w)
+    traj.write_netcdf(folder / TRAJECTORIES_FILE)
+    return folder, nlp, w, traj
+
+
+def test_previous_guess_same_mesh_reproduces_w(previous):
+    folder, nlp, w, _ = previous
+    blocks, tf = previous_guess(folder, nlp)
+    assert tf == pytest.approx(0.8)
+    assert {"q", "qd", "qdd", "a", "ft", "da", "dft"} <= set(blocks)
+    assert np.abs(nlp.initial_guess(blocks, tf=tf) - w).max() < 1e-12
+
+
+def test_previous_guess_resampled_to_another_mesh(previous):
+    folder, nlp10, w, _ = previous
+    _, _, nlp15 = _problem(15)
+    blocks, _ = previous_guess(folder, nlp15)
+    u10 = nlp10.unpack(w)
+    assert blocks["q"].shape == (21, 16) and blocks["qdd"].shape == (21, 15)
+    q10 = u10["states"]["q"]
+    np.testing.assert_allclose(blocks["q"][:, [0, -1]], q10[:, [0, -1]], atol=1e-12)  # same cycle ends
+    i = nlp15.layout.blocks["q"].labels.index("lower_torso_TX")
+    t15, t10 = np.arange(16) / 15, np.arange(11) / 10
+    np.testing.assert_allclose(blocks["q"][i], np.interp(t15, t10, q10[i]), atol=1e-12)
+
+
+def test_previous_guess_of_another_model(previous, tmp_path):
+    _, nlp, _, traj = previous
+    traj.labels["coordinate"] = tuple(c + "_x" for c in traj.labels["coordinate"])
+    try:
+        traj.write_netcdf(tmp_path / TRAJECTORIES_FILE)
+    finally:
+        traj.labels["coordinate"] = tuple(c[:-2] for c in traj.labels["coordinate"])
+    with pytest.raises(DataError, match="lacks labels"):
+        previous_guess(tmp_path, nlp)
+    with pytest.raises(DataError, match="no trajectories"):
+        previous_guess(tmp_path / "nothing", nlp)
+
+
+def _res(success, objective, inf):
+    return SolveResult(status="Solve_Succeeded" if success else "Maximum_Iterations_Exceeded", success=success,
+                       iterations=1, objective=objective, w=np.zeros(1), wall_time_s=0.0, build_time_s=0.0,
+                       timing={}, max_infeasibility=inf)
+
+
+def test_best_is_lowest_converged_else_least_infeasible():
+    assert _best([("td", _res(True, 5.0, 0)), ("cp", _res(False, 1.0, 0)), ("p", _res(True, 4.0, 0))]) == 2
+    assert _best([("td", _res(False, 1.0, 3.0)), ("cp", _res(False, 9.0, 0.5))]) == 1
+    assert _best([("td", _res(False, 2.0, 0.5)), ("cp", _res(False, 1.0, 0.5))]) == 1
+
+
+def test_missing_data_is_reported_before_any_work(tmp_path):
+    (tmp_path / "predictcpgait" / "OpenSimModel").mkdir(parents=True)
+    sc = scenario_from_dict({"name": "t", "guesses": ["td"], "data_root": str(tmp_path)})
+    with pytest.raises(DataError, match="missing file") as e:
+        run_scenario(sc, tmp_path / "out", progress=False)
+    assert "model" in e.value.field.split(",")
+    assert not (tmp_path / "out").exists()
