@@ -124,3 +124,34 @@ def test_simulate_from_previous_result(smoke, tmp_path):
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     assert [g["guess"] for g in summary["guesses"]] == [f"previous:{prev.name}"]
+
+
+@pytest.mark.skipif(not HAVE_REPORT, reason="predgait.analysis.report (write_results) not there yet")
+def test_simulate_keeps_the_converged_guess_and_exits_0(tmp_path, monkeypatch, capsys):
+    """With IPOPT replaced by a stub (td: not converged but lower objective; cp: converged), the
+    converged cp solve is the one written, and the command exits 0."""
+    import numpy as np
+
+    from predgait.solve.ipopt import SolveResult
+    from predgait.study import simulate
+
+    calls = []
+
+    def fake_solve(nlp, w0, options, progress=None, progress_every=10):
+        ok = len(calls) == 1
+        calls.append(np.asarray(w0).copy())
+        if progress:
+            progress({"iteration": 0, "objective": 1.0, "infeasibility": 0.0, "elapsed_s": 0.0})
+        return SolveResult(status="Solve_Succeeded" if ok else "Infeasible_Problem_Detected", success=ok,
+                           iterations=7, objective=2.0 if ok else 1.0, w=np.asarray(w0), wall_time_s=0.1,
+                           build_time_s=0.0, timing={}, max_infeasibility=0.0)
+
+    monkeypatch.setattr(simulate, "solve_nlp", fake_solve)
+    out = tmp_path / "run"
+    assert main(["simulate", str(CONFIG), "--out", str(out), "--set", "mesh_intervals=10"]) == 0
+    io = capsys.readouterr()
+    assert "converged from guess 'cp'" in io.out and "[cp]  iter     0" in io.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "Solve_Succeeded" and summary["scenario"]["selected_guess"] == "cp"
+    assert [(g["guess"], g["selected"]) for g in summary["guesses"]] == [("td", False), ("cp", True)]
+    assert len(calls) == 2 and not np.allclose(calls[0], calls[1])   # two different guesses

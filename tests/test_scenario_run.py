@@ -1,5 +1,4 @@
 """study.simulate: guesses from a previous result, choice of the best solve, data checks."""
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -37,12 +37,15 @@ def check_model(model_path, against_opensim: bool = False, samples: int | None =
                 n_states: int = ID_STATES, log=None) -> dict:
     """Report on ``model_path``: the :func:`~predgait.osim.summary.summarize` dict plus
     ``id_max_abs_error`` (N·m or N; None unless ``against_opensim``) and ``lmt_rmse_max_m``,
-    ``moment_arm_rmse_max_m`` (m; None unless ``samples``). ``log`` receives progress text."""
+    ``moment_arm_rmse_max_m`` (m; None unless ``samples``). ``log`` receives the printed summary,
+    then each check's result line."""
     from .osim.reader import read_osim
-    from .osim.summary import summarize
+    from .osim.summary import format_summary, summarize
 
     model = read_osim(model_path)
     rep = summarize(model)
+    if log:
+        log(format_summary(rep))
     rep.update({"id_max_abs_error": None, "lmt_rmse_max_m": None, "moment_arm_rmse_max_m": None})
     if against_opensim or samples:
         from . import bridge
@@ -85,13 +88,8 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 def _cmd_check_model(args) -> int:
-    from .osim.summary import format_summary
-
-    if args.samples is not None and args.samples < 8:
-        raise SystemExit("predgait check-model: --samples must be >= 8")
     rep = check_model(args.model, args.against_opensim, args.samples, seed=args.seed,
                       log=lambda s: print(s, flush=True))
-    print(format_summary(rep))
     if args.json:
         _write_json(Path(args.json), rep)
         print(f"report written to {args.json}")
@@ -112,6 +110,16 @@ def _cmd_simulate(args) -> int:
     return EXIT_OK
 
 
+def _sample_count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if n < 8:
+        raise argparse.ArgumentTypeError(f"need at least 8 samples (a quarter is held out), got {n}")
+    return n
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="predgait", description="Predictive gait simulation with personalized "
                                                               "OpenSim models (CasADi + IPOPT).")
@@ -121,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("model", metavar="MODEL.osim")
     c.add_argument("--against-opensim", action="store_true",
                    help=f"compare inverse dynamics with OpenSim over {ID_STATES} random states")
-    c.add_argument("--samples", type=int, metavar="N",
+    c.add_argument("--samples", type=_sample_count, metavar="N",
                    help="fit path polynomials to N OpenSim samples and report held-out RMSE (m)")
     c.add_argument("--seed", type=int, default=0, help="random seed of states and samples (default 0)")
     c.add_argument("--json", metavar="REPORT.json", help="also write the report as JSON")
@@ -130,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("config", metavar="CONFIG.toml")
     s.add_argument("--out", required=True, metavar="DIR", help="result folder")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a scenario field (dotted path or unique leaf name; TOML value); repeatable")
+                   help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); repeatable")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.set_defaults(func=_cmd_simulate)
     return p
@@ -147,6 +155,9 @@ def main(argv=None) -> int:
     except PredgaitError as e:
         print(f"predgait {args.command}: error: {e}", file=sys.stderr)
         return EXIT_ERROR
+    except BrokenPipeError:   # e.g. `predgait check-model m.osim | head`
+        sys.stdout = open(os.devnull, "w")
+        return EXIT_OK
     except KeyboardInterrupt:
         print(f"predgait {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPT
