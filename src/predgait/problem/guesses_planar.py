@@ -1,0 +1,142 @@
+"""Initial guesses for :func:`~predgait.problem.planar.planar_problem`.
+
+* :func:`standing_guess` ("quasi-random"): the model's default pose, lowered until the feet
+  touch the ground, translating at the imposed speed; constant low activations/excitations.
+* :func:`data_guess` ("data-informed"): a measured trajectory (an OpenSim .sto/.mot of
+  coordinates), cut to the window that best satisfies the half-cycle symmetry (or a full
+  cycle), resampled to the mesh, with the forward translation replaced by speed·t (the data
+  may be treadmill walking).
+
+Both return a :class:`Guess`: the final time (s) and block overrides (labels × N+1) for
+:meth:`~predgait.problem.nlp.TranscribedNLP.initial_guess`, plus the mesh times, so another
+tool can be started from exactly the same trajectory.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..data.motion import read_motion
+from ..errors import DataError
+from .planar import PlanarProblemSpec
+from .symmetry import mirror_name
+from .system import GaitSystem
+
+
+@dataclass
+class Guess:
+    """``tf`` (s), ``time`` (N+1,) mesh times (s), ``blocks``: block → (labels × N+1) physical values."""
+
+    name: str
+    tf: float
+    time: np.ndarray
+    blocks: dict[str, np.ndarray]
+    info: dict = field(default_factory=dict)
+
+    def overrides(self) -> dict[str, np.ndarray]:
+        return dict(self.blocks)
+
+
+def _muscle_blocks(system: GaitSystem, N: int, level: float) -> dict[str, np.ndarray]:
+    m = len(system.muscles)
+    out = {"a": np.full((m, N + 1), level), "e": np.full((m, N + 1), level)}
+    if system.torque_actuators:
+        out["e_act"] = np.zeros((len(system.torque_actuators), N + 1))
+    return out
+
+
+def foot_clearance(system: GaitSystem, q: np.ndarray) -> float:
+    """Height (m) of the lowest contact-sphere bottom above the ground plane (y = 0) at pose ``q``."""
+    skel = system.extras["skeleton"]
+    lows = []
+    for s in system.extras.get("spheres", ()):
+        c = ca.Function("centre", [skel.q], [skel.point_position(s.body, s.center)])(q)
+        lows.append(float(c[1]) - s.params.radius)
+    if not lows:
+        raise ValueError("the system has no contact spheres")
+    return min(lows)
+
+
+def standing_guess(system: GaitSystem, spec: PlanarProblemSpec, level: float = 0.05,
+                   penetration: float = 0.002) -> Guess:
+    """Default pose with the floating base lowered so the lowest sphere penetrates by
+    ``penetration`` (m), moving forward at ``spec.speed``; q̇ = speed on the forward
+    coordinate, q̈ = 0; activations and excitations ``level``."""
+    model = system.extras["model"]
+    N = spec.mesh_intervals
+    tf = spec.final_time[2]
+    t = np.linspace(0.0, tf, N + 1)
+    q0 = np.array([model.coordinates[c].default_value for c in system.coordinates])
+    vertical = _vertical_coordinate(system)
+    if vertical is not None and system.extras.get("spheres"):
+        iv = system.coordinates.index(vertical)
+        q0[iv] -= foot_clearance(system, q0) + penetration
+    q0 = np.clip(q0, spec.bounds.q[0], spec.bounds.q[1])
+    ix = system.coordinates.index(system.forward_coordinate)
+    q = np.repeat(q0[:, None], N + 1, axis=1)
+    q[ix] = spec.speed * t
+    qd = np.zeros_like(q)
+    qd[ix] = spec.speed
+    blocks = {"q": q, "qd": qd, "qdd": np.zeros_like(q), **_muscle_blocks(system, N, level)}
+    return Guess("quasi_random", tf, t, blocks, {"pose": dict(zip(system.coordinates, q0.tolist()))})
+
+
+def _vertical_coordinate(system: GaitSystem) -> str | None:
+    for c in system.residual_coordinates:
+        if c.endswith("_ty"):
+            return c
+    return None
+
+
+def symmetric_window(time: np.ndarray, q: np.ndarray, names, exclude=(), t_range=(0.4, 0.8),
+                     step: float = 0.005) -> tuple[float, float, float]:
+    """(t0, T, mismatch): the window [t0, t0+T], T in ``t_range`` (s), minimizing the RMS of
+    q_mirror(l)(t0+T) − q_l(t0) over the non-excluded labels (rad or m; uniform ``time``)."""
+    names = list(names)
+    keep = [i for i, n in enumerate(names) if n not in exclude]
+    mir = [names.index(mirror_name(names[i])) for i in keep]
+    best = (np.inf, 0.0, 0.0)
+    dt = time[1] - time[0]
+    for T in np.arange(t_range[0], t_range[1] + 1e-9, step):
+        k = int(round(T / dt))
+        if k >= len(time):
+            break
+        err = q[k:, mir] - q[:len(time) - k, keep]
+        rms = np.sqrt(np.mean(err ** 2, axis=1))
+        i = int(np.argmin(rms))
+        if rms[i] < best[0]:
+            best = (float(rms[i]), float(time[i]), float(k * dt))
+    return best[1], best[2], best[0]
+
+
+def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float = 0.05,
+               rate_hz: float = 200.0) -> Guess:
+    """Data-informed guess from the coordinates file ``path`` (see module docstring)."""
+    model = system.extras["model"]
+    mot = read_motion(path)
+    missing = [c for c in system.coordinates if c not in mot.labels]
+    if missing:
+        raise DataError(str(path), f"no columns for {missing}", field="labels")
+    rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational"]
+    if mot.in_degrees:
+        mot = mot.to_radians(rot)
+    tu = np.arange(mot.time[0], mot.time[-1], 1.0 / rate_hz)
+    qd_data = np.column_stack([np.interp(tu, mot.time, mot.column(c)) for c in system.coordinates])
+    N = spec.mesh_intervals
+    lo, up, _ = spec.final_time
+    if spec.symmetric:
+        t0, T, mis = symmetric_window(tu, qd_data, system.coordinates, spec.exclude, (lo, up))
+    else:
+        t0, T, mis = float(tu[0]), float(np.clip(spec.final_time[2], lo, up)), float("nan")
+    t = np.linspace(0.0, T, N + 1)
+    q = np.vstack([np.interp(t0 + t, tu, qd_data[:, j]) for j in range(len(system.coordinates))])
+    ix = system.coordinates.index(system.forward_coordinate)
+    q[ix] = spec.speed * t
+    qd = np.gradient(q, t, axis=1)
+    qdd = np.gradient(qd, t, axis=1)
+    q = np.clip(q, spec.bounds.q[0][:, None], spec.bounds.q[1][:, None])
+    blocks = {"q": q, "qd": qd, "qdd": qdd, **_muscle_blocks(system, N, level)}
+    return Guess("data_informed", T, t, blocks, {"file": str(path), "t0_s": t0, "duration_s": T,
+                                                  "symmetry_rms": mis})

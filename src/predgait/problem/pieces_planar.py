@@ -1,0 +1,138 @@
+"""Pieces for excitation-driven models with rigid tendons and ideal coordinate actuators.
+
+These complement :mod:`predgait.problem.pieces` (which has activation-rate controls and
+compliant tendons) with the formulation of OpenSim Moco's DeGrooteFregly2016Muscle examples:
+
+* :class:`ExcitationActivations`: excitation control e ∈ [0, 1], activation state a ∈ [0, 1],
+  De Groote 2016 activation dynamics (τa = 15 ms, τd = 60 ms, tanh smoothing 0.1, as
+  OpenSim's DeGrooteFregly2016Muscle); cost w·Σ eᵖ;
+* :class:`RigidTendonMuscles`: muscle forces and joint moments from the activation and the
+  musculotendon geometry (no tendon state, no Hill equilibrium constraint);
+* :class:`CoordinateActuators`: ideal actuators τ = T_opt·e with e ∈ [−1, 1] and no dynamics
+  (OpenSim's CoordinateActuator); cost w·Σ |e|ᵖ;
+* :class:`JointEquilibrium`: the skeleton's generalized forces equal muscle moments plus
+  actuator torques on every coordinate that is not a residual (unactuated) one.
+
+Shared quantities: ``a_ff`` (activation), ``muscle`` (:class:`~predgait.problem.system.MuscleOutputs`),
+``actuator_torque`` (n_coordinates,) in N·m.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..physics.activation import TAU_ACTIVATION, TAU_DEACTIVATION, activation_dynamics_degroote2016
+from .ocp import CONTROL, STATE, Constraint, CostTerm, Piece, Var
+from .system import GaitSystem
+
+
+def power_sum(x, exponent: float) -> ca.SX:
+    """Σ |x|ᵖ (the summand of Moco's MocoControlGoal); for p = 2 simply Σ x²."""
+    if exponent == 2:
+        return ca.sumsqr(x)
+    return ca.sum1(ca.fabs(x) ** exponent)
+
+
+class ExcitationActivations(Piece):
+    """States a (muscles, [0, 1]), controls e (muscles, [0, 1]); ȧ = f_DG2016(e, a) (1/s).
+
+    Provides ``a_ff``. Cost ``weight · Σ e^exponent`` (per distance when ``per_distance``).
+    ``guess_activation`` is the constant guess of a and e.
+    """
+
+    name = "activations"
+
+    def __init__(self, system: GaitSystem, weight: float, exponent: float = 3.0, per_distance: bool = True,
+                 tau_a: float = TAU_ACTIVATION, tau_d: float = TAU_DEACTIVATION, smoothing: float = 0.1,
+                 guess_activation: float = 0.05):
+        self.system, self.weight, self.exponent, self.per_distance = system, weight, exponent, per_distance
+        self.tau_a, self.tau_d, self.smoothing = tau_a, tau_d, smoothing
+        self.guess = guess_activation
+
+    def variables(self):
+        m = self.system.muscles
+        return [Var("a", STATE, m, 0.0, 1.0, 1.0, self.guess, periodic=m),
+                Var("e", CONTROL, m, 0.0, 1.0, 1.0, self.guess)]
+
+    def provide(self, ctx):
+        ctx.provide("a_ff", lambda c: c["a"])
+
+    def dynamics(self, ctx):
+        return {"a": activation_dynamics_degroote2016(ctx["e"], ctx["a"], self.tau_a, self.tau_d, self.smoothing)}
+
+    def cost(self, ctx):
+        return [CostTerm("muscle_excitation", power_sum(ctx["e"], self.exponent), self.weight, self.per_distance)]
+
+    def outputs(self, ctx):
+        return {"excitation": ctx["e"], "activation": ctx["a"]}
+
+
+class RigidTendonMuscles(Piece):
+    """Provides ``muscle`` = ``system.muscle_model(a, q, qd)`` (rigid tendon: no states, no
+    constraints); reports tendon forces (N) and fiber lengths as outputs."""
+
+    name = "muscles"
+
+    def __init__(self, system: GaitSystem):
+        self.system = system
+
+    def provide(self, ctx):
+        ctx.provide("muscle", lambda c: self.system.muscle_model(c["a_ff"], c["q"], c["qd"]))
+
+    def outputs(self, ctx):
+        mo = ctx["muscle"]
+        out = {"tendon_force": mo.tendon_force, "muscle_moment": mo.moments}
+        out.update(mo.extra)
+        return out
+
+
+class CoordinateActuators(Piece):
+    """Ideal torque actuators on ``system.torque_actuators`` (coordinate → optimal force, N·m):
+    control e ∈ [−1, 1], τ = T_opt·e; cost ``weight · Σ |e|^exponent``."""
+
+    name = "coordinate_actuators"
+
+    def __init__(self, system: GaitSystem, weight: float, exponent: float = 3.0, per_distance: bool = True):
+        self.system, self.weight, self.exponent, self.per_distance = system, weight, exponent, per_distance
+        self.coords = tuple(system.torque_actuators)
+        self.topt = np.array([system.torque_actuators[c] for c in self.coords], dtype=float)
+
+    def variables(self):
+        return [Var("e_act", CONTROL, self.coords, -1.0, 1.0, 1.0, 0.0)] if self.coords else []
+
+    def provide(self, ctx):
+        def torque(c):
+            tau = [ca.SX(0)] * len(self.system.coordinates)
+            for j, name in enumerate(self.coords):
+                tau[self.system.coordinates.index(name)] = self.topt[j] * c["e_act"][j]
+            return ca.vertcat(*tau)
+        ctx.provide("actuator_torque", torque)
+
+    def cost(self, ctx):
+        if not self.coords:
+            return []
+        return [CostTerm("actuator_excitation", power_sum(ctx["e_act"], self.exponent), self.weight,
+                         self.per_distance)]
+
+    def outputs(self, ctx):
+        return {"actuator_torque": ctx["actuator_torque"]} if self.coords else {}
+
+
+class JointEquilibrium(Piece):
+    """(τ_skeleton − Σ MA·F_T − τ_actuators)/scale = 0 on the actuated coordinates (those not in
+    ``system.residual_coordinates``; the :class:`~predgait.problem.pieces.Skeleton` piece keeps
+    the residual ones at zero). ``scale`` (N·m) only conditions the rows."""
+
+    name = "joints"
+
+    def __init__(self, system: GaitSystem, scale: float = 100.0):
+        self.system, self.scale = system, scale
+        self.coords = tuple(c for c in system.coordinates if c not in system.residual_coordinates)
+
+    def path(self, ctx):
+        idx = self.system.index(self.coords)
+        tau = ctx["skeleton"].tau
+        drive = ctx["muscle"].moments
+        if ctx.has("actuator_torque"):
+            drive = drive + ctx["actuator_torque"]
+        return [Constraint("joint_equilibrium", (tau[idx] - drive[idx]) / self.scale)]
