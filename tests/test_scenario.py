@@ -59,7 +59,7 @@ def test_defaults_of_a_minimal_file(tmp_path):
     (MINIMAL + "[problem.weights]\nactivations = 1.0\n", "problem.weights.activations"),
     (MINIMAL + "[solver]\ntolerance = 1e-3\n", "solver.tolerance"),
     (MINIMAL + "[model]\nfriction = 'smooth'\n", "model.friction"),
-    (MINIMAL + "[problem]\nmin_separation_calcn = 0.1\n", "problem.min_separation_calcn"),
+    (MINIMAL + "[problem]\nmin_separation_toes = 0.1\n", "problem.min_separation_toes"),
     ('name = "t"\nguesses = [{previous = "x", weight = 2}]\n', "guesses[0].weight"),
 ])
 def test_unknown_key_names_field_and_file(tmp_path, text, field):
@@ -71,6 +71,7 @@ def test_unknown_key_names_field_and_file(tmp_path, text, field):
 
 
 @pytest.mark.parametrize("text, field, words", [
+    ("[problem]\nmin_separation_calcn = -0.1\n", "problem.min_separation_calcn", "distance"),
     ("[problem]\nmesh_intervals = 'ten'\n", "problem.mesh_intervals", "integer"),
     ("[problem]\nmesh_intervals = 30.0\n", "problem.mesh_intervals", "integer"),
     ("[problem]\nspasticity = 1\n", "problem.spasticity", "true or false"),

@@ -50,7 +50,7 @@ MU_STRATEGIES = ("adaptive", "monotone")
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
 #: ProblemSettings fields a scenario does not expose: the child's contact-body separations are
 #: fixed by the system (spec §2.7), so a value here would have no effect.
-_PROBLEM_HIDDEN = ("min_separation_calcn", "min_separation_tibia")
+_PROBLEM_HIDDEN: tuple[str, ...] = ()
 _TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver")
 _MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction")
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")

@@ -61,9 +61,11 @@ def mt_parameters(files: SubjectFiles, variant: str) -> MuscleParameters:
 
 
 def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
-                    contact: ContactParameters | None = None) -> GaitSystem:
+                    contact: ContactParameters | None = None, min_separation_calcn: float = 0.09,
+                    min_separation_tibia: float = 0.11) -> GaitSystem:
     """The child's :class:`GaitSystem`: reference skeleton (§2.7), 8 contact spheres, 86 muscles
-    with the reference polynomials (§2.5), passive torques (§2.4), trunk actuators (§2.3)."""
+    with the reference polynomials (§2.5), passive torques (§2.4), trunk actuators (§2.3);
+    calcaneus and tibia origins kept ``min_separation_*`` (m) apart in the transverse plane."""
     model = reference_skeleton_model(read_osim(files.model))
     skel = Skeleton(model)
     coords = skel.coordinate_names
@@ -95,7 +97,8 @@ def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
         passive_coordinates=passive_coords, residual_coordinates=PELVIS_DOFS,
         muscle_coordinates=tuple(f"{d}_{s}" for d in LEG_DOFS for s in SIDES),
         torque_actuators={c: TRUNK_TORQUE for c in TRUNK_DOFS}, forward_coordinate=FORWARD, legs=legs,
-        separations=(Separation("calcn_r", "calcn_l", 0.09), Separation("tibia_r", "tibia_l", 0.11)))
+        separations=(Separation("calcn_r", "calcn_l", min_separation_calcn),
+                     Separation("tibia_r", "tibia_l", min_separation_tibia)))
 
 
 def _on_mesh(kin, N: int):
@@ -179,7 +182,8 @@ class CpChildProblem:
 def cp_child_problem(files: SubjectFiles, settings: ProblemSettings, mt_variant: str = "personalized",
                      contact: ContactParameters | None = None) -> GaitProblem:
     """The full-cycle problem of spec §1 for the child with the given settings."""
-    system = cp_child_system(files, mt_variant, contact)
+    system = cp_child_system(files, mt_variant, contact, settings.min_separation_calcn,
+                             settings.min_separation_tibia)
     N = settings.mesh_intervals
     bounds = joint_bounds(files, system, N)
     spas = spasticity_spec(files, system) if settings.spasticity else None

@@ -69,5 +69,9 @@ class ProblemSettings:
             raise ConfigError("problem.final_time", f"need 0 < lower <= guess <= upper (s), got {self.final_time}")
         if not isinstance(self.synergies, int) or self.synergies < 0:
             raise ConfigError("problem.synergies", f"must be a non-negative integer, got {self.synergies!r}")
+        for name in ("min_separation_calcn", "min_separation_tibia"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0 <= v < 2.0):
+                raise ConfigError(f"problem.{name}", f"must be a distance in [0, 2) m, got {v!r}")
         if self.track_td and self.weights.tracking <= 0:
             raise ConfigError("weights.tracking", "tracking is on but its weight is 0")
