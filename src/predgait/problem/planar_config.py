@@ -1,0 +1,156 @@
+"""Scenario sections (parsed TOML, e.g. ``configs/gait2d_predictive.toml``) → planar problem + guesses.
+
+Entry point for the CLI's ``[model] kind = "gait2d"`` (alias ``"planar"``)::
+
+    setup = gait2d_from_scenario(scenario)      # dict with 'model', 'problem', 'guess', 'solver'
+    nlp = transcribe(setup.problem.ocp, setup.spec.mesh_intervals)
+    w0 = nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf)
+    result = solve_nlp(nlp, w0, setup.solver)
+
+Degrees in the file (angles, angular speeds and accelerations) become rad here; file paths are
+relative to the data root (:func:`predgait.paths.data_root`) unless absolute.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import paths
+from ..errors import ConfigError
+from ..physics.contact import ContactParameters
+from ..physics.muscle import OPENSIM_CURVES, SPEC_CURVES, MuscleOptions
+from ..solve.ipopt import SolverOptions
+from .gait import GaitProblem
+from .guesses_planar import Guess, data_guess, standing_guess
+from .pieces import JointBounds
+from .planar import PlanarModelSpec, PlanarProblemSpec, SphereSpec, planar_problem, planar_system
+from .system import GaitSystem
+
+CONTACT_KEYS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
+                "transition_velocity", "hertz_smoothing", "hunt_crossley_smoothing", "constant_contact_force",
+                "friction_law", "friction_smoothing")
+
+
+@dataclass
+class PlanarSetup:
+    """Everything a run needs: the problem, its spec, the chosen guess, the other guess kinds
+    (``guesses``: kind → Guess, built lazily by :meth:`make_guess`) and solver options."""
+
+    problem: GaitProblem
+    system: GaitSystem
+    spec: PlanarProblemSpec
+    model_spec: PlanarModelSpec
+    guess: Guess
+    solver: SolverOptions
+    scenario: dict
+    data_file: Path | None
+
+    def make_guess(self, kind: str) -> Guess:
+        """'data' (data-informed) or 'quasi_random' (standing, translating)."""
+        if kind == "data":
+            if self.data_file is None:
+                raise ConfigError("guess.file", "a data-informed guess needs a coordinates file")
+            return data_guess(self.system, self.spec, self.data_file)
+        if kind in ("quasi_random", "standing"):
+            return standing_guess(self.system, self.spec)
+        raise ConfigError("guess.kind", f"must be 'data' or 'quasi_random', got {kind!r}")
+
+
+def _path(p: str, root) -> Path:
+    q = Path(p).expanduser()
+    return q if q.is_absolute() else paths.data_root(root) / q
+
+
+def model_spec(sec: dict, root=None) -> PlanarModelSpec:
+    """``[model]`` → :class:`PlanarModelSpec`."""
+    if "file" not in sec:
+        raise ConfigError("model.file", "missing")
+    mus = dict(sec.get("muscles", {}))
+    curves = {"opensim": OPENSIM_CURVES, "spec": SPEC_CURVES}.get(mus.pop("curves", "opensim"))
+    if curves is None:
+        raise ConfigError("model.muscles.curves", "must be 'opensim' or 'spec'")
+    try:
+        opts = MuscleOptions(curves=curves, **mus)
+    except TypeError as exc:
+        raise ConfigError("model.muscles", str(exc)) from None
+    con = dict(sec.get("contact", {}))
+    spheres = con.pop("spheres", [])
+    unknown = set(con) - set(CONTACT_KEYS)
+    if unknown:
+        raise ConfigError("model.contact", f"unknown keys {sorted(unknown)}")
+    if not spheres:
+        raise ConfigError("model.contact.spheres", "declare at least one contact sphere")
+    sph = tuple(SphereSpec(s["name"], s["body"], tuple(float(x) for x in s["center"]), float(s["radius"]))
+                for s in spheres)
+    geo = sec.get("geometry", {})
+    ranges = {k: tuple(np.deg2rad(v)) for k, v in geo.get("ranges_deg", {}).items()} or None
+    return PlanarModelSpec(_path(sec["file"], root), sph, ContactParameters(**con),
+                           {k: float(v) for k, v in sec.get("actuators", {}).items()}, opts, ranges,
+                           int(geo.get("samples", 2000)), int(geo.get("seed", 0)),
+                           sec.get("forward_coordinate", "pelvis_tx"))
+
+
+def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
+    """``[problem.bounds]`` → :class:`JointBounds` (rad, m). q entries are matched by full
+    coordinate name or by the name without its side suffix; speeds/accelerations by kind."""
+    model = system.extras["model"]
+    rot = np.array([model.coordinates[c].motion_type == "rotational" for c in system.coordinates])
+    qsec = sec.get("q", {})
+    lo, up = [], []
+    for c, r in zip(system.coordinates, rot):
+        key = c if c in qsec else c[:-2] if c[-2:] in ("_l", "_r") and c[:-2] in qsec else None
+        if key is None:
+            rng = model.coordinates[c].range
+            lo.append(rng[0]); up.append(rng[1])
+            continue
+        v = np.deg2rad(qsec[key]) if r else np.asarray(qsec[key], float)
+        lo.append(v[0]); up.append(v[1])
+
+    def kind(name):
+        s = sec.get(name, {})
+        r = np.deg2rad(s.get("rotational", [-860.0, 860.0]))
+        t = np.asarray(s.get("translational", [-3.0, 3.0]), float)
+        return np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1])
+
+    return JointBounds(q=(np.array(lo), np.array(up)), qd=kind("qd"), qdd=kind("qdd"))
+
+
+def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None) -> PlanarProblemSpec:
+    """``[problem]`` → :class:`PlanarProblemSpec`."""
+    mode = sec.get("mode", "symmetric_half_cycle")
+    if mode not in ("symmetric_half_cycle", "full_cycle"):
+        raise ConfigError("problem.mode", f"must be 'symmetric_half_cycle' or 'full_cycle', got {mode!r}")
+    return PlanarProblemSpec(
+        joint_bounds(sec.get("bounds", {}), system), mesh_intervals=int(mesh_intervals or sec.get("mesh_intervals", 50)),
+        speed=float(sec.get("speed", 1.2)), final_time=tuple(float(x) for x in sec.get("final_time", (0.4, 0.8, 0.6))),
+        symmetric=mode == "symmetric_half_cycle", excitation_weight=float(sec.get("excitation_weight", 10.0)),
+        excitation_exponent=float(sec.get("excitation_exponent", 3.0)),
+        acceleration_weight=float(sec.get("acceleration_weight", 0.0)),
+        exclude=tuple(sec.get("exclude", (system.forward_coordinate,))),
+        antisymmetric=tuple(sec.get("antisymmetric", ())))
+
+
+def solver_options(sec: dict) -> SolverOptions:
+    """``[solver]`` → :class:`SolverOptions` (unknown keys are IPOPT options)."""
+    known = {f for f in SolverOptions.__dataclass_fields__ if f != "extra"}
+    kw = {k: v for k, v in sec.items() if k in known}
+    extra = {k: v for k, v in sec.items() if k not in known}
+    return SolverOptions(**kw, extra=extra)
+
+
+def gait2d_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | None = None,
+                         guess: str | None = None) -> PlanarSetup:
+    """Build problem, guess and solver options from a scenario's ``[model]``, ``[problem]``,
+    ``[guess]`` and ``[solver]`` sections (module docstring). ``mesh_intervals`` and ``guess``
+    ('data' | 'quasi_random') override the file."""
+    ms = model_spec(scenario.get("model", {}), data_root)
+    system = planar_system(ms)
+    spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals)
+    gsec = scenario.get("guess", {})
+    data_file = _path(gsec["file"], data_root) if gsec.get("file") else None
+    setup = PlanarSetup(planar_problem(system, spec), system, spec, ms, None, solver_options(scenario.get("solver", {})),
+                        scenario, data_file)
+    setup.guess = setup.make_guess(guess or gsec.get("kind", "data"))
+    return setup
