@@ -352,7 +352,12 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     jac = structured_jacobian(f_dyn, f_path, F, h, col, N, layout, Xm, Xc, U, P, ca.DM(data_mat),
                               mapped, [int(c.expr.numel()) for c in cons])
     # continuity and periodicity are linear: their Jacobian is a constant, computed once
-    lin = ca.Function("jac_linear", [w], [ca.jacobian(g[n_structured:n_linear], w)])(np.zeros(w.numel()))
+    lin_rows, o = [], 0
+    for b in g_blocks:  # differentiate the linear blocks' own expressions (no nonlinear nodes in them)
+        if n_structured <= o < n_linear:
+            lin_rows.append(b[1])
+        o += int(b[1].numel())
+    lin = ca.Function("jac_linear", [w], [ca.jacobian(ca.vertcat(*lin_rows), w)])(np.ones(w.numel()))
     jac = ca.vertcat(jac, ca.MX(ca.DM(lin)), ca.jacobian(g[n_linear:], w))
     g_fn = ca.Function("constraints", [w], [g], {"custom_jacobian": ca.Function("jac_constraints", [w, ca.MX.sym(
         "g_out", g.sparsity())], [jac]), "jac_penalty": 0})
