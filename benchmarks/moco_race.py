@@ -87,7 +87,7 @@ def moco_run(problem: dict, cap_s: float, log: Path) -> dict:
         t0 = time.perf_counter()
         with open(log, "w") as fh:
             proc = subprocess.Popen([sys.executable, str(HERE / "moco_race_worker.py"), str(pj), str(rj)],
-                                    stdout=fh, stderr=subprocess.STDOUT)
+                                    stdout=fh, stderr=subprocess.STDOUT, cwd=tmp)
             try:
                 proc.wait(timeout=cap_s)
             except subprocess.TimeoutExpired:

@@ -1,0 +1,47 @@
+"""Smoke solve of the quick demo at a reduced mesh: a converged walking half cycle at 1.2 m/s."""
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from predgait.problem.nlp import transcribe
+from predgait.solve.ipopt import solve_nlp
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.toml"
+N = 20
+
+
+@pytest.fixture(scope="module")
+def solved():
+    from predgait.problem.planar_config import gait2d_from_scenario
+
+    sc = tomllib.loads(CONFIG.read_text())
+    sc["solver"]["max_wall_time_s"] = 150.0
+    setup = gait2d_from_scenario(sc, mesh_intervals=N, guess="data")
+    nlp = transcribe(setup.problem.ocp, N)
+    res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), setup.solver)
+    return setup, nlp, res
+
+
+def test_converged_walking_at_imposed_speed(solved):
+    setup, nlp, res = solved
+    assert res.success, res.status
+    assert res.max_infeasibility < 1e-4
+    u = nlp.unpack(res.w)
+    s = setup.system
+    q = u["states"]["q"]
+    x = q[s.coordinates.index("pelvis_tx")]
+    assert abs((x[-1] - x[0]) / u["tf"] - 1.2) < 1e-6
+    assert 0.4 - 1e-9 <= u["tf"] <= 0.8 + 1e-9
+    # walking, not standing: the hips swap between the ends and move by > 15° over the half cycle
+    ih, il = s.coordinates.index("hip_flexion_r"), s.coordinates.index("hip_flexion_l")
+    assert abs(q[ih, -1] - q[il, 0]) < 1e-3
+    assert np.ptp(q[ih]) > np.deg2rad(15)
+    # the feet carry the body weight on average (vertical GRF impulse ≈ m g tf; pelvis_ty symmetric)
+    out = nlp.outputs(res.w)
+    fy = sum(out[f"grf_{side}"][1] for side in ("l", "r"))
+    mg = s.mass * 9.80665
+    assert 0.8 * mg < float(np.mean(fy)) < 1.2 * mg
