@@ -75,3 +75,54 @@ def test_failed_solve_reports_status():
     assert not res.success
     assert res.status == "Maximum_Iterations_Exceeded"
     assert res.iterations == 2
+
+
+class IntegratedPointMass(PointMass):
+    """The same problem with q → q̇ → q̈ declared as derivative blocks (integrated exactly)."""
+
+    def variables(self):
+        return [Var("pos", STATE, ("pos",), -5, 5, 2.0, 0.5, derivative="vel"),
+                Var("vel", STATE, ("vel",), -5, 5, 3.0, 0.0, derivative="u"),
+                Var("u", CONTROL, ("acc",), -50, 50, 10.0, 0.0)]
+
+    def dynamics(self, ctx):
+        return {}
+
+    def boundary(self, b):
+        X = ca.vertcat(b.mesh("pos"), b.mesh("vel"))
+        return [Constraint("start", X[:, 0]), Constraint("end", X[:, -1] - ca.DM([1.0, 0.0]))]
+
+
+def test_integrated_states_need_no_collocation_and_give_the_same_optimum():
+    N = 40
+    ref = transcribe(OptimalControlProblem([PointMass()], FinalTime(1.0, 1.0, 1.0)), N=N, parallelization="serial")
+    nlp = transcribe(OptimalControlProblem([IntegratedPointMass()], FinalTime(1.0, 1.0, 1.0)), N=N,
+                     parallelization="serial")
+    assert nlp.n_variables == ref.n_variables - 2 * 3 * N  # no collocation variables for pos, vel
+    assert nlp.n_constraints == ref.n_constraints - 2 * 3 * N
+    opts = SolverOptions(tol=1e-10, hessian_approximation="exact")
+    a = solve_nlp(ref, ref.initial_guess(), opts)
+    b = solve_nlp(nlp, nlp.initial_guess(), opts)
+    assert a.success and b.success
+    assert b.objective == pytest.approx(a.objective, rel=1e-8)
+    ua = ref.unpack(a.w)["controls"]["u"]
+    ub = nlp.unpack(b.w)["controls"]["u"]
+    assert ub == pytest.approx(ua, abs=1e-6)
+    # collocation-point values reconstructed exactly from the polynomial
+    xa = ref.unpack(a.w)["states_col"]["x"]
+    out = nlp.unpack(b.w)["states_col"]
+    assert out["pos"][0] == pytest.approx(xa[0], abs=1e-7)
+    assert out["vel"][0] == pytest.approx(xa[1], abs=1e-7)
+
+
+def test_derivative_chain_must_end_in_a_control():
+    class Bad(IntegratedPointMass):
+        def variables(self):
+            return [Var("pos", STATE, ("pos",), -5, 5, 2.0, 0.5, derivative="vel"),
+                    Var("vel", STATE, ("vel",), -5, 5, 3.0, 0.0),
+                    Var("u", CONTROL, ("acc",), -50, 50, 10.0, 0.0)]
+
+        def dynamics(self, ctx):
+            return {"vel": ctx["u"]}
+    with pytest.raises(ValueError, match="must end in a control"):
+        transcribe(OptimalControlProblem([Bad()], FinalTime(1.0, 1.0, 1.0)), N=5, parallelization="serial")

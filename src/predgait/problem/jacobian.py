@@ -43,7 +43,7 @@ def structured_jacobian(f_dyn: ca.Function, f_path: ca.Function, F: ca.MX, h: ca
     NLP stacks each constraint over all nodes before the next constraint).
     """
     n_path = sum(path_sizes)
-    nx, nu, npar, d = layout.nx, layout.nu, layout.np_, layout.d
+    nx, nu, npar, d, nxc = layout.nx, layout.nu, layout.np_, layout.d, layout.nxc
     xs, xms, us, ps = (ca.SX.sym(n, f_dyn.size_in(i)) for i, n in enumerate(("x", "xm", "u", "p")))
     xdot = f_dyn(xs, xms, us, ps)
     jd = ca.Function("jac_dynamics_node", [xs, xms, us, ps],
@@ -55,26 +55,29 @@ def structured_jacobian(f_dyn: ca.Function, f_path: ca.Function, F: ca.MX, h: ca
 
     Xm0 = Xm[:, :N]
     dN = d * N
+    n_coll = nxc * dN
+    Pxm, Pu, Pp = mapped(jp, N)(Xm0, U, ca.repmat(P, 1, N), data)
+    n_p = n_path * N
+    path = ca.horzcat(ca.MX(n_p, 1), _stack(Pp, N, npar), ca.horzcat(_diag(Pxm, N, nx), ca.MX(n_p, nx)),
+                      ca.MX(n_p, nxc * dN), _diag(Pu, N, nu))
+    perm, o = [], 0
+    for n in path_sizes:  # row of vec(G) (node-major) for each row of g (constraint-major)
+        perm += [k * n_path + o + i for k in range(N) for i in range(n)]
+        o += n
+    path = path[perm, :]
+    if nxc == 0:
+        return path
     Jxc, Jxm, Ju, Jp = mapped(jd, dN)(Xc, ca.repmat(Xm0, 1, d), ca.repmat(U, 1, d), ca.repmat(P, 1, dN))
-    n_coll = nx * dN
-    eye = ca.DM.eye(nx * N)
+    eye = ca.DM.eye(nxc * N)
+    select = ca.DM(ca.Sparsity.triplet(nxc, nx, list(range(nxc)), list(layout.col_rows)), 1.0)
     C = col.C
     # collocation: h·F_r − Σ_j C[j, r]·X_j, r = 1..d (X_0 = mesh state)
     c_tf = ca.vec(F) / N
     c_p = h * _stack(Jp, dN, npar)
     c_xm = ca.vertcat(*[h * _diag(Jxm[:, r * N * nx:(r + 1) * N * nx], N, nx) for r in range(d)])
-    c_xm = c_xm - ca.kron(ca.DM(C[0, 1:].reshape(d, 1)), eye)
+    c_xm = c_xm - ca.kron(ca.DM(C[0, 1:].reshape(d, 1)), ca.kron(ca.DM.eye(N), select))
     c_xm = ca.horzcat(c_xm, ca.MX(n_coll, nx))  # last mesh point: no collocation row
-    c_xc = h * _diag(Jxc, dN, nx) - ca.kron(ca.DM(C[1:, 1:].T), eye)
+    c_xc = h * _diag(Jxc, dN, nxc) - ca.kron(ca.DM(C[1:, 1:].T), eye)
     c_u = ca.vertcat(*[h * _diag(Ju[:, r * N * nu:(r + 1) * N * nu], N, nu) for r in range(d)])
     coll = ca.horzcat(c_tf, c_p, c_xm, c_xc, c_u)
-
-    Pxm, Pu, Pp = mapped(jp, N)(Xm0, U, ca.repmat(P, 1, N), data)
-    n_p = n_path * N
-    path = ca.horzcat(ca.MX(n_p, 1), _stack(Pp, N, npar), ca.horzcat(_diag(Pxm, N, nx), ca.MX(n_p, nx)),
-                      ca.MX(n_p, nx * dN), _diag(Pu, N, nu))
-    perm, o = [], 0
-    for n in path_sizes:  # row of vec(G) (node-major) for each row of g (constraint-major)
-        perm += [k * n_path + o + i for k in range(N) for i in range(n)]
-        o += n
-    return ca.vertcat(coll, path[perm, :])
+    return ca.vertcat(coll, path)

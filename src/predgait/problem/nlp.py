@@ -37,16 +37,22 @@ class Layout:
     np_: int
     N: int
     d: int
+    col_rows: tuple[int, ...] = ()  # rows of x (mesh state) that have collocation variables
+    chains: dict = field(default_factory=dict)  # integrated state -> (derivative blocks..., control)
+
+    @property
+    def nxc(self) -> int:
+        return len(self.col_rows)
 
     @property
     def n_w(self) -> int:
-        return 1 + self.np_ + self.nx * (self.N + 1) + self.nx * self.d * self.N + self.nu * self.N
+        return 1 + self.np_ + self.nx * (self.N + 1) + self.nxc * self.d * self.N + self.nu * self.N
 
     def w_slices(self) -> dict[str, slice]:
         o = 0
         out = {}
         for name, n in (("tf", 1), ("p", self.np_), ("X_mesh", self.nx * (self.N + 1)),
-                        ("X_col", self.nx * self.d * self.N), ("U", self.nu * self.N)):
+                        ("X_col", self.nxc * self.d * self.N), ("U", self.nu * self.N)):
             out[name] = slice(o, o + n)
             o += n
         return out
@@ -117,7 +123,7 @@ class TranscribedNLP:
                 if val.shape[1] not in (N, N + 1):
                     raise ValueError(f"guess for control {name}: expected {N} columns, got {val.shape[1]}")
                 U[sl, :] = val[:, :N] / var.scale[:, None]
-        Xc = np.tile(Xm[:, :N], (1, lay.d))
+        Xc = np.tile(Xm[list(lay.col_rows), :N], (1, lay.d))
         t0 = float(self.problem.final_time.guess if tf is None else tf)
         return np.concatenate([[t0], P, Xm.ravel(order="F"), Xc.ravel(order="F"), U.ravel(order="F")])
 
@@ -133,17 +139,31 @@ class TranscribedNLP:
         tf = float(w[0])
         P = w[sl["p"]]
         Xm = w[sl["X_mesh"]].reshape((lay.nx, N + 1), order="F")
-        Xc = w[sl["X_col"]].reshape((lay.nx, d * N), order="F")
+        Xcc = w[sl["X_col"]].reshape((lay.nxc, d * N), order="F")
         # r-major -> interval-major
-        Xc = Xc.reshape(lay.nx, d, N).transpose(0, 2, 1).reshape(lay.nx, N * d)
+        Xcc = Xcc.reshape(lay.nxc, d, N).transpose(0, 2, 1).reshape(lay.nxc, N * d)
         U = w[sl["U"]].reshape((lay.nu, N), order="F")
+        Xc = np.zeros((lay.nx, N * d))
+        Xc[list(lay.col_rows), :] = Xcc
+        dt = np.tile(self.colloc.tau[1:], N) * (tf / N)  # time from the interval start (s)
+        phys = {n: (Xm if v.kind == STATE else U) for n, v in lay.blocks.items() if v.kind != PARAMETER}
         out = {"tf": tf, "states": {}, "states_col": {}, "controls": {}, "parameters": {},
                "t_mesh": np.linspace(0.0, tf, N + 1)}
         for name, var in lay.blocks.items():
             s = lay.node_slices[name]
             if var.kind == STATE:
                 out["states"][name] = Xm[s] * var.scale[:, None]
-                out["states_col"][name] = Xc[s] * var.scale[:, None]
+                if name in lay.chains:  # integrated exactly: x(t_k + dt) = Σ dt^m/m! · x^(m)_k
+                    val = np.repeat(Xm[s, :N] * var.scale[:, None], d, axis=1)
+                    fact = 1.0
+                    for m, blk in enumerate(lay.chains[name], start=1):
+                        fact *= m
+                        b = lay.blocks[blk]
+                        src = phys[blk][lay.node_slices[blk], :N] * b.scale[:, None]
+                        val = val + np.repeat(src, d, axis=1) * dt[None, :] ** m / fact
+                    out["states_col"][name] = val
+                else:
+                    out["states_col"][name] = Xc[s] * var.scale[:, None]
             elif var.kind == CONTROL:
                 out["controls"][name] = U[s] * var.scale[:, None]
             else:
@@ -181,6 +201,30 @@ class TranscribedNLP:
         return int(self.lbg.size)
 
 
+def _integrator_chains(states: list[Var], controls: list[Var]) -> dict[str, tuple[str, ...]]:
+    """For each state with a ``derivative`` block: the chain of blocks x' , x'', …, ending in a control."""
+    by_name = {v.name: v for v in states + controls}
+    chains = {}
+    for v in states:
+        if v.derivative is None:
+            continue
+        chain, cur = [], v
+        while cur.kind == STATE and cur.derivative is not None:
+            nxt = by_name.get(cur.derivative)
+            if nxt is None:
+                raise ValueError(f"state {cur.name}: derivative block {cur.derivative!r} does not exist")
+            if nxt.size != v.size:
+                raise ValueError(f"state {cur.name}: derivative block {nxt.name} has {nxt.size} entries, not {v.size}")
+            if nxt.name in chain or nxt.name == v.name or len(chain) > 8:
+                raise ValueError(f"state {v.name}: derivative blocks form a cycle")
+            chain.append(nxt.name)
+            cur = nxt
+        if cur.kind != CONTROL:
+            raise ValueError(f"state {v.name}: its derivative chain must end in a control, ends in {cur.name}")
+        chains[v.name] = tuple(chain)
+    return chains
+
+
 def _node_symbols(blocks: list[Var], prefix: str) -> tuple[ca.SX, dict[str, ca.SX], dict[str, slice]]:
     n = sum(b.size for b in blocks)
     sym = ca.SX.sym(prefix, n)
@@ -209,16 +253,20 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     states = problem.variables(STATE)
     controls = problem.variables(CONTROL)
     params = problem.variables(PARAMETER)
-    xs, xvals, xsl = _node_symbols(states, "x")
-    xms, xmvals, _ = _node_symbols(states, "xm")
+    chains = _integrator_chains(states, controls)
+    col_states = [v for v in states if v.name not in chains]
+    xs, xvals, _ = _node_symbols(col_states, "x")
+    xms, xmvals, xsl = _node_symbols(states, "xm")
     us, uvals, usl = _node_symbols(controls, "u")
     ps, pvals, psl = _node_symbols(params, "p")
     data_names = sorted(problem.data)
     dsyms = {n: ca.SX.sym(f"data_{n}", np.asarray(problem.data[n]).shape[0]) for n in data_names}
     dsym = ca.vertcat(*[dsyms[n] for n in data_names]) if data_names else ca.SX.sym("data", 0)
 
+    col_rows = tuple(i for v in col_states for i in range(xsl[v.name].start, xsl[v.name].stop))
     layout = Layout(blocks={v.name: v for v in states + controls + params},
-                    node_slices={**xsl, **usl, **psl}, nx=xs.numel(), nu=us.numel(), np_=ps.numel(), N=N, d=d)
+                    node_slices={**xsl, **usl, **psl}, nx=xms.numel(), nu=us.numel(), np_=ps.numel(), N=N, d=d,
+                    col_rows=col_rows, chains=chains)
 
     # --- per-node functions -------------------------------------------------------------
     mesh_ctx = problem.context({**xmvals, **uvals, **pvals}, "mesh", data=dsyms)
@@ -229,10 +277,13 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
             if name in derivs:
                 raise ValueError(f"state {name!r} has dynamics from two pieces")
             derivs[name] = expr
-    missing = [v.name for v in states if v.name not in derivs]
+    missing = [v.name for v in col_states if v.name not in derivs]
     if missing:
         raise ValueError(f"states without dynamics: {missing}")
-    xdot = ca.vertcat(*[derivs[v.name] / ca.DM(v.scale) for v in states])
+    twice = [n for n in derivs if n in chains]
+    if twice:
+        raise ValueError(f"states {twice} declare a derivative block and also get dynamics from a piece")
+    xdot = ca.vertcat(*[derivs[v.name] / ca.DM(v.scale) for v in col_states]) if col_states else ca.SX(0, 1)
     nopts = dict(node_options or {})
     f_dyn = ca.Function("dynamics", [xs, xms, us, ps], [xdot], nopts)
 
@@ -251,11 +302,12 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     tf = ca.MX.sym("tf")
     P = ca.MX.sym("P", layout.np_)
     Xm = ca.MX.sym("X_mesh", layout.nx, N + 1)
-    Xc = ca.MX.sym("X_col", layout.nx, d * N)
+    Xc = ca.MX.sym("X_col", layout.nxc, d * N)
     U = ca.MX.sym("U", layout.nu, N)
     w = ca.vertcat(tf, P, ca.vec(Xm), ca.vec(Xc), ca.vec(U))
     h = tf / N
     Xm0 = Xm[:, :N]
+    Xm0c = Xm0[list(col_rows), :]
     Xcr = [Xc[:, r * N:(r + 1) * N] for r in range(d)]
 
     def mapped(fn: ca.Function, n: int) -> ca.Function:
@@ -268,7 +320,7 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     coll = []
     for r in range(d):
         lhs = h * F[:, r * N:(r + 1) * N]
-        rhs = col.C[0, r + 1] * Xm0
+        rhs = col.C[0, r + 1] * Xm0c
         for j in range(d):
             rhs = rhs + col.C[j + 1, r + 1] * Xcr[j]
         coll.append(ca.vec(lhs - rhs))
@@ -291,10 +343,10 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
         g_blocks.append((c.name, ca.vec(blk), np.tile(lo, N), np.tile(up, N)))
         o += n
     n_structured = sum(int(b[1].numel()) for b in g_blocks)  # collocation + path rows
-    end = col.D[0] * Xm0
+    end = col.D[0] * Xm0c
     for j in range(d):
         end = end + col.D[j + 1] * Xcr[j]
-    cont = ca.vec(Xm[:, 1:] - end)
+    cont = ca.vec(Xm[list(col_rows), 1:] - end)
     g_blocks.append(("continuity", cont, np.zeros(cont.numel()), np.zeros(cont.numel())))
 
     # boundary constraints
@@ -309,6 +361,19 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
             per = Xm[idx, N] - Xm[idx, 0]
             g_blocks.append((f"periodicity.{v.name}", per, np.zeros(len(idx)), np.zeros(len(idx))))
     n_linear = sum(int(b[1].numel()) for b in g_blocks)  # + continuity and periodicity (linear in w)
+    # states integrated exactly over each interval: x_{k+1} = x_k + Σ_m h^m/m!·x^(m)_k
+    scales_u = concat(controls, "scale")
+    U_phys = U * ca.repmat(ca.DM(scales_u), 1, N) if controls else U
+    phys = {**{v.name: Xm_phys[xsl[v.name], :N] for v in states},
+            **{v.name: U_phys[usl[v.name], :] for v in controls}}
+    for name, chain in chains.items():
+        v = layout.blocks[name]
+        step, fact = 0, 1.0
+        for m, blk in enumerate(chain, start=1):
+            fact *= m
+            step = step + phys[blk] * (h ** m / fact)
+        res = (mesh_blocks[name][:, 1:] - mesh_blocks[name][:, :N] - step) / ca.repmat(ca.DM(v.scale), 1, N)
+        g_blocks.append((f"integration.{name}", ca.vec(res), np.zeros(v.size * N), np.zeros(v.size * N)))
     for p in problem.pieces:
         for c in p.boundary(bctx):
             n = int(c.expr.numel())
@@ -346,8 +411,9 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     xu = concat(states, "upper") / scales_x
     ul = concat(controls, "lower") / concat(controls, "scale")
     uu = concat(controls, "upper") / concat(controls, "scale")
-    lbw += [np.tile(xl, N + 1), np.tile(xl, d * N), np.tile(ul, N)]
-    ubw += [np.tile(xu, N + 1), np.tile(xu, d * N), np.tile(uu, N)]
+    cr = list(col_rows)
+    lbw += [np.tile(xl, N + 1), np.tile(xl[cr], d * N), np.tile(ul, N)]
+    ubw += [np.tile(xu, N + 1), np.tile(xu[cr], d * N), np.tile(uu, N)]
 
     jac = structured_jacobian(f_dyn, f_path, F, h, col, N, layout, Xm, Xc, U, P, ca.DM(data_mat),
                               mapped, [int(c.expr.numel()) for c in cons])

@@ -48,6 +48,7 @@ class Var:
     scale: np.ndarray
     guess: np.ndarray
     periodic: tuple[str, ...] = ()
+    derivative: str | None = None
 
     def __post_init__(self):
         n = len(self.labels)
@@ -58,6 +59,8 @@ class Var:
         self.guess = _broadcast(g, n, f"{self.name}.guess") if g.ndim < 2 else g
         if self.kind not in (STATE, CONTROL, PARAMETER):
             raise ValueError(f"variable block {self.name}: unknown kind {self.kind!r}")
+        if self.derivative is not None and self.kind != STATE:
+            raise ValueError(f"variable block {self.name}: only states have a derivative block")
         if np.any(self.lower > self.upper):
             bad = [lab for lab, lo, up in zip(self.labels, self.lower, self.upper) if lo > up]
             raise ConfigError(f"bounds.{self.name}", f"lower bound above upper bound for {bad}")
