@@ -3,8 +3,9 @@
 Both ``.mot`` files hold the full cycle (N rows, t = 0 … (N−1)h, s) re-ordered to start at
 right heel strike (spec §1.16), with the forward translation made continuous and zero at heel
 strike; the centre of pressure and foot positions get the same forward shift so kinematics and
-loads stay consistent. The ExternalLoads apply the forces to the child model's calcaneus bodies
-``foot_r``/``foot_l``, forces and points expressed in ground.
+loads stay consistent. The ExternalLoads apply the forces to the bodies carrying the contact
+spheres (default: the child model's calcaneus bodies ``foot_r``/``foot_l``), forces and points
+expressed in ground.
 """
 from __future__ import annotations
 
@@ -73,22 +74,26 @@ def _check_cycle(traj: GaitTrajectory, cycle: CycleReconstruction | None) -> Cyc
 
 
 def write_kinematics_mot(path: str | os.PathLike, traj: GaitTrajectory,
-                         cycle: CycleReconstruction | None = None) -> Path:
+                         cycle: CycleReconstruction | None = None, translations=None) -> Path:
     """Kinematics ``.mot`` (rotations deg, translations m; the model's coordinate names), from
-    right heel strike unless another ``cycle`` is given; time 0 … (N−1)h, s."""
+    right heel strike unless another ``cycle`` is given; time 0 … (N−1)h, s. ``translations``:
+    the coordinates in m (default: by name)."""
     cycle = _check_cycle(traj, cycle)
     q = cycle.rotate(traj["q"])
     i = traj.coordinates.index(traj.forward_coordinate)
     q[:, i] = cycle.rotate_forward(traj["q"][:, i])
-    return write_kinematics(path, traj.time, q, traj.coordinates)
+    return write_kinematics(path, traj.time, q, traj.coordinates, translations=translations)
 
 
-def grf_tables(traj: GaitTrajectory, cycle: CycleReconstruction | None = None):
-    """Rotated forces (N), centres of pressure (m) and free torques (N·m), side → (N, 3)."""
+def grf_tables(traj: GaitTrajectory, cycle: CycleReconstruction | None = None, heel_points=None):
+    """Rotated forces (N), centres of pressure (m) and free torques (N·m), side → (N, 3).
+    ``heel_points``: side → quantity of the calcaneus position used as the swing-phase centre of
+    pressure (default ``point_calcn_<side>``; skipped when absent)."""
     cycle = _check_cycle(traj, cycle)
+    heel_points = heel_points or {s: f"point_calcn_{s}" for s in ("r", "l")}
     forces, points, torques = {}, {}, {}
     for s in ("r", "l"):
-        fb = traj[f"point_calcn_{s}"] if f"point_calcn_{s}" in traj else None
+        fb = traj[heel_points[s]] if heel_points.get(s) in traj else None
         cop, tq = centre_of_pressure(traj[f"grf_{s}"], traj[f"grm_{s}"], fb)
         forces[s] = cycle.rotate(traj[f"grf_{s}"])
         points[s] = cycle.rotate_forward(cop)
@@ -98,11 +103,11 @@ def grf_tables(traj: GaitTrajectory, cycle: CycleReconstruction | None = None):
 
 def write_grf_files(mot_path: str | os.PathLike, xml_path: str | os.PathLike, traj: GaitTrajectory,
                     cycle: CycleReconstruction | None = None,
-                    bodies: dict[str, str] | None = None) -> tuple[Path, Path]:
+                    bodies: dict[str, str] | None = None, heel_points=None) -> tuple[Path, Path]:
     """GRF ``.mot`` (forces N, centre of pressure m, free torque N·m; ground frame) and the
-    ExternalLoads ``.xml`` that applies them to ``bodies`` (default :data:`FOOT_BODIES`).
-    Both atomic. Returns (mot path, xml path)."""
-    forces, points, torques = grf_tables(traj, cycle)
+    ExternalLoads ``.xml`` that applies them to ``bodies`` (side → body; default
+    :data:`FOOT_BODIES`). ``heel_points``: see :func:`grf_tables`. Both atomic. Returns (mot path, xml path)."""
+    forces, points, torques = grf_tables(traj, cycle, heel_points)
     mot = write_grf_motion(mot_path, traj.time, forces, points, torques)
     xml = write_external_loads(xml_path, Path(mot_path).resolve(), bodies or FOOT_BODIES)
     return mot, xml

@@ -1,6 +1,8 @@
-"""Fig-2-style panels of a predicted cycle against the child's measured mean ± 2 SD.
+"""Fig-2-style panels of a predicted cycle, against the measured mean ± 2 SD when there is one.
 
-The right leg is shown over the cycle from right heel strike, the left leg over the cycle from
+Which joints and muscles are shown, and the experimental reference (the CP child's, or None
+for a model without gait data: the prediction alone), come from a
+:class:`~predgait.analysis.spec.ReportSpec`. The right leg is shown over the cycle from right heel strike, the left leg over the cycle from
 left heel strike (spec §1.16), each against ``ExperimentalData_r`` / ``_l`` (100 samples, heel
 strike to heel strike). Simulated samples sit at 100·k/N % of the cycle, the experimental at
 0 … 100 %. EMG envelopes (arbitrary units) are scaled so the mean's peak equals the peak of the
@@ -20,19 +22,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..data.names import is_translation  # noqa: E402
 from .metrics import HEEL_STRIKE_THRESHOLD_N  # noqa: E402
+from .spec import CP_EMG, CP_JOINTS  # noqa: E402
 from .trajectory import GaitTrajectory  # noqa: E402
 
 __all__ = ["JOINTS", "GRF_COMPONENTS", "EMG_MUSCLES", "plot_gait_figures", "save_figure"]
 
-#: Joint panels: (coordinate stem, title).
-JOINTS = (("hip_flex", "hip flexion"), ("hip_add", "hip adduction"), ("hip_rot", "hip rotation"),
-          ("knee_flex", "knee flexion"), ("ankle_flex", "ankle dorsiflexion"), ("subt_angle", "subtalar"))
+#: The child's joint panels (coordinate stem, title) and EMG muscles (stem → channel stem).
+JOINTS, EMG_MUSCLES = CP_JOINTS, CP_EMG
 #: GRF panels: (axis index in ground, ExperimentalData column stem, title).
 GRF_COMPONENTS = ((0, "Fore-aft", "fore-aft (x)"), (1, "Vertical", "vertical (y)"), (2, "Lateral", "lateral (z)"))
-#: Muscles with an EMG channel: muscle stem → channel stem (side letter prefixed: R/L).
-EMG_MUSCLES = {"rectus_fem": "REF", "vas_lat": "VAL", "bi_fem_lh": "BIF", "semiten": "MEH",
-               "tib_ant": "TIA", "gas_med": "GAS", "soleus": "SOL", "glut_med2": "GLU"}
 _SIDE = {"r": "right", "l": "left"}
 
 
@@ -70,18 +70,19 @@ def _suptitle(fig, title: str, cycles) -> None:
     fig.suptitle(f"{title}\n" + "; ".join(notes), fontsize=10)
 
 
-def _joint_figure(traj, exp, cycles, quantity: str, exp_attr: str, ylabel: str, title: str, scale):
-    fig, axes = plt.subplots(2, len(JOINTS), figsize=(3.0 * len(JOINTS), 6.2), squeeze=False, layout="constrained")
+def _joint_figure(traj, exp, cycles, joints, quantity: str, exp_attr: str, ylabel: str, title: str, scale):
+    fig, axes = plt.subplots(2, len(joints), figsize=(3.0 * len(joints), 6.2), squeeze=False, layout="constrained")
     for row, s in enumerate(("r", "l")):
         cyc = cycles[s]
         e = getattr(exp[s], exp_attr) if exp.get(s) is not None else None
-        for col, (stem, name) in enumerate(JOINTS):
+        for col, (stem, name) in enumerate(joints):
             ax = axes[row, col]
             coord = f"{stem}_{s}"
             if e is not None and coord in e.colheaders:
                 j = e.index(coord)
                 _band(ax, e.mean[:, j], e.std[:, j])
-            ax.plot(cyc.percent, cyc.rotate(traj.column(quantity, coord)) * scale, color="C3", lw=1.6,
+            f = scale if np.isscalar(scale) else scale[traj.coordinates.index(coord)]
+            ax.plot(cyc.percent, cyc.rotate(traj.column(quantity, coord)) * f, color="C3", lw=1.6,
                     label="predicted")
             ax.set_title(f"{name} {_SIDE[s]}", fontsize=9)
             ax.set_xlim(0, 100)
@@ -114,8 +115,8 @@ def _grf_figure(traj, exp, cycles):
     return fig
 
 
-def _activation_figure(traj, exp, cycles):
-    names = list(EMG_MUSCLES)
+def _activation_figure(traj, exp, cycles, names, emg_channels):
+    names = list(names)
     act = "a_tot" if "a_tot" in traj else "a"
     fig, axes = plt.subplots(2, len(names), figsize=(2.6 * len(names), 6.0), squeeze=False, layout="constrained")
     for row, s in enumerate(("r", "l")):
@@ -124,7 +125,7 @@ def _activation_figure(traj, exp, cycles):
         for col, m in enumerate(names):
             ax = axes[row, col]
             a = cyc.rotate(traj.column(act, f"{m}_{s}"))
-            ch = f"{s.upper()}{EMG_MUSCLES[m]}"
+            ch = f"{s.upper()}{emg_channels[m]}" if m in emg_channels else None
             if emg is not None and ch in emg.colheaders:
                 j = emg.index(ch)
                 peak = float(np.max(emg.mean[:, j]))
@@ -137,28 +138,37 @@ def _activation_figure(traj, exp, cycles):
             if col == 0:
                 ax.set_ylabel(f"{_SIDE[s]}: activation (–)", fontsize=8)
     axes[0, -1].legend(fontsize=7, loc="best")
-    _suptitle(fig, "Muscle activations vs EMG envelopes (EMG scaled to the predicted peak)", cycles)
+    _suptitle(fig, "Muscle activations vs EMG envelopes (EMG scaled to the predicted peak)" if emg_channels
+              and any(exp.get(s) is not None for s in ("r", "l")) else "Muscle activations", cycles)
     return fig
 
 
-def plot_gait_figures(traj: GaitTrajectory, experimental: dict, out_dir: str | os.PathLike,
-                      threshold: float = HEEL_STRIKE_THRESHOLD_N) -> list[Path]:
+def plot_gait_figures(traj: GaitTrajectory, experimental: dict | None, out_dir: str | os.PathLike,
+                      threshold: float = HEEL_STRIKE_THRESHOLD_N, joints=None, muscles=None, emg=None,
+                      translations=None) -> list[Path]:
     """Write the panels as PNGs into ``out_dir`` and return their paths.
 
     ``experimental``: side ('r'/'l') → :class:`~predgait.data.predictcpgait.ExperimentalData`
     (or None to plot the prediction alone). ``threshold``: heel-strike vertical GRF, N.
-    Files: ``joint_angles.png`` (deg), ``joint_torques.png`` (N·m), ``grf.png`` (N),
-    ``activations.png`` (–).
+    ``joints`` ((stem, title), …), ``muscles`` (stems) and ``emg`` (stem → channel stem) default
+    to the child's panels; ``translations``: coordinates in m (not converted to deg; default by name).
+    Files: ``joint_angles.png`` (deg; m for translations), ``joint_torques.png`` (N·m),
+    ``grf.png`` (N), ``activations.png`` (–).
     """
     out = Path(out_dir)
+    exp = experimental or {}
+    joints = CP_JOINTS if joints is None else tuple(joints)
+    muscles = tuple(CP_EMG) if muscles is None else tuple(muscles)
+    emg = CP_EMG if emg is None else dict(emg)
     cycles = _cycles(traj, threshold)
-    deg = 180.0 / np.pi
+    trans = set(translations) if translations is not None else {c for c in traj.coordinates if is_translation(c)}
+    deg = np.array([1.0 if c in trans else 180.0 / np.pi for c in traj.coordinates])
     figs = {
-        "joint_angles.png": lambda: _joint_figure(traj, experimental, cycles, "q", "Q", "angle (deg)",
+        "joint_angles.png": lambda: _joint_figure(traj, exp, cycles, joints, "q", "Q", "angle (deg)",
                                                   "Joint angles", deg),
-        "joint_torques.png": lambda: _joint_figure(traj, experimental, cycles, "tau", "torques", "torque (N·m)",
+        "joint_torques.png": lambda: _joint_figure(traj, exp, cycles, joints, "tau", "torques", "torque (N·m)",
                                                    "Joint torques (generalized forces)", 1.0),
-        "grf.png": lambda: _grf_figure(traj, experimental, cycles),
-        "activations.png": lambda: _activation_figure(traj, experimental, cycles),
+        "grf.png": lambda: _grf_figure(traj, exp, cycles),
+        "activations.png": lambda: _activation_figure(traj, exp, cycles, muscles, emg),
     }
     return [save_figure(make(), out / name) for name, make in figs.items()]

@@ -4,11 +4,18 @@
 the folder is complete)::
 
     trajectories.nc       GaitTrajectory as NetCDF-4 (h5netcdf)
-    kinematics.mot        joint angles (deg; translations m) from right heel strike
+    kinematics.mot        joint angles (deg; translations m; the model's coordinate names)
+                          over the full cycle from right heel strike
     grf.mot               GRFs (N), centres of pressure (m), free torques (N·m), same cycle
-    external_loads.xml    OpenSim ExternalLoads applying grf.mot to foot_r / foot_l
-    figures/*.png         Fig-2-style panels against the measured mean ± 2 SD
+    external_loads.xml    OpenSim ExternalLoads applying grf.mot to the contact bodies
+    figures/*.png         Fig-2-style panels (against the measured mean ± 2 SD when there is one)
     summary.json          solver outcome, cost terms and gait metrics (units in the key names)
+
+What differs between models (experimental data or None, contact bodies, calcaneus points,
+panels, half cycle) comes in a :class:`~predgait.analysis.spec.ReportSpec`. A symmetric half
+cycle is written to ``trajectories.nc`` as solved (N points) and unfolded into the full stride
+(2N points) for everything else. A metric that cannot be computed (e.g. the COT of a model
+without metabolic rates) is null, with its reason under ``metric_errors``.
 
 A non-converged result is written the same way; its summary has ``success: false``.
 """
@@ -22,10 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from ..data.motion import atomic_write_text
-from ..data.predictcpgait import load_experimental_data
 from . import metrics as M
 from .export import write_grf_files, write_kinematics_mot
 from .figures import plot_gait_figures
+from .halfcycle import add_points, unfold_half_cycle
+from .spec import ReportSpec, cp_child_report, system_report
 from .trajectory import GaitTrajectory
 
 __all__ = ["gait_metrics", "write_results", "jsonable", "SUMMARY_FILE"]
@@ -54,14 +62,36 @@ def jsonable(x):
     return str(x)
 
 
-def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
-                 threshold: float = M.HEEL_STRIKE_THRESHOLD_N) -> tuple[dict, dict]:
-    """The summary's gait metrics of ``traj`` and the errors of those that could not be computed.
+def _cot(traj: GaitTrajectory) -> float:
+    if "metabolic_rate" not in traj:
+        raise LookupError("the model has no metabolic energy model (no metabolic rates)")
+    return M.cost_of_transport(traj["metabolic_rate"], traj.mass, traj.time, traj.forward_position())
 
-    ``experimental``: side → ExperimentalData (for the knee RMSE). Returns (metrics, errors);
-    a metric that fails (e.g. no heel strike in an unconverged iterate) is None and its
-    message is in errors.
+
+def _stride(points: dict) -> float:
+    """Stride length (m) from the right calcaneus: rows 0 → end point (mesh point N, the whole
+    cycle) when the quantity has one, else the reference's rows 0 → N−1."""
+    p = np.asarray(points["values"], float)
+    if points["end"] is not None:
+        p = np.vstack([p, np.asarray(points["end"], float).reshape(1, 3)])
+    return M.stride_length(p)
+
+
+def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
+                 threshold: float = M.HEEL_STRIKE_THRESHOLD_N, spec: ReportSpec | None = None) -> tuple[dict, dict]:
+    """The summary's gait metrics of the full cycle ``traj`` and the errors of those that could
+    not be computed.
+
+    ``experimental``: side → ExperimentalData (knee RMSE; default ``spec.experimental``).
+    ``spec``: calcaneus points and knee coordinates (default: the child's names). Returns
+    (metrics, errors); a metric that fails (no metabolic model, no heel strike in an unconverged
+    iterate) is None and its reason is in errors.
     """
+    heel = dict(spec.heel_points) if spec else {s: f"point_calcn_{s}" for s in ("r", "l")}
+    knee = (dict(spec.knee) if spec.knee else {}) if spec else {s: f"knee_flex_{s}" for s in ("r", "l")}
+    ksign = float(spec.knee_flexion_sign) if spec else 1.0
+    if experimental is None and spec is not None:
+        experimental = spec.experimental
     out: dict = {}
     errors: dict = {}
 
@@ -73,10 +103,21 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
             errors[key] = f"{type(exc).__name__}: {exc}"
 
     x = traj.forward_position()
-    put("cot_j_per_kg_m", lambda: M.cost_of_transport(traj["metabolic_rate"], traj.mass, traj.time, x))
-    put("stride_length_m", lambda: M.stride_length(traj["point_calcn_r"]))
+
+    def heel_point(s):
+        qn = traj.quantities[heel[s]]
+        return {"values": qn.values, "end": qn.end}
+
+    put("cot_j_per_kg_m", lambda: _cot(traj))
+    put("stride_length_m", lambda: _stride(heel_point("r")))
     put("gait_cycle_s", lambda: M.gait_cycle_duration(traj.time))
-    sw = M.step_width(traj["point_calcn_r"], traj["point_calcn_l"])
+    if "half_cycle_s" in traj.attrs:
+        out["half_cycle_s"] = float(traj.attrs["half_cycle_s"])
+    try:
+        sw = M.step_width(traj[heel["r"]], traj[heel["l"]])
+    except (KeyError, ValueError) as exc:
+        sw = (None, None)
+        errors["step_width_m"] = f"{type(exc).__name__}: {exc}"
     out["step_width_m"] = {"mean": sw[0], "std": sw[1]}
     put("speed_m_per_s", lambda: M.average_speed(x, traj.tf))
     put("constrained_speed_m_per_s", lambda: M.average_speed(x, traj.tf, full_cycle=False))
@@ -87,10 +128,14 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
     rmse, stance, stance_min = {}, {}, {}
     deg = 180.0 / np.pi
     for s, side in (("r", "right"), ("l", "left")):
-        knee = traj.column("q", f"knee_flex_{s}") * deg
+        if s not in knee:
+            stance[side] = stance_min[side] = rmse[side] = None
+            errors[f"knee_rmse_deg.{side}"] = errors[f"stance_knee_flexion_deg.{side}"] = "no knee coordinate"
+            continue
+        kflex = ksign * traj.column("q", knee[s]) * deg
         vgrf = traj[f"grf_{s}"][:, 1]
-        stance[side] = M.stance_knee_flexion(knee, vgrf, threshold)
-        stance_min[side] = M.stance_knee_flexion(knee, vgrf, threshold, "min")
+        stance[side] = M.stance_knee_flexion(kflex, vgrf, threshold)
+        stance_min[side] = M.stance_knee_flexion(kflex, vgrf, threshold, "min")
         e = (experimental or {}).get(s)
         if e is None:
             rmse[side] = None
@@ -99,7 +144,7 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
             rmse[side] = None
             errors[f"knee_rmse_deg.{side}"] = f"no {side} heel strike (vertical GRF never crosses {threshold} N)"
         else:
-            rmse[side] = M.knee_rmse_deg(cyc[s].rotate(knee), e.Q.mean[:, e.Q.index(f"knee_flex_{s}")])
+            rmse[side] = M.knee_rmse_deg(cyc[s].rotate(kflex), e.Q.mean[:, e.Q.index(knee[s])])
     out["knee_rmse_deg"] = rmse
     out["stance_knee_flexion_deg"] = stance
     out["stance_knee_flexion_min_deg"] = stance_min
@@ -107,36 +152,41 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
         ref = {}
         for s, side in (("r", "right"), ("l", "left")):
             e = experimental.get(s)
-            if e is not None:
-                knee = e.Q.mean[:, e.Q.index(f"knee_flex_{s}")]
-                ref[side] = M.stance_knee_flexion(knee, e.GRF.mean[:, e.GRF.index(f"Vertical-{s}")], threshold)
+            if e is not None and s in knee:
+                kn = e.Q.mean[:, e.Q.index(knee[s])]
+                ref[side] = M.stance_knee_flexion(kn, e.GRF.mean[:, e.GRF.index(f"Vertical-{s}")], threshold)
         out["measured_stance_knee_flexion_deg"] = ref
     return out, errors
 
 
-def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dict], files,
-                  extra: dict | None = None) -> dict:
+def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dict], files=None,
+                  extra: dict | None = None, report: ReportSpec | None = None) -> dict:
     """Write the results folder of one solve (see module doc) and return the summary dict.
 
     Args:
         out_dir: folder (created). gp: GaitProblem. nlp: TranscribedNLP. result: SolveResult.
         guesses: one dict per initial guess tried (e.g. name, objective, status).
-        files: SubjectFiles (experimental data for figures and knee RMSE).
+        files: SubjectFiles of the child (its experimental data); only used when ``report`` is None.
         extra: scenario description, stored under ``scenario``.
+        report: the model's :class:`ReportSpec`; default :func:`cp_child_report` of ``files``,
+            or :func:`system_report` of ``gp`` without ``files`` (no experimental bands).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if report is None:
+        report = cp_child_report(files) if files is not None else system_report(gp)
     name = str((extra or {}).get("name", out.name))
-    traj = GaitTrajectory.from_solution(gp, nlp, result.w, name=name)
-    exp = {s: load_experimental_data(files.experimental(s)) for s in ("r", "l")}
-
-    traj.write_netcdf(out / "trajectories.nc")
+    solved = add_points(GaitTrajectory.from_solution(gp, nlp, result.w, name=name), report.points)
+    solved.write_netcdf(out / "trajectories.nc")
+    traj = unfold_half_cycle(solved, report.antisymmetric) if report.half_cycle else solved
     right = traj.cycle("r")
-    write_kinematics_mot(out / "kinematics.mot", traj, right)
-    write_grf_files(out / "grf.mot", out / "external_loads.xml", traj, right)
-    figs = plot_gait_figures(traj, exp, out / "figures")
+    write_kinematics_mot(out / "kinematics.mot", traj, right, translations=report.translations)
+    write_grf_files(out / "grf.mot", out / "external_loads.xml", traj, right, bodies=dict(report.contact_bodies),
+                    heel_points=dict(report.heel_points))
+    figs = plot_gait_figures(traj, report.experimental, out / "figures", joints=report.joints,
+                             muscles=report.muscles, emg=report.emg, translations=report.translations)
 
-    gm, errors = gait_metrics(traj, exp)
+    gm, errors = gait_metrics(traj, spec=report)
     viol = nlp.constraint_violation(result.w)
     summary = {
         "status": result.status, "success": bool(result.success), "iterations": int(result.iterations),
@@ -147,6 +197,9 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
         "nlp": {"n_variables": int(nlp.n_variables), "n_constraints": int(nlp.n_constraints),
                 "mesh_intervals": int(nlp.layout.N)},
         "max_constraint_violation": max(viol.values()) if viol else 0.0,
+        "imposed_speed_m_per_s": float(gp.settings.speed),
+        "half_cycle_unfolded": bool(report.half_cycle),
+        "contact_bodies": dict(report.contact_bodies),
         "constraint_violation": viol,
         "timing": dict(result.timing),
         "scenario": dict(extra or {}),

@@ -35,6 +35,7 @@ UNITS = {
     "a_ff": "1", "a_tot": "1", "tendon_force": "N", "metabolic_rate": "W", "hill_residual": "1",
     "lMT": "m", "vMT": "m/s", "lM_tilde": "1", "vM": "m/s", "Fpass": "N",
     "passive_torque": "N*m", "muscle_moment": "N*m",
+    "e": "1", "excitation": "1", "activation": "1", "vM_tilde": "1", "f_L": "1", "actuator_torque": "N*m|N",
 }
 
 DESCRIPTIONS = {
@@ -54,11 +55,14 @@ DESCRIPTIONS = {
     "hill_residual": "Hill equilibrium residual", "lMT": "muscle-tendon length", "vMT": "muscle-tendon velocity",
     "lM_tilde": "normalized fibre length", "vM": "fibre velocity", "Fpass": "passive fibre force",
     "passive_torque": "passive joint torques", "muscle_moment": "sum of muscle moments per coordinate",
+    "e": "muscle excitations (control)", "excitation": "muscle excitations", "activation": "muscle activations",
+    "vM_tilde": "normalized fibre velocity", "f_L": "active force-length multiplier",
+    "actuator_torque": "coordinate actuator torques per coordinate",
 }
 
-_COORD_OUT = ("tau", "muscle_moment")
+_COORD_OUT = ("tau", "muscle_moment", "actuator_torque")
 _MUSCLE_OUT = ("a_ff", "a_tot", "tendon_force", "metabolic_rate", "hill_residual", "lMT", "vMT",
-               "lM_tilde", "vM", "Fpass")
+               "lM_tilde", "vM", "Fpass", "excitation", "activation", "vM_tilde", "f_L")
 
 
 @dataclass
