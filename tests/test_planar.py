@@ -92,7 +92,9 @@ def test_nlp_builds(setup):
     nlp = transcribe(setup.problem.ocp, N)
     nx = 10 + 10 + 18  # q, qd, activations
     nu = 10 + 18 + 1  # qdd, excitations, lumbar
-    assert nlp.n_variables == 1 + nx * (N + 1) + nx * 3 * N + nu * N
+    nxc = 18  # only the activations get collocation variables; q, qd are integrated exactly
+    assert nlp.layout.nxc == nxc
+    assert nlp.n_variables == 1 + nx * (N + 1) + nxc * 3 * N + nu * N
     names = [n for n, _ in nlp.constraint_blocks]
     assert "symmetry.q" in names and "symmetry.qd" in names and "symmetry.a" in names
     assert "average_speed" in names and "residual_forces" in names and "joint_equilibrium" in names
