@@ -105,7 +105,7 @@ def test_wrong_type_names_field(tmp_path, text, field, words):
     ("[solver]\nmu_strategy = 'fast'\n", "solver.mu_strategy"),
     ("[solver]\nn_threads = 0\n", "solver.n_threads"),
     ("[solver]\nmax_wall_time_s = 0.0\n", "solver.max_wall_time_s"),
-    ("[model]\nkind = 'gait2d'\n", "model.kind"),
+    ("[model]\nkind = 'gait3d'\n", "model.kind"),
     ("[model]\ncontact_friction = 'sticky'\n", "model.contact_friction"),
     ("[model]\nmuscle_parameters = 'missing.mat'\n", "model.muscle_parameters"),
 ])

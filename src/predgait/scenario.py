@@ -16,6 +16,10 @@ Overrides (``predgait simulate --set key=value``) address a field by its dotted 
 
 Relative paths (``data_root``, ``model.muscle_parameters``, ``guesses[i].previous``) are
 relative to the scenario file's folder (the current folder for a scenario without a file).
+
+:func:`load_scenario` dispatches on ``[model] kind``: ``"cp_child"`` (default) gives a
+:class:`Scenario`; ``"gait2d"`` (alias ``"planar"``, any OpenSim model with declared contact)
+a :class:`~predgait.scenario_gait2d.Gait2DScenario`, validated the same way.
 """
 from __future__ import annotations
 
@@ -43,6 +47,8 @@ __all__ = ["Scenario", "ModelSpec", "GuessSpec", "load_scenario", "scenario_from
 #: File a previous result holds its trajectories in (written by ``analysis.report.write_results``).
 TRAJECTORIES_FILE = "trajectories.nc"
 MODEL_KINDS = ("cp_child",)
+#: Kinds read by :mod:`predgait.scenario_gait2d` (any OpenSim model with declared contact).
+GAIT2D_KINDS = ("gait2d", "planar")
 MUSCLE_PARAMETER_SETS = ("personalized", "generic")
 FRICTION_LAWS = ("reference", "smooth")
 DATA_GUESSES = ("td", "cp")
@@ -97,6 +103,11 @@ class Scenario:
     solver: SolverOptions
     file: Path | None = None
     overrides: tuple[str, ...] = ()
+
+    @property
+    def kind(self) -> str:
+        """The model kind (``model.kind``)."""
+        return self.model.kind
 
     def to_dict(self) -> dict:
         """The effective scenario as JSON-able data (every value, defaults included)."""
@@ -249,7 +260,9 @@ def _choice(value, choices, where, file) -> str:
 # --------------------------------------------------------------------------- sections
 def _model(table, base: Path, file) -> ModelSpec:
     _check_keys(table, _MODEL_KEYS, "model", file)
-    kind = _choice(table.get("kind", "cp_child"), MODEL_KINDS, "model.kind", file)
+    kind = _choice(table.get("kind", "cp_child"), MODEL_KINDS + GAIT2D_KINDS, "model.kind", file)
+    if kind in GAIT2D_KINDS:
+        raise ConfigError("model.kind", f"{kind!r} scenarios are read by load_scenario (scenario_gait2d)", file)
     mp = table.get("muscle_parameters", "personalized")
     if not isinstance(mp, str) or not mp:
         raise ConfigError("model.muscle_parameters", f"expected 'personalized', 'generic' or a path, got {mp!r}", file)
@@ -379,8 +392,8 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, val
 
 
-def _resolve_key(key: str, file) -> list[str]:
-    known = _known_paths()
+def _resolve_key(key: str, file, known: list[str] | None = None) -> list[str]:
+    known = _known_paths() if known is None else known
     if key in known or key.startswith("solver.extra."):
         return key.split(".")
     hits = [p for p in known if p.rsplit(".", 1)[-1] == key]
@@ -391,14 +404,15 @@ def _resolve_key(key: str, file) -> list[str]:
     raise ConfigError(key, "unknown field to override (use a dotted path such as problem.mesh_intervals)", file)
 
 
-def apply_overrides(raw: dict, overrides, file=None) -> dict:
-    """A copy of ``raw`` with each ``key=value`` of ``overrides`` set (tables created as needed)."""
+def apply_overrides(raw: dict, overrides, file=None, known: list[str] | None = None) -> dict:
+    """A copy of ``raw`` with each ``key=value`` of ``overrides`` set (tables created as needed).
+    ``known``: the settable dotted paths (default: those of the cp_child :class:`Scenario`)."""
     import copy
 
     out = copy.deepcopy(raw)
     for text in overrides:
         key, val = parse_override(text)
-        parts = _resolve_key(key, file)
+        parts = _resolve_key(key, file, known)
         node = out
         for i, p in enumerate(parts[:-1]):
             nxt = node.setdefault(p, {})
@@ -409,8 +423,9 @@ def apply_overrides(raw: dict, overrides, file=None) -> dict:
     return out
 
 
-def load_scenario(path: str | Path, overrides=()) -> Scenario:
-    """Read, override and validate the scenario file at ``path``."""
+def load_scenario(path: str | Path, overrides=()):
+    """Read, override and validate the scenario file at ``path``: a :class:`Scenario` for
+    ``model.kind = "cp_child"``, a :class:`~predgait.scenario_gait2d.Gait2DScenario` for ``"gait2d"``."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError("(file)", "scenario file not found", path)
@@ -421,4 +436,10 @@ def load_scenario(path: str | Path, overrides=()) -> Scenario:
     except UnicodeDecodeError as e:
         raise ConfigError("(file)", f"not UTF-8 text: {e}", path) from None
     overrides = tuple(overrides)
+    kind = raw.get("model", {}).get("kind", "cp_child") if isinstance(raw.get("model", {}), dict) else None
+    if kind in GAIT2D_KINDS:
+        from .scenario_gait2d import gait2d_scenario_from_dict, known_paths
+
+        return gait2d_scenario_from_dict(apply_overrides(raw, overrides, path, known_paths(raw)), file=path,
+                                         overrides=overrides)
     return scenario_from_dict(apply_overrides(raw, overrides, path), file=path, overrides=overrides)

@@ -144,7 +144,8 @@ def gait2d_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | N
                          guess: str | None = None) -> PlanarSetup:
     """Build problem, guess and solver options from a scenario's ``[model]``, ``[problem]``,
     ``[guess]`` and ``[solver]`` sections (module docstring). ``mesh_intervals`` and ``guess``
-    ('data' | 'quasi_random') override the file."""
+    ('data' | 'quasi_random') override the file; without them the guess is ``guess.kind``, else
+    the first of ``guess.kinds``."""
     ms = model_spec(scenario.get("model", {}), data_root)
     system = planar_system(ms)
     spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals)
@@ -152,5 +153,5 @@ def gait2d_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | N
     data_file = _path(gsec["file"], data_root) if gsec.get("file") else None
     setup = PlanarSetup(planar_problem(system, spec), system, spec, ms, None, solver_options(scenario.get("solver", {})),
                         scenario, data_file)
-    setup.guess = setup.make_guess(guess or gsec.get("kind", "data"))
+    setup.guess = setup.make_guess(guess or gsec.get("kind") or (gsec.get("kinds") or ["data"])[0])
     return setup

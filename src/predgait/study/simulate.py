@@ -1,5 +1,8 @@
 """Run one scenario: build and transcribe the problem once, solve from every guess, keep the best.
 
+The model-specific part (problem, guesses, report data) is :func:`predgait.study.prepare.prepare`;
+everything here is the same for the CP child and for gait2d models.
+
 :func:`run_scenario` is what ``predgait simulate`` calls. Multi-start follows the reference
 ("best optimal cost among guesses", spec §1.2): every guess of the scenario is solved with the
 same NLP; the converged solve with the lowest objective is written with
@@ -19,11 +22,10 @@ import numpy as np
 
 from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError, SolverError
-from ..physics.contact import ContactParameters
-from ..problem.cp_child import cp_child_problem, data_guess
-from ..problem.nlp import TranscribedNLP, transcribe
+from ..problem.cp_child import data_guess
+from ..problem.nlp import TranscribedNLP
 from ..problem.ocp import PARAMETER, STATE
-from ..scenario import TRAJECTORIES_FILE, GuessSpec, Scenario
+from ..scenario import TRAJECTORIES_FILE, GuessSpec
 from ..solve.ipopt import SolveResult, print_progress, solve_nlp
 
 __all__ = ["run_scenario", "build_guess", "previous_guess", "guess_outcome"]
@@ -136,8 +138,10 @@ def _write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def run_scenario(scenario: Scenario, out_dir, progress: bool | Callable[[dict], None] = True) -> dict:
-    """Solve ``scenario`` from each of its guesses and write the best result to ``out_dir``.
+def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = True) -> dict:
+    """Solve ``scenario`` (a :class:`~predgait.scenario.Scenario` or a
+    :class:`~predgait.scenario_gait2d.Gait2DScenario`) from each of its guesses and write the
+    best result to ``out_dir``.
 
     ``progress``: True prints IPOPT progress lines (iteration, objective, infeasibility,
     elapsed s) on stderr every few iterations; a callable receives each record (with its
@@ -145,24 +149,17 @@ def run_scenario(scenario: Scenario, out_dir, progress: bool | Callable[[dict], 
     ``guesses`` entry lists every guess's outcome). Raises DataError for missing data files
     (before any work), SolverError(status) after writing when no guess converged.
     """
+    from .prepare import prepare
+
     out_dir = Path(out_dir)
-    files = SubjectFiles.locate(scenario.data_root).check()
+    run = prepare(scenario)
     from ..analysis.report import write_results   # after the data check: it pulls in matplotlib
-    if scenario.model.kind != "cp_child":
-        raise ConfigError("model.kind", f"unsupported model kind {scenario.model.kind!r}", scenario.file)
-    t0 = time.perf_counter()
-    contact = ContactParameters(friction_law=scenario.model.contact_friction)
-    gp = cp_child_problem(files, scenario.problem, scenario.model.muscle_parameters, contact)
-    opts = scenario.solver
-    nlp = transcribe(gp.ocp, scenario.problem.mesh_intervals, degree=scenario.problem.collocation_degree,
-                     parallelization=opts.parallelization, n_threads=opts.n_threads)
-    build_s = time.perf_counter() - t0
-    guesses = [(g.label, *build_guess(g, files, gp, nlp)) for g in scenario.guesses]
+    nlp, opts = run.nlp, run.solver
     if progress:
-        sys.stderr.write(f"{scenario.name}: {nlp.n_variables} variables, {nlp.n_constraints} constraints, "
-                         f"built in {build_s:.1f} s; {len(guesses)} guess(es)\n")
+        sys.stderr.write(f"{run.name}: {nlp.n_variables} variables, {nlp.n_constraints} constraints, "
+                         f"built in {run.build_s:.1f} s; {len(run.guesses)} guess(es)\n")
     results: list[tuple[str, SolveResult]] = []
-    for label, overrides, tf in guesses:
+    for label, overrides, tf in run.guesses:
         w0 = nlp.initial_guess(overrides, tf=tf)
         res = solve_nlp(nlp, w0, opts, progress=_progress_fn(label, progress), progress_every=PROGRESS_EVERY)
         results.append((label, res))
@@ -177,8 +174,8 @@ def run_scenario(scenario: Scenario, out_dir, progress: bool | Callable[[dict], 
         o["selected"] = i == ib
     extra = {**scenario.to_dict(), "file": None if scenario.file is None else str(scenario.file),
              "overrides": list(scenario.overrides), "selected_guess": best_label, "converged": bool(best.success),
-             "build_time_s": build_s}
-    summary = write_results(out_dir, gp, nlp, best, guesses=outcomes, files=files, extra=extra)
+             "build_time_s": run.build_s}
+    summary = write_results(out_dir, run.gp, nlp, best, guesses=outcomes, extra=extra, report=run.report)
     _write_text_atomic(out_dir / "scenario.toml", scenario.to_toml())
     if not best.success:
         tried = ", ".join(f"{o['guess']}: {o['status']}" for o in outcomes)
