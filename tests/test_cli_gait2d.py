@@ -1,0 +1,116 @@
+"""The quick demo (configs/gait2d_predictive.toml): config errors name the field; a reduced-mesh
+solve through ``predgait simulate`` converges to walking at the imposed speed and writes every file."""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from predgait.cli import main
+from predgait.errors import ConfigError
+from predgait.scenario import load_scenario
+from predgait.scenario_gait2d import Gait2DScenario
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.toml"
+SMOKE_CAP_S = 150.0   # IPOPT wall-time cap of the smoke solve (s)
+
+
+def _edited(tmp_path, old: str, new: str) -> Path:
+    text = CONFIG.read_text()
+    assert old in text, old
+    p = tmp_path / "g.toml"
+    p.write_text(text.replace(old, new, 1))
+    return p
+
+
+def test_config_loads_with_both_guesses_and_overrides():
+    sc = load_scenario(CONFIG, ["mesh_intervals=20", "solver.max_iter=123", 'guess.kinds=["quasi_random"]'])
+    assert isinstance(sc, Gait2DScenario) and sc.kind == "gait2d"
+    assert sc.mesh_intervals == 20 and sc.solver.max_iter == 123 and sc.guesses == ("quasi_random",)
+    assert load_scenario(CONFIG).guesses == ("data", "quasi_random")
+    assert "mesh_intervals = 20" in sc.to_toml()
+
+
+@pytest.mark.parametrize("old,new,field", [
+    ("final_time = [0.4, 0.8, 0.6]", "final_time = [0.8, 0.4, 0.6]", "problem.final_time"),
+    ("speed = 1.2 ", "speed = -1.0 ", "problem.speed"),
+    ("mesh_intervals = 50", "mesh_intervals = 50.5", "problem.mesh_intervals"),
+    ('kinds = ["data", "quasi_random"]', 'kinds = ["data", "random"]', "guess.kinds[1]"),
+    ("radius = 0.015", "radius = -0.015", "model.contact.spheres[1].radius"),
+    ("stiffness = 3067776.0", "stifness = 3067776.0", "model.contact.stifness"),
+    ("pelvis_tilt = [-30, 30]", "pelvis_tilt = [30, -30]", "problem.bounds.q.pelvis_tilt"),
+    ('file = "opensim-models/Models', 'file = "nowhere/Models', "model.file"),
+    ('tendon = "rigid"', 'tendon = "compliant"', "model.muscles.tendon"),
+    ("max_iter = 20000", "max_iter = -1", "solver.max_iter"),
+    ("max_iter = 20000", "max_itr = 20000", "solver.max_itr"),
+])
+def test_bad_value_names_field_and_file(tmp_path, old, new, field):
+    p = _edited(tmp_path, old, new)
+    with pytest.raises(ConfigError) as e:
+        load_scenario(p)
+    assert e.value.field == field, str(e.value)
+    assert str(p) in str(e.value)
+
+
+def test_bad_override_names_field():
+    with pytest.raises(ConfigError) as e:
+        load_scenario(CONFIG, ["mesh_intervals=1"])
+    assert e.value.field == "problem.mesh_intervals"
+    with pytest.raises(ConfigError, match="unknown field"):
+        load_scenario(CONFIG, ["mesh_intervalz=20"])
+    with pytest.raises(ConfigError, match="ambiguous"):
+        load_scenario(CONFIG, ["file=x.osim"])
+
+
+def test_names_missing_from_the_model_are_config_errors(tmp_path, capsys):
+    p = _edited(tmp_path, "knee_angle = [-80, 5]", "knee_angel = [-80, 5]")
+    assert main(["simulate", str(p), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "problem.bounds.q.knee_angel" in err and str(p) in err and "Traceback" not in err
+    p = _edited(tmp_path, 'body = "calcn_l"', 'body = "foot_l"')
+    assert main(["simulate", str(p), "--out", str(tmp_path / "out")]) == 2
+    assert "model.contact.spheres[2].body" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("gait2d") / "demo"
+    rc = main(["simulate", str(CONFIG), "--out", str(out), "--quiet", "--set", "mesh_intervals=20",
+               "--set", 'guess.kinds=["data"]', "--set", f"solver.max_wall_time_s={SMOKE_CAP_S}"])
+    return out, rc
+
+
+def test_quick_demo_converges_to_walking_at_the_imposed_speed(demo):
+    out, rc = demo
+    s = json.loads((out / "summary.json").read_text())
+    assert rc == 0 and s["success"] is True, s["status"]
+    assert s["max_constraint_violation"] < 1e-4
+    assert s["imposed_speed_m_per_s"] == 1.2
+    assert s["speed_m_per_s"] == pytest.approx(1.2, abs=1e-6)
+    assert 0.4 - 1e-9 <= s["half_cycle_s"] <= 0.8 + 1e-9
+    assert s["gait_cycle_s"] == pytest.approx(2 * s["half_cycle_s"])
+    assert s["stride_length_m"] == pytest.approx(1.2 * s["gait_cycle_s"], rel=0.05)   # the calcaneus keeps up
+    assert all(h["found"] for h in s["heel_strike"].values()), s["heel_strike"]        # both feet strike
+    assert s["cot_j_per_kg_m"] is None and "metabolic" in s["metric_errors"]["cot_j_per_kg_m"]
+    assert s["contact_bodies"] == {"r": "calcn_r", "l": "calcn_l"}
+    assert s["nlp"]["mesh_intervals"] == 20 and [g["guess"] for g in s["guesses"]] == ["data"]
+
+
+def test_quick_demo_writes_every_output(demo):
+    out, _ = demo
+    s = json.loads((out / "summary.json").read_text())
+    for name in list(s["files"].values())[:4] + s["files"]["figures"] + ["scenario.toml"]:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
+        "activations.png", "grf.png", "joint_angles.png", "joint_torques.png"]
+    head = (out / "kinematics.mot").read_text().splitlines()
+    cols = head[head.index("endheader") + 1].split("\t")
+    assert cols[1:] == ["pelvis_tilt", "pelvis_tx", "pelvis_ty", "hip_flexion_r", "knee_angle_r", "ankle_angle_r",
+                        "hip_flexion_l", "knee_angle_l", "ankle_angle_l", "lumbar_extension"]
+    assert int(re.search(r"nRows=(\d+)", "\n".join(head)).group(1)) == 40          # the full stride, 2N rows
+    xml = (out / "external_loads.xml").read_text()
+    assert "<applied_to_body>calcn_r</applied_to_body>" in xml and "<applied_to_body>calcn_l</applied_to_body>" in xml
+    assert load_scenario(out / "scenario.toml").mesh_intervals == 20
