@@ -92,7 +92,7 @@ def test_nlp_builds(setup):
     nlp = transcribe(setup.problem.ocp, N)
     nx = 10 + 10 + 18  # q, qd, activations
     nu = 10 + 18 + 1  # qdd, excitations, lumbar
-    nxc = 18  # only the activations get collocation variables; q, qd are integrated exactly
+    nxc = nx  # every state has collocation variables (no state declares a derivative block)
     assert nlp.layout.nxc == nxc
     assert nlp.n_variables == 1 + nx * (N + 1) + nxc * 3 * N + nu * N
     names = [n for n, _ in nlp.constraint_blocks]

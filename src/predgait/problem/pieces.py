@@ -60,12 +60,15 @@ class Skeleton(Piece):
         c = self.system.coordinates
         b = self.bounds
         per_q = tuple(n for n in c if n not in self.periodic_exclude)
-        return [Var("q", STATE, c, *b.q, JointBounds.scale(b.q), 0.0, periodic=per_q, derivative="qd"),
-                Var("qd", STATE, c, *b.qd, JointBounds.scale(b.qd), 0.0, periodic=c, derivative="qdd"),
+        return [Var("q", STATE, c, *b.q, JointBounds.scale(b.q), 0.0, periodic=per_q),
+                Var("qd", STATE, c, *b.qd, JointBounds.scale(b.qd), 0.0, periodic=c),
                 Var("qdd", CONTROL, c, *b.qdd, JointBounds.scale(b.qdd), 0.0)]
 
     def provide(self, ctx):
         ctx.provide("skeleton", lambda c: self.system.skeleton(c["q"], c["qd"], c["qdd"]))
+
+    def dynamics(self, ctx):
+        return {"q": ctx["qd"], "qd": ctx["qdd"]}
 
     def path(self, ctx):
         idx = self.system.index(self.system.residual_coordinates)
@@ -98,11 +101,14 @@ class MuscleActivations(Piece):
 
     def variables(self):
         m = self.system.muscles
-        return [Var("a", STATE, m, 0.0, 1.0, 1.0, 0.1, periodic=m, derivative="da"),
+        return [Var("a", STATE, m, 0.0, 1.0, 1.0, 0.1, periodic=m),
                 Var("da", CONTROL, m, -1.0 / TAU_DEACT, 1.0 / TAU_ACT, 100.0, 0.01)]
 
     def provide(self, ctx):
         ctx.provide("a_ff", lambda c: c["a"])
+
+    def dynamics(self, ctx):
+        return {"a": ctx["da"]}
 
     def path(self, ctx):
         return raasch_bounds(ctx["a"], ctx["da"])
@@ -128,7 +134,7 @@ class SynergyActivations(Piece):
 
     def variables(self):
         labels = tuple(f"{s}_syn{i + 1}" for s in self.sides for i in range(self.n))
-        out = [Var("a_syn", STATE, labels, 0.0, 1.0, 1.0, 0.1, periodic=labels, derivative="da_syn"),
+        out = [Var("a_syn", STATE, labels, 0.0, 1.0, 1.0, 0.1, periodic=labels),
                Var("da_syn", CONTROL, labels, -1.0 / TAU_DEACT, 1.0 / TAU_ACT, 100.0, 0.01)]
         for s in self.sides:
             mus = [self.system.muscles[i] for i in self.system.legs[s]]
@@ -151,6 +157,9 @@ class SynergyActivations(Piece):
     def provide(self, ctx):
         ctx.provide("a_ff", lambda c: self.activations(c["a_syn"], {s: c[f"W_{s}"] for s in self.sides}))
 
+    def dynamics(self, ctx):
+        return {"a_syn": ctx["da_syn"]}
+
     def path(self, ctx):
         return raasch_bounds(ctx["a_syn"], ctx["da_syn"])
 
@@ -169,7 +178,7 @@ class Muscles(Piece):
 
     def variables(self):
         m = self.system.muscles
-        return [Var("ft", STATE, m, 0.0, 5.0, 5.0, 0.1, periodic=m, derivative="dft"),
+        return [Var("ft", STATE, m, 0.0, 5.0, 5.0, 0.1, periodic=m),
                 Var("dft", CONTROL, m, -100.0, 100.0, 100.0, 0.01)]
 
     def provide(self, ctx):
@@ -177,6 +186,9 @@ class Muscles(Piece):
             a = c["a_tot"] if c.has("a_tot") else c["a_ff"]
             return self.system.muscle_model(a, c["ft"], c["dft"], c["q"], c["qd"])
         ctx.provide("muscle", muscle)
+
+    def dynamics(self, ctx):
+        return {"ft": ctx["dft"]}
 
     def path(self, ctx):
         return [Constraint("hill_equilibrium", ctx["muscle"].residual)]
