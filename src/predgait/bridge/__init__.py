@@ -41,6 +41,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from .. import paths
+from ._io import atomic_pickle
 from ..errors import BridgeError
 
 __all__ = ["available", "call", "call_many", "python_executable", "cache_key", "handler_versions", "BridgeError"]
@@ -174,17 +175,7 @@ def _cache_file(key: str) -> Path:
     return paths.cache_dir() / "bridge" / key[:2] / f"{key}.pkl"
 
 
-def _atomic_pickle(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+_atomic_pickle = atomic_pickle
 
 
 def _cache_read(path: Path):

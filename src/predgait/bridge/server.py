@@ -17,15 +17,14 @@ written (handler errors are reported inside it), 2 on bad command-line use.
 from __future__ import annotations
 
 import importlib
-import os
 import pickle
 import sys
-import tempfile
 import traceback
 from pathlib import Path
 
 import opensim  # noqa: F401  (first, before anything that could load casadi)
 
+from ._io import atomic_pickle
 from .registry import HANDLERS
 
 try:  # no opensim.log in the caller's working directory; warnings still go to stderr
@@ -74,18 +73,7 @@ def dispatch(call: dict) -> dict:
         return _error(type(exc).__name__, str(exc), traceback.format_exc())
 
 
-def write_atomic(path: str | os.PathLike, obj) -> None:
-    """Pickle ``obj`` to ``path`` through a temp file in the same folder and ``os.replace``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+write_atomic = atomic_pickle
 
 
 def main(argv: list[str] | None = None) -> int:
