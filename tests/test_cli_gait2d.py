@@ -29,7 +29,9 @@ def test_config_loads_with_both_guesses_and_overrides():
     sc = load_scenario(CONFIG, ["mesh_intervals=20", "solver.max_iter=123", 'guess.kinds=["quasi_random"]'])
     assert isinstance(sc, Gait2DScenario) and sc.kind == "gait2d"
     assert sc.mesh_intervals == 20 and sc.solver.max_iter == 123 and sc.guesses == ("quasi_random",)
-    assert load_scenario(CONFIG).guesses == ("data", "quasi_random")
+    assert load_scenario(CONFIG).guesses == ("data",)  # the quick demo: one data-informed start
+    both = load_scenario(CONFIG, ['guess.kinds=["data", "quasi_random"]'])
+    assert both.guesses == ("data", "quasi_random")
     assert "mesh_intervals = 20" in sc.to_toml()
 
 
@@ -37,7 +39,7 @@ def test_config_loads_with_both_guesses_and_overrides():
     ("final_time = [0.4, 0.8, 0.6]", "final_time = [0.8, 0.4, 0.6]", "problem.final_time"),
     ("speed = 1.2 ", "speed = -1.0 ", "problem.speed"),
     ("mesh_intervals = 50", "mesh_intervals = 50.5", "problem.mesh_intervals"),
-    ('kinds = ["data", "quasi_random"]', 'kinds = ["data", "random"]', "guess.kinds[1]"),
+    ('kinds = ["data"]', 'kinds = ["data", "random"]', "guess.kinds[1]"),
     ("radius = 0.015", "radius = -0.015", "model.contact.spheres[1].radius"),
     ("stiffness = 3067776.0", "stifness = 3067776.0", "model.contact.stifness"),
     ("pelvis_tilt = [-30, 30]", "pelvis_tilt = [30, -30]", "problem.bounds.q.pelvis_tilt"),
