@@ -126,3 +126,29 @@ def test_derivative_chain_must_end_in_a_control():
             return {"vel": ctx["u"]}
     with pytest.raises(ValueError, match="must end in a control"):
         transcribe(OptimalControlProblem([Bad()], FinalTime(1.0, 1.0, 1.0)), N=5, parallelization="serial")
+
+
+def test_structured_hessian_matches_casadi_hessian():
+    """The per-node Hessian assembly equals CasADi's exact Hessian of the Lagrangian."""
+    class Distance(PointMass):
+        def cost(self, ctx):  # a per-distance term and a plain one, as in the gait problem
+            return [CostTerm("effort", ctx["u"][0] ** 2 + ctx["x"][1] ** 4, 1.5),
+                    CostTerm("track", (ctx["x"][0] - 0.3) ** 2, 0.2, per_distance=False)]
+
+        def boundary(self, b):
+            X = b.mesh("x")
+            return [Constraint("start", X[:, 0]), Constraint("end", X[1, -1]),
+                    Constraint("speed", (X[0, -1] - X[0, 0]) / b.tf - 0.8)]
+
+    prob = OptimalControlProblem([Distance()], FinalTime(0.5, 2.0, 1.0),
+                                 distance=lambda b: b.mesh("x")[0, -1] - b.mesh("x")[0, 0])
+    nlp = transcribe(prob, N=6, parallelization="serial")
+    rng = np.random.default_rng(1)
+    w0 = nlp.initial_guess() + 0.1 * rng.standard_normal(nlp.n_variables)
+    w0[0] = 1.3
+    lam_g = rng.standard_normal(nlp.n_constraints)
+    Hs = np.asarray(ca.DM(nlp.hessian_function()(w0, [], 0.7, lam_g)))
+    lf, lg = ca.MX.sym("lf"), ca.MX.sym("lg", nlp.n_constraints)
+    ref = ca.Function("H", [nlp.w, lf, lg], [ca.triu(ca.hessian(lf * nlp.f + ca.dot(lg, nlp.g), nlp.w)[0])])
+    Hr = np.asarray(ca.DM(ref(w0, 0.7, lam_g)))
+    assert np.max(np.abs(Hs - Hr)) < 1e-9 * max(1.0, np.max(np.abs(Hr)))

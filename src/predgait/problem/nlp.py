@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from .ocp import CONTROL, PARAMETER, STATE, BoundaryContext, OptimalControlProblem, Var, concat
+from .hessian import structured_hessian
 from .jacobian import structured_jacobian
 from .transcription import Collocation, radau
 
@@ -80,6 +81,15 @@ class TranscribedNLP:
     node_functions: dict = field(default_factory=dict)  # 'dynamics', 'path' (SX, per node)
     constraint_function: ca.Function | None = None  # g(w) with the structured Jacobian attached
     objective_function: ca.Function | None = None
+    hessian_builder: object = None  # () -> Function nlp_hess_l(x, p, lam_f, lam_g) -> triu(∇²L)
+    _hessian: ca.Function | None = None
+
+    def hessian_function(self) -> ca.Function | None:
+        """The structured exact Hessian of the Lagrangian (built on first use; see
+        :mod:`predgait.problem.hessian`), in the form IPOPT's ``hess_lag`` option expects."""
+        if self._hessian is None and self.hessian_builder is not None:
+            self._hessian = self.hessian_builder()
+        return self._hessian
 
     def solver_problem(self) -> dict:
         """``{'x', 'f', 'g'}`` for ``nlpsol``: the constraints carry the structured Jacobian
@@ -199,6 +209,16 @@ class TranscribedNLP:
     @property
     def n_constraints(self) -> int:
         return int(self.lbg.size)
+
+
+def _count_from(blocks: list, start_row: int) -> int:
+    """How many of ``blocks`` (name, expr, lb, ub) start at or after row ``start_row``."""
+    o, n = 0, 0
+    for b in blocks:
+        if o >= start_row:
+            n += 1
+        o += int(b[1].numel())
+    return n
 
 
 def _integrator_chains(states: list[Var], controls: list[Var]) -> dict[str, tuple[str, ...]]:
@@ -424,9 +444,21 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
             lin_rows.append(b[1])
         o += int(b[1].numel())
     lin = ca.Function("jac_linear", [w], [ca.jacobian(ca.vertcat(*lin_rows), w)])(np.ones(w.numel()))
-    jac = ca.vertcat(jac, ca.MX(ca.DM(lin)), ca.jacobian(g[n_linear:], w))
+    nonlin_rows = [b[1] for b in g_blocks[len(g_blocks) - _count_from(g_blocks, n_linear):]]
+    g_nonlin = ca.vertcat(*nonlin_rows) if nonlin_rows else ca.MX(0, 1)
+    jac = ca.vertcat(jac, ca.MX(ca.DM(lin)), ca.jacobian(g_nonlin, w))
     g_fn = ca.Function("constraints", [w], [g], {"custom_jacobian": ca.Function("jac_constraints", [w, ca.MX.sym(
         "g_out", g.sparsity())], [jac]), "jac_penalty": 0})
+
+    def build_hessian() -> ca.Function:
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+        H = structured_hessian(
+            f_dyn=f_dyn, f_path=f_path, weights=[c.weight for c in cost_terms],
+            per_distance=[c.per_distance for c in cost_terms], layout=layout, N=N, w=w, tf=tf, Xm=Xm, Xc=Xc,
+            U=U, P=P, data=ca.DM(data_mat), mapped=mapped, path_sizes=[int(c.expr.numel()) for c in cons],
+            distance=dist, boundary=g_nonlin, lam_f=lam_f, lam_g=lam_g, n_coll=int(coll.numel()),
+            n_path_rows=n_structured - int(coll.numel()), n_boundary_start=n_linear)
+        return ca.Function("nlp_hess_l", [w, ca.MX.sym("p", 0), lam_f, lam_g], [ca.triu(H)])
 
     out_fn, out_names = None, []
     if outputs:
@@ -442,4 +474,4 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
                           cost_function=ca.Function("cost_terms", [w], [contrib_vec]),
                           outputs_function=out_fn, output_names=out_names,
                           node_functions={"dynamics": f_dyn, "path": f_path}, constraint_function=g_fn,
-                          objective_function=ca.Function("objective", [w], [f]))
+                          objective_function=ca.Function("objective", [w], [f]), hessian_builder=build_hessian)

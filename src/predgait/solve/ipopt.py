@@ -37,6 +37,7 @@ class SolverOptions:
     max_wall_time_s: float | None = None
     parallelization: str = "thread"
     n_threads: int = 2
+    structured_hessian: bool = True  # with the exact Hessian: assemble it per node (problem/hessian.py)
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -152,6 +153,10 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     cb = _Progress(nlp, progress, progress_every)
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
+    if options.hessian_approximation == "exact" and options.structured_hessian:
+        hess = nlp.hessian_function()
+        if hess is not None:
+            opts["hess_lag"] = hess
     solver = ca.nlpsol("solver", "ipopt", nlp.solver_problem(), opts)
     build = time.perf_counter() - t_build
     w0c = np.clip(w0, nlp.lbw, nlp.ubw)
