@@ -155,3 +155,18 @@ def test_simulate_keeps_the_converged_guess_and_exits_0(tmp_path, monkeypatch, c
     assert summary["status"] == "Solve_Succeeded" and summary["scenario"]["selected_guess"] == "cp"
     assert [(g["guess"], g["selected"]) for g in summary["guesses"]] == [("td", False), ("cp", True)]
     assert len(calls) == 2 and not np.allclose(calls[0], calls[1])   # two different guesses
+
+
+@pytest.mark.parametrize("bad", ["hip_flexion_r=100:-30", "hip_flexion_r", "hip_flexion_r=a:b"])
+def test_check_model_range_option_rejects_bad_ranges(gait2d_model_path, bad, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["check-model", str(gait2d_model_path), "--samples", "100", "--range", bad])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "COORD=LO:HI" in err or "LO < HI" in err
+
+
+def test_check_model_range_option_parses_degrees():
+    from predgait.cli import _coordinate_range
+    name, (lo, hi) = _coordinate_range("hip_flexion_r=-30:100")
+    assert name == "hip_flexion_r" and lo == pytest.approx(-0.5235987756) and hi == pytest.approx(1.745329252)

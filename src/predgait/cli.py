@@ -19,6 +19,7 @@ traceback; 3 the solver did not converge (the partial result is still written); 
 from __future__ import annotations
 
 import argparse
+import math
 import json
 import os
 import sys
@@ -34,7 +35,7 @@ ID_STATES = 60  # random states of the inverse-dynamics comparison (>= 50)
 
 
 def check_model(model_path, against_opensim: bool = False, samples: int | None = None, seed: int = 0,
-                n_states: int = ID_STATES, log=None) -> dict:
+                n_states: int = ID_STATES, log=None, ranges: dict | None = None) -> dict:
     """Report on ``model_path``: the :func:`~predgait.osim.summary.summarize` dict plus
     ``id_max_abs_error`` (N·m or N; None unless ``against_opensim``) and ``lmt_rmse_max_m``,
     ``moment_arm_rmse_max_m`` (m; None unless ``samples``). ``log`` receives the printed summary,
@@ -68,7 +69,7 @@ def check_model(model_path, against_opensim: bool = False, samples: int | None =
     if samples:
         from .physics.geometry_sampling import check_model_geometry
 
-        geo = check_model_geometry(model_path, samples=samples, seed=seed)
+        geo = check_model_geometry(model_path, samples=samples, seed=seed, **({"ranges": ranges} if ranges else {}))
         rep["geometry"] = geo
         rep["lmt_rmse_max_m"] = geo["lmt_rmse_max_m"]
         rep["moment_arm_rmse_max_m"] = geo["moment_arm_rmse_max_m"]
@@ -89,7 +90,7 @@ def _write_json(path: Path, data: dict) -> None:
 
 def _cmd_check_model(args) -> int:
     rep = check_model(args.model, args.against_opensim, args.samples, seed=args.seed,
-                      log=lambda s: print(s, flush=True))
+                      log=lambda s: print(s, flush=True), ranges=dict(args.range or []) or None)
     if args.json:
         _write_json(Path(args.json), rep)
         print(f"report written to {args.json}")
@@ -108,6 +109,18 @@ def _cmd_simulate(args) -> int:
         msg = f"converged from guess '{sel['guess']}' (objective {sel['objective']:.6g}); result written to {args.out}"
     print(msg)
     return EXIT_OK
+
+
+def _coordinate_range(text: str) -> tuple[str, tuple[float, float]]:
+    """``COORD=LO:HI`` in degrees (metres for translations are not sampled) -> (name, (lo, hi) rad)."""
+    try:
+        name, span = text.split("=", 1)
+        lo, hi = (math.radians(float(v)) for v in span.split(":", 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected COORD=LO:HI in degrees, got {text!r}") from None
+    if not lo < hi:
+        raise argparse.ArgumentTypeError(f"{name}: need LO < HI, got {text!r}")
+    return name.strip(), (lo, hi)
 
 
 def _sample_count(text: str) -> int:
@@ -132,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--samples", type=_sample_count, metavar="N",
                    help="fit path polynomials to N OpenSim samples and report held-out RMSE (m)")
     c.add_argument("--seed", type=int, default=0, help="random seed of states and samples (default 0)")
+    c.add_argument("--range", type=_coordinate_range, action="append", metavar="COORD=LO:HI",
+                   help="sample COORD in [LO, HI] degrees instead of the model's range (repeatable), e.g. "
+                        "hip_flexion_r=-30:100 to stay clear of a conditional path point outside gait")
     c.add_argument("--json", metavar="REPORT.json", help="also write the report as JSON")
     c.set_defaults(func=_cmd_check_model)
     s = sub.add_parser("simulate", help="run a TOML scenario", description="Solve a predictive-simulation scenario.")
