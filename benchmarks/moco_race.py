@@ -4,7 +4,7 @@ Usage: ``.venv/bin/python benchmarks/moco_race.py [--config configs/gait2d_predi
 [--moco-cap-min 30] [--guesses data,quasi_random]``
 
 For each guess (data-informed, then quasi-random) predgait solves the scenario's problem, then
-Moco solves the same problem (``moco_race_worker.py`` in its own process: opensim and casadi do
+Moco solves the same problem (``predgait.bridge.moco_worker`` in its own process: opensim and casadi do
 not share one) from the same guess trajectory, one after the other on this machine. Moco is
 killed after ``--moco-cap-min`` minutes (wall) and recorded as not converged. Results go to
 ``benchmarks/results/moco_race.json`` after every run (so a long race leaves partial results)
@@ -86,7 +86,7 @@ def moco_run(problem: dict, cap_s: float, log: Path) -> dict:
         pj.write_text(json.dumps(problem))
         t0 = time.perf_counter()
         with open(log, "w") as fh:
-            proc = subprocess.Popen([sys.executable, str(HERE / "moco_race_worker.py"), str(pj), str(rj)],
+            proc = subprocess.Popen([sys.executable, "-m", "predgait.bridge.moco_worker", str(pj), str(rj)],
                                     stdout=fh, stderr=subprocess.STDOUT, cwd=tmp)
             try:
                 proc.wait(timeout=cap_s)

@@ -1,6 +1,7 @@
 """Moco side of the race (runs in its own process: it imports opensim, never casadi-built predgait).
 
-Usage: ``python moco_race_worker.py problem.json result.json``
+Usage: ``python -m predgait.bridge.moco_worker problem.json result.json`` (used by
+``benchmarks/moco_race.py``; it lives in the bridge package because every opensim import does)
 
 ``problem.json`` (written by ``moco_race.py``) holds the model path, contact spheres and
 parameters, the lumbar actuator, muscle options, bounds (SI, rad), speed, final-time bounds,
