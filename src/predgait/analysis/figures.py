@@ -36,6 +36,15 @@ GRF_COMPONENTS = ((0, "Fore-aft", "fore-aft (x)"), (1, "Vertical", "vertical (y)
 _SIDE = {"r": "right", "l": "left"}
 
 
+
+def _label_axis(ax, title: str, ylabel: str | None) -> None:
+    """Title, the 0–100 % gait-cycle x axis and (first column only) the y label with units."""
+    ax.set_title(title, fontsize=9)
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("gait cycle (%)", fontsize=8)
+    if ylabel:
+        ax.set_ylabel(ylabel, fontsize=8)
+
 def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
     """Save ``fig`` as PNG through a temporary file and ``os.replace``; closes the figure."""
     p = Path(path)
@@ -84,11 +93,7 @@ def _joint_figure(traj, exp, cycles, joints, quantity: str, exp_attr: str, ylabe
             f = scale if np.isscalar(scale) else scale[traj.coordinates.index(coord)]
             ax.plot(cyc.percent, cyc.rotate(traj.column(quantity, coord)) * f, color="C3", lw=1.6,
                     label="predicted")
-            ax.set_title(f"{name} {_SIDE[s]}", fontsize=9)
-            ax.set_xlim(0, 100)
-            ax.set_xlabel("gait cycle (%)", fontsize=8)
-            if col == 0:
-                ax.set_ylabel(f"{_SIDE[s]}: {ylabel}", fontsize=8)
+            _label_axis(ax, f"{name} {_SIDE[s]}", f"{_SIDE[s]}: {ylabel}" if col == 0 else None)
     axes[0, -1].legend(fontsize=7, loc="best")
     _suptitle(fig, title, cycles)
     return fig
@@ -106,10 +111,7 @@ def _grf_figure(traj, exp, cycles):
             if g is not None and key in g.colheaders:
                 _band(ax, g.mean[:, g.index(key)], g.std[:, g.index(key)])
             ax.plot(cyc.percent, f[:, ax_i], color="C3", lw=1.6, label="predicted")
-            ax.set_title(f"GRF {name}, {_SIDE[s]} foot", fontsize=9)
-            ax.set_xlim(0, 100)
-            ax.set_xlabel("gait cycle (%)", fontsize=8)
-            ax.set_ylabel("force (N)", fontsize=8)
+            _label_axis(ax, f"GRF {name}, {_SIDE[s]} foot", "force (N)")
     axes[0, -1].legend(fontsize=7, loc="best")
     _suptitle(fig, "Ground reaction forces (ground frame, on the foot)", cycles)
     return fig
@@ -132,11 +134,7 @@ def _activation_figure(traj, exp, cycles, names, emg_channels):
                 k = float(np.max(a)) / peak if peak > 0 else 0.0
                 _band(ax, emg.mean[:, j] * k, emg.std[:, j] * k, label="EMG mean ± 2 SD (scaled)")
             ax.plot(cyc.percent, a, color="C3", lw=1.6, label="predicted activation")
-            ax.set_title(f"{m}_{s}", fontsize=9)
-            ax.set_xlim(0, 100)
-            ax.set_xlabel("gait cycle (%)", fontsize=8)
-            if col == 0:
-                ax.set_ylabel(f"{_SIDE[s]}: activation (–)", fontsize=8)
+            _label_axis(ax, f"{m}_{s}", f"{_SIDE[s]}: activation (–)" if col == 0 else None)
     axes[0, -1].legend(fontsize=7, loc="best")
     _suptitle(fig, "Muscle activations vs EMG envelopes (EMG scaled to the predicted peak)" if emg_channels
               and any(exp.get(s) is not None for s in ("r", "l")) else "Muscle activations", cycles)

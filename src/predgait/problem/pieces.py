@@ -90,7 +90,25 @@ class Skeleton(Piece):
         return out
 
 
-class MuscleActivations(Piece):
+class _RaaschStates(Piece):
+    """Activation-like states ``self.state`` with their rate control ``self.rate`` (scaled by
+    100): ȧ = rate, Raasch bounds on (a, ȧ), and the rate cost w·mean((ȧ/100)²)."""
+
+    state = "a"
+    rate = "da"
+    rate_weight = 0.0
+
+    def dynamics(self, ctx):
+        return {self.state: ctx[self.rate]}
+
+    def path(self, ctx):
+        return raasch_bounds(ctx[self.state], ctx[self.rate])
+
+    def cost(self, ctx):
+        return [CostTerm("activation_rate", mean_sq(ctx[self.rate] / 100.0), self.rate_weight)]
+
+
+class MuscleActivations(_RaaschStates):
     """Independent muscle activations: state a ∈ [0, 1], control ȧ (scaled by 100), Raasch
     bounds, and the rate cost w·mean((ȧ/100)²)."""
 
@@ -107,17 +125,8 @@ class MuscleActivations(Piece):
     def provide(self, ctx):
         ctx.provide("a_ff", lambda c: c["a"])
 
-    def dynamics(self, ctx):
-        return {"a": ctx["da"]}
 
-    def path(self, ctx):
-        return raasch_bounds(ctx["a"], ctx["da"])
-
-    def cost(self, ctx):
-        return [CostTerm("activation_rate", mean_sq(ctx["da"] / 100.0), self.rate_weight)]
-
-
-class SynergyActivations(Piece):
+class SynergyActivations(_RaaschStates):
     """N synergies per leg (spec §1.13): synergy activations with Raasch dynamics and free
     weights W_leg ∈ [0, 1] (muscles × N, column-major); a_ff = W_leg·a_syn per leg.
 
@@ -125,6 +134,7 @@ class SynergyActivations(Piece):
     """
 
     name = "synergies"
+    state, rate = "a_syn", "da_syn"
 
     def __init__(self, system: GaitSystem, n_syn: int, rate_weight: float):
         if not system.legs:
@@ -156,15 +166,6 @@ class SynergyActivations(Piece):
 
     def provide(self, ctx):
         ctx.provide("a_ff", lambda c: self.activations(c["a_syn"], {s: c[f"W_{s}"] for s in self.sides}))
-
-    def dynamics(self, ctx):
-        return {"a_syn": ctx["da_syn"]}
-
-    def path(self, ctx):
-        return raasch_bounds(ctx["a_syn"], ctx["da_syn"])
-
-    def cost(self, ctx):
-        return [CostTerm("activation_rate", mean_sq(ctx["da_syn"] / 100.0), self.rate_weight)]
 
 
 class Muscles(Piece):
