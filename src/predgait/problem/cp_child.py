@@ -40,8 +40,6 @@ REFERENCE_SAMPLES = 150
 #: Sphere centres on the right calcaneus (m, calcn frame; spec §2.7); the left mirrors z.
 CALCN_SPHERES_R = ((-0.023098, -0.021859, -0.0029017), (0.16997, -0.021859, -0.0038755),
                    (0.10809, -0.021859, 0.055221), (0.0912, -0.021859, 0.051336))
-#: Spastic muscles (§1.14), on both legs, with the gains of the passive-stretch estimation.
-SPASTIC_MUSCLES = ("bi_fem_lh", "semimem", "semiten", "gas_med", "gas_lat")
 
 
 def contact_spheres(params: ContactParameters, foot: str = "foot_{s}") -> list[ContactSphere]:
@@ -158,19 +156,15 @@ def tracking_reference(files: SubjectFiles, system: GaitSystem, N: int) -> Track
 
 
 def spasticity_spec(files: SubjectFiles, system: GaitSystem) -> SpasticitySpec:
-    """Gains and gait thresholds (minimum over the trials) from the estimation outputs, both legs."""
+    """Gains and gait thresholds (minimum over the trials) of the estimation outputs, applied to
+    both legs (spec §1.14), in the order [left muscles, right muscles]."""
     from ..data.predictcpgait import load_spasticity_gains
 
-    gains = load_spasticity_gains(files)
-    muscles, gF, thF, gdF = [], [], [], []
-    for s in SIDES:
-        for m in SPASTIC_MUSCLES:
-            g = gains[m]
-            muscles.append(f"{m}_{s}")
-            gF.append(g.g_force)
-            thF.append(g.threshold_force)
-            gdF.append(g.g_rate)
-    return SpasticitySpec(tuple(muscles), np.array(gF), np.array(thF), np.array(gdF))
+    names, g_force, g_rate, theta_force = load_spasticity_gains(files.spasticity_dir).bilateral()
+    missing = [m for m in names if m not in system.muscles]
+    if missing:
+        raise ConfigError("problem.spasticity", f"spastic muscles {missing} are not in the model")
+    return SpasticitySpec(tuple(names), np.asarray(g_force), np.asarray(theta_force), np.asarray(g_rate))
 
 
 @dataclass
