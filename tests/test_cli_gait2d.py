@@ -116,3 +116,33 @@ def test_quick_demo_writes_every_output(demo):
     xml = (out / "external_loads.xml").read_text()
     assert "<applied_to_body>calcn_r</applied_to_body>" in xml and "<applied_to_body>calcn_l</applied_to_body>" in xml
     assert load_scenario(out / "scenario.toml").mesh_intervals == 20
+
+
+def test_mesh_continuation_solves_coarse_then_fine(tmp_path):
+    """solver.mesh_continuation=[10]: the data guess is solved at N = 10 (it converges in about 180
+    iterations), its solution resampled onto N = 20 and solved again, here capped at 400
+    iterations. The summary lists both stages, totals their iterations, and the capped fine stage
+    makes the run a failure (exit 3) whose partial result is still written."""
+    out = tmp_path / "cont"
+    rc = main(["simulate", str(CONFIG), "--out", str(out), "--quiet", "--set", "mesh_intervals=20",
+               "--set", 'guess.kinds=["data"]', "--set", "solver.mesh_continuation=[10]",
+               "--set", "solver.max_iter=400"])
+    s = json.loads((out / "summary.json").read_text())
+    st = s["guesses"][0]["stages"]
+    assert [x["mesh_intervals"] for x in st] == [10, 20]
+    assert st[0]["success"] and st[0]["iterations"] < 400
+    assert s["guesses"][0]["iterations"] == sum(x["iterations"] for x in st)
+    assert s["guesses"][0]["wall_time_s"] == pytest.approx(sum(x["wall_time_s"] for x in st))
+    assert s["nlp"]["mesh_intervals"] == 20
+    if st[1]["success"]:
+        assert rc == 0 and s["success"]
+    else:
+        assert rc == 3 and st[1]["iterations"] == 400 and s["status"] == st[1]["status"]
+
+
+@pytest.mark.parametrize("value", ["[30]", "[10, 5]", "[1]", "[10.5]"])
+def test_bad_mesh_continuation_is_a_config_error(tmp_path, capsys, value):
+    rc = main(["simulate", str(CONFIG), "--out", str(tmp_path / "o"), "--quiet", "--set", "mesh_intervals=20",
+               "--set", 'guess.kinds=["data"]', "--set", f"solver.mesh_continuation={value}"])
+    assert rc == 2
+    assert "solver.mesh_continuation" in capsys.readouterr().err

@@ -85,3 +85,17 @@ def test_missing_data_is_reported_before_any_work(tmp_path):
         run_scenario(sc, tmp_path / "out", progress=False)
     assert "model" in e.value.field.split(",")
     assert not (tmp_path / "out").exists()
+
+
+def test_resampled_solution_equals_the_previous_result_guess(previous):
+    """The in-memory carry-over of mesh continuation gives the same guess as reading the result
+    file back (both resample linearly in t/tf)."""
+    folder, nlp10, w, _ = previous
+    _, _, nlp15 = _problem(15)
+    from_file, tf_file = previous_guess(folder, nlp15)
+    in_memory, tf = nlp10.resampled(w, 15)
+    assert tf == pytest.approx(tf_file)
+    np.testing.assert_allclose(nlp15.initial_guess(in_memory, tf=tf), nlp15.initial_guess(from_file, tf=tf_file),
+                               atol=1e-12)
+    same, _ = nlp10.resampled(w, 10)
+    assert np.abs(nlp10.initial_guess(same, tf=tf) - w).max() < 1e-12

@@ -15,6 +15,9 @@ Subcommands:
 Exit codes: 0 success; 2 a user-facing error (:class:`~predgait.errors.PredgaitError`: bad
 config, missing data, unreadable model, OpenSim unavailable), printed on stderr without a
 traceback; 3 the solver did not converge (the partial result is still written); 130 interrupted.
+
+The solving commands restart themselves once with faster malloc settings
+(:mod:`predgait.solve.process`; ``PREDGAIT_MALLOC_TUNING=0`` turns that off).
 """
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ from .errors import PredgaitError, SolverError
 __all__ = ["main", "check_model"]
 
 EXIT_OK, EXIT_ERROR, EXIT_SOLVER, EXIT_INTERRUPT = 0, 2, 3, 130
+SOLVE_COMMANDS = ("simulate", "study")  # run with the tuned malloc settings of predgait.solve.process
 ID_STATES = 60  # random states of the inverse-dynamics comparison (>= 50)
 
 
@@ -163,6 +167,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Entry point of ``predgait``; returns the exit code (see module doc)."""
     args = build_parser().parse_args(argv)
+    if argv is None and args.command in SOLVE_COMMANDS:
+        from .solve.process import reexec_tuned
+
+        reexec_tuned("predgait.cli", sys.argv[1:])   # returns when already tuned (or not on glibc)
     try:
         return args.func(args)
     except SolverError as e:

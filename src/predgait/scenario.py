@@ -27,7 +27,7 @@ import math
 import re
 import types
 import typing
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +108,10 @@ class Scenario:
     def kind(self) -> str:
         """The model kind (``model.kind``)."""
         return self.model.kind
+
+    def with_mesh(self, n: int) -> "Scenario":
+        """This scenario on ``n`` mesh intervals (a mesh-continuation stage)."""
+        return replace(self, problem=replace(self.problem, mesh_intervals=int(n)))
 
     def to_dict(self) -> dict:
         """The effective scenario as JSON-able data (every value, defaults included)."""
@@ -193,6 +197,11 @@ def _check_value(value, hint, where: str, file):
         if not isinstance(value, str):
             bad("a string")
         return value
+    if origin is tuple and len(typing.get_args(hint)) == 2 and typing.get_args(hint)[1] is Ellipsis:
+        if not isinstance(value, list):
+            bad("an array")
+        item = typing.get_args(hint)[0]
+        return tuple(_check_value(v, item, f"{where}[{i}]", file) for i, v in enumerate(value))
     if origin is tuple:
         args = typing.get_args(hint)
         if not isinstance(value, list) or len(value) != len(args):

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from . import paths
@@ -58,6 +58,12 @@ class Gait2DScenario:
     @property
     def mesh_intervals(self) -> int:
         return int(self.raw["problem"].get("mesh_intervals", 50))
+
+    def with_mesh(self, n: int) -> "Gait2DScenario":
+        """This scenario on ``n`` mesh intervals (a mesh-continuation stage)."""
+        raw = copy.deepcopy(self.raw)
+        raw["problem"]["mesh_intervals"] = int(n)
+        return replace(self, raw=raw)
 
     def to_dict(self) -> dict:
         """The effective scenario as JSON-able data."""

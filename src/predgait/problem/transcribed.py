@@ -16,6 +16,18 @@ from .ocp import CONTROL, PARAMETER, STATE, OptimalControlProblem, Var
 from .transcription import Collocation
 
 
+def resample_mesh(arr: np.ndarray, n_from: int, n_to: int, with_end: bool) -> np.ndarray:
+    """Time-major ``arr`` (samples × labels) on mesh points k/n_from (k = 0 … n_from, or … n_from−1
+    without the end point), linearly resampled in normalized time to labels × (n_to[+1])."""
+    arr = np.asarray(arr, dtype=float)
+    m = n_from + 1 if with_end else n_from
+    if arr.shape[0] != m:
+        raise ValueError(f"expected {m} samples, got {arr.shape[0]}")
+    x0 = np.arange(m) / n_from
+    x1 = np.arange(n_to + 1 if with_end else n_to) / n_to
+    return np.vstack([np.interp(x1, x0, arr[:, j]) for j in range(arr.shape[1])])
+
+
 @dataclass
 class Layout:
     """Where each variable block sits, in the node vectors and in w."""
@@ -125,6 +137,17 @@ class TranscribedNLP:
         Xc = np.tile(Xm[list(lay.col_rows), :N], (1, lay.d))
         t0 = float(self.problem.final_time.guess if tf is None else tf)
         return np.concatenate([[t0], P, Xm.ravel(order="F"), Xc.ravel(order="F"), U.ravel(order="F")])
+
+    def resampled(self, w: np.ndarray, n_to: int) -> tuple[dict[str, np.ndarray], float]:
+        """(block overrides, tf s) that carry the solution ``w`` onto a mesh of ``n_to`` intervals,
+        for :meth:`initial_guess` of the same problem transcribed with ``n_to``: states and
+        controls linearly resampled in normalized time t/tf, static parameters as they are."""
+        sol = self.unpack(w)
+        N = self.layout.N
+        out = {n: resample_mesh(v.T, N, n_to, with_end=True) for n, v in sol["states"].items()}
+        out.update({n: resample_mesh(v.T, N, n_to, with_end=False) for n, v in sol["controls"].items()})
+        out.update({n: np.asarray(v, dtype=float) for n, v in sol["parameters"].items()})
+        return out, sol["tf"]
 
     # ------------------------------------------------------------------ read back
     def unpack(self, w: np.ndarray) -> dict:

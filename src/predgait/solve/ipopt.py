@@ -25,7 +25,12 @@ class SolverOptions:
     """IPOPT settings (the reference: limited-memory Hessian, adaptive μ, tol 1e−4, 20 000 iterations).
 
     ``parallelization`` is how per-node functions are mapped: 'serial' or 'thread'
-    (``n_threads`` workers). ``max_wall_time_s`` stops IPOPT after that many seconds.
+    (``n_threads`` workers). ``max_wall_time_s`` stops IPOPT after that many seconds (per solve).
+
+    ``mesh_continuation``: coarser meshes (numbers of intervals, increasing, each below the
+    problem's) solved first from each guess; each solution, resampled in normalized time, is
+    the guess of the next mesh, the last one of the problem's own mesh. Empty = solve the
+    problem's mesh directly from the guess.
     """
 
     tol: float = 1e-4
@@ -38,6 +43,7 @@ class SolverOptions:
     parallelization: str = "thread"
     n_threads: int = 2
     structured_hessian: bool = True  # with the exact Hessian: assemble it per node (problem/hessian.py)
+    mesh_continuation: tuple[int, ...] = ()
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -47,6 +53,12 @@ class SolverOptions:
             raise ConfigError("solver.max_iter", f"must be >= 0, got {self.max_iter}")
         if self.hessian_approximation not in ("limited-memory", "exact"):
             raise ConfigError("solver.hessian_approximation", "must be 'limited-memory' or 'exact'")
+        mc = tuple(self.mesh_continuation)
+        if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 2 for m in mc) or \
+                list(mc) != sorted(set(mc)):
+            raise ConfigError("solver.mesh_continuation",
+                              f"must be increasing integers >= 2 (coarse numbers of mesh intervals), got {list(mc)}")
+        self.mesh_continuation = tuple(int(m) for m in mc)
         if self.parallelization not in ("serial", "thread", "openmp"):
             raise ConfigError("solver.parallelization", "must be 'serial', 'thread' or 'openmp'")
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -24,6 +25,7 @@ from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError, SolverError
 from ..problem.cp_child import data_guess
 from ..problem.nlp import TranscribedNLP
+from ..problem.transcribed import resample_mesh
 from ..problem.ocp import PARAMETER, STATE
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
 from ..solve.ipopt import SolveResult, print_progress, solve_nlp
@@ -31,18 +33,6 @@ from ..solve.ipopt import SolveResult, print_progress, solve_nlp
 __all__ = ["run_scenario", "build_guess", "previous_guess", "guess_outcome"]
 
 PROGRESS_EVERY = 10  # IPOPT iterations between progress lines
-
-
-def _resample(arr: np.ndarray, n_from: int, n_to: int, with_end: bool) -> np.ndarray:
-    """Time-major ``arr`` (samples × labels) on mesh points k/n_from (k = 0 … n_from, or … n_from−1
-    without the end point), linearly resampled in normalized time to labels × (n_to[+1])."""
-    arr = np.asarray(arr, dtype=float)
-    m = n_from + 1 if with_end else n_from
-    if arr.shape[0] != m:
-        raise ValueError(f"expected {m} samples, got {arr.shape[0]}")
-    x0 = np.arange(m) / n_from
-    x1 = np.arange(n_to + 1 if with_end else n_to) / n_to
-    return np.vstack([np.interp(x1, x0, arr[:, j]) for j in range(arr.shape[1])])
 
 
 def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], float]:
@@ -85,9 +75,9 @@ def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], 
         vals = np.asarray(qn.values, dtype=float).reshape(traj.n, -1)[:, cols]
         if var.kind == STATE and qn.end is not None:
             vals = np.vstack([vals, np.asarray(qn.end, dtype=float).reshape(-1)[cols]])
-            out[name] = _resample(vals, traj.n, N, with_end=True)
+            out[name] = resample_mesh(vals, traj.n, N, with_end=True)
         else:
-            out[name] = _resample(vals, traj.n, N, with_end=False)
+            out[name] = resample_mesh(vals, traj.n, N, with_end=False)
             if var.kind == STATE:
                 out[name] = np.hstack([out[name], out[name][:, -1:]])
     if not any(n in out for n, v in nlp.layout.blocks.items() if v.kind != PARAMETER):
@@ -138,6 +128,39 @@ def _write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[SolveResult, list[dict]]:
+    """Solve ``nlp`` from one guess, first through the ``coarse`` stages ((N, nlp, (label,
+    overrides, tf)) per coarser mesh, increasing). Returns the final SolveResult, its iterations
+    and wall time the totals over the stages, and the per-stage outcomes (empty without stages)."""
+    stages: list[dict] = []
+    prev = None
+    for m, cnlp, (_, c_over, c_tf) in coarse:
+        if prev is not None:
+            c_over, c_tf = prev[0].resampled(prev[1].w, m)
+        res = _solve_logged(f"{label}@N{m}", cnlp, cnlp.initial_guess(c_over, tf=c_tf), opts, progress)
+        stages.append({"mesh_intervals": m, **guess_outcome(label, res)})
+        prev = (cnlp, res)
+    if prev is not None:
+        overrides, tf = prev[0].resampled(prev[1].w, nlp.layout.N)
+    res = _solve_logged(label if not stages else f"{label}@N{nlp.layout.N}", nlp,
+                        nlp.initial_guess(overrides, tf=tf), opts, progress)
+    if not stages:
+        return res, stages
+    stages.append({"mesh_intervals": nlp.layout.N, **guess_outcome(label, res)})
+    total = replace(res, iterations=sum(s["iterations"] for s in stages),
+                    wall_time_s=sum(s["wall_time_s"] for s in stages))
+    return total, stages
+
+
+def _solve_logged(label: str, nlp, w0, opts, progress) -> SolveResult:
+    res = solve_nlp(nlp, w0, opts, progress=_progress_fn(label, progress), progress_every=PROGRESS_EVERY)
+    if progress:
+        sys.stderr.write(f"[{label}] {res.status} after {res.iterations} iterations, objective "
+                         f"{res.objective:.6g}, infeasibility {res.max_infeasibility:.2e}, "
+                         f"{res.wall_time_s:.1f} s\n")
+    return res
+
+
 def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = True) -> dict:
     """Solve ``scenario`` (a :class:`~predgait.scenario.Scenario` or a
     :class:`~predgait.scenario_gait2d.Gait2DScenario`) from each of its guesses and write the
@@ -158,16 +181,23 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     if progress:
         sys.stderr.write(f"{run.name}: {nlp.n_variables} variables, {nlp.n_constraints} constraints, "
                          f"built in {run.build_s:.1f} s; {len(run.guesses)} guess(es)\n")
+    if any(m >= nlp.layout.N for m in opts.mesh_continuation):
+        raise ConfigError("solver.mesh_continuation", f"every coarse mesh must have fewer than the problem's "
+                          f"{nlp.layout.N} intervals, got {list(opts.mesh_continuation)}", scenario.file)
+    coarse = [(m, prepare(scenario.with_mesh(m))) for m in opts.mesh_continuation]
+    if coarse and progress:
+        sys.stderr.write(f"mesh continuation: N = {', '.join(str(m) for m, _ in coarse)}, then "
+                         f"{nlp.layout.N}\n")
     results: list[tuple[str, SolveResult]] = []
-    for label, overrides, tf in run.guesses:
-        w0 = nlp.initial_guess(overrides, tf=tf)
-        res = solve_nlp(nlp, w0, opts, progress=_progress_fn(label, progress), progress_every=PROGRESS_EVERY)
+    stages: list[list[dict]] = []
+    for i, (label, overrides, tf) in enumerate(run.guesses):
+        res, st = _solve_from(label, nlp, overrides, tf, opts, [(m, r.nlp, r.guesses[i]) for m, r in coarse], progress)
         results.append((label, res))
-        if progress:
-            sys.stderr.write(f"[{label}] {res.status} after {res.iterations} iterations, objective "
-                             f"{res.objective:.6g}, infeasibility {res.max_infeasibility:.2e}, "
-                             f"{res.wall_time_s:.1f} s\n")
+        stages.append(st)
     outcomes = [guess_outcome(lab, r) for lab, r in results]
+    for o, st in zip(outcomes, stages):
+        if st:
+            o["stages"] = st
     ib = _best(results)
     best_label, best = results[ib]
     for i, o in enumerate(outcomes):
