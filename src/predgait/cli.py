@@ -11,6 +11,9 @@ Subcommands:
   Both need OpenSim (reached through the bridge subprocess).
 * ``predgait simulate CONFIG.toml --out DIR [--set key=value ...]`` runs a scenario
   (:mod:`predgait.scenario`), printing IPOPT progress on stderr.
+* ``predgait study STUDY.toml --out DIR [--scheduler ADDRESS] [--workers N] [--retry-failed]``
+  runs a study's scenario variants (:mod:`predgait.study.spec`) in parallel on Dask, skipping
+  finished runs (:mod:`predgait.study.runner`); exit 3 unless every run converged.
 
 Exit codes: 0 success; 2 a user-facing error (:class:`~predgait.errors.PredgaitError`: bad
 config, missing data, unreadable model, OpenSim unavailable), printed on stderr without a
@@ -115,6 +118,19 @@ def _cmd_simulate(args) -> int:
     return EXIT_OK
 
 
+def _cmd_study(args) -> int:
+    from .study.runner import print_log, run_study
+    from .study.spec import load_study
+
+    study = load_study(args.study)
+    records = run_study(study, args.out, scheduler=args.scheduler, workers=args.workers,
+                        retry_failed=args.retry_failed, log=None if args.quiet else print_log)
+    states = [r.get("state") for r in records]
+    print(f"{study.name}: {states.count('converged')} of {len(states)} run(s) converged; "
+          f"table in {Path(args.out) / 'study.md'}")
+    return EXIT_OK if all(s == "converged" for s in states) else EXIT_SOLVER
+
+
 def _coordinate_range(text: str) -> tuple[str, tuple[float, float]]:
     """``COORD=LO:HI`` in degrees (metres for translations are not sampled) -> (name, (lo, hi) rad)."""
     try:
@@ -161,6 +177,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); repeatable")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.set_defaults(func=_cmd_simulate)
+    st = sub.add_parser("study", help="run a grid of scenarios in parallel on Dask (resumable)",
+                        description="Run a study file's scenario variants on Dask; a rerun skips finished runs.")
+    st.add_argument("study", metavar="STUDY.toml")
+    st.add_argument("--out", required=True, metavar="DIR", help="study folder (runs/<run>/, study.json, study.md)")
+    st.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
+    st.add_argument("--workers", type=int, metavar="N", help="local cluster worker processes (default: CPU count)")
+    st.add_argument("--retry-failed", action="store_true", help="rerun runs that finished without converging")
+    st.add_argument("--quiet", action="store_true", help="no progress lines")
+    st.set_defaults(func=_cmd_study)
     return p
 
 

@@ -1,0 +1,170 @@
+"""Run a study's scenarios in parallel on Dask, resumably.
+
+Layout of a study folder ``OUT``::
+
+    OUT/runs/<run>/          the result folder of one scenario (``predgait simulate`` layout)
+    OUT/runs/<run>/run.json  the run's record, written last and atomically: its state
+                             ("converged", "not_converged" or "error"), the fingerprint of
+                             its effective scenario and the key numbers of its summary
+    OUT/study.json           every run's record, rewritten atomically as runs finish
+    OUT/study.md             the same as a table
+
+A rerun skips every run whose ``run.json`` exists with the same scenario fingerprint
+(converged, or not converged unless ``retry_failed``); a run interrupted before its record
+was written runs again. Each run is one Dask task in a worker process (one thread per worker);
+without a scheduler address a :class:`distributed.LocalCluster` is started and closed.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+from ..errors import PredgaitError, SolverError
+from .spec import Study, StudyRun
+
+__all__ = ["RUN_RECORD", "run_study", "run_one", "study_table"]
+
+RUN_RECORD = "run.json"
+SUMMARY_KEYS = ("status", "iterations", "wall_time_s", "objective", "cot_j_per_kg_m", "stride_length_m",
+                "gait_cycle_s", "step_width_m", "knee_rmse_deg", "stance_knee_flexion_deg", "cost_terms",
+                "speed_m_per_s", "max_constraint_violation")
+
+
+def _write_json_atomic(path: Path, data) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2, default=float), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def run_one(run: StudyRun, out_dir: str, fingerprint: str) -> dict:
+    """Solve one study run into ``out_dir`` and write its ``run.json``; returns the record.
+    Runs in a Dask worker: a solver failure or a user-facing error becomes the record's state."""
+    from .simulate import run_scenario
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rec = {"run": run.name, "scenario_file": str(run.scenario_file), "overrides": list(run.overrides),
+           "fingerprint": fingerprint, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    t0 = time.perf_counter()
+    try:
+        run_scenario(run.load(), out, progress=False)
+        rec["state"] = "converged"
+    except SolverError as e:
+        rec.update(state="not_converged", message=str(e))
+    except PredgaitError as e:
+        rec.update(state="error", message=str(e))
+    rec["elapsed_s"] = time.perf_counter() - t0
+    summary = out / "summary.json"
+    if summary.is_file():
+        s = json.loads(summary.read_text(encoding="utf-8"))
+        rec["summary"] = {k: s.get(k) for k in SUMMARY_KEYS}
+    _write_json_atomic(out / RUN_RECORD, rec)
+    return rec
+
+
+def _finished(path: Path, fingerprint: str, retry_failed: bool) -> dict | None:
+    try:
+        rec = json.loads((path / RUN_RECORD).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if rec.get("fingerprint") != fingerprint:
+        return None
+    if rec.get("state") == "converged" or (not retry_failed and rec.get("state") == "not_converged"):
+        return rec
+    return None
+
+
+def _fmt(v, nd=3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    if isinstance(v, dict):
+        return "/".join(_fmt(x, nd) for x in v.values())
+    return str(v)
+
+
+def study_table(records: list[dict]) -> str:
+    """Markdown table of the runs: state, iterations, wall time (s), objective, cost of transport
+    (J/kg/m), stride (m), knee RMSE left/right (deg), stance knee flexion left/right (deg)."""
+    head = ("| run | state | iterations | wall time (s) | objective | CoT (J/kg/m) | stride (m) | "
+            "knee RMSE l/r (deg) | stance knee flexion l/r (deg) |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in records:
+        s = r.get("summary") or {}
+        lines.append(f"| {r['run']} | {r.get('state', 'pending')} | {_fmt(s.get('iterations'))} | "
+                     f"{_fmt(s.get('wall_time_s'), 4)} | {_fmt(s.get('objective'), 5)} | "
+                     f"{_fmt(s.get('cot_j_per_kg_m'))} | {_fmt(s.get('stride_length_m'))} | "
+                     f"{_fmt(s.get('knee_rmse_deg'))} | {_fmt(s.get('stance_knee_flexion_deg'))} |")
+    return "\n".join(lines) + "\n"
+
+
+def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
+    ordered = [records.get(r.name, {"run": r.name, "state": "pending"}) for r in study.runs]
+    _write_json_atomic(out / "study.json", {"study": study.name, "description": study.description,
+                                            "file": str(study.file), "runs": ordered})
+    tmp = out / f"study.md.tmp{os.getpid()}"
+    tmp.write_text(f"# {study.name}\n\n{study.description}\n\n" + study_table(ordered), encoding="utf-8")
+    os.replace(tmp, out / "study.md")
+
+
+def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int | None = None,
+              retry_failed: bool = False, log: Callable[[str], None] | None = None) -> list[dict]:
+    """Run every unfinished run of ``study`` into ``out_dir`` and return all records (in the
+    study's order). ``scheduler``: address of an existing Dask scheduler, else a local cluster of
+    ``workers`` processes (default: the CPU count). ``log`` receives one line per event."""
+    from distributed import Client, LocalCluster, as_completed
+
+    log = log or (lambda m: None)
+    out = Path(out_dir)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    records: dict[str, dict] = {}
+    todo: list[tuple[StudyRun, str]] = []
+    for r in study.runs:
+        fp = r.fingerprint()
+        done = _finished(out / "runs" / r.name, fp, retry_failed)
+        if done is not None:
+            records[r.name] = done
+            log(f"{r.name}: already {done['state']}, skipped")
+        else:
+            todo.append((r, fp))
+    _write_index(study, out, records)
+    if not todo:
+        return [records[r.name] for r in study.runs]
+    cluster = None
+    if scheduler is None:
+        n = max(1, min(len(todo), workers or os.cpu_count() or 1))
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    log(f"{len(todo)} run(s) to do on {scheduler or f'a local cluster of {len(cluster.workers)} worker(s)'}")
+    try:
+        futures = {client.submit(run_one, r, str(out / "runs" / r.name), fp, key=f"predgait-{study.name}-{r.name}",
+                                 pure=False): r.name for r, fp in todo}
+        for i, fut in enumerate(as_completed(futures), start=1):
+            name = futures[fut]
+            try:
+                rec = fut.result()
+            except Exception as e:   # a crash of the worker itself, not a solver failure
+                rec = {"run": name, "state": "error", "message": f"{type(e).__name__}: {e}"}
+            records[name] = rec
+            _write_index(study, out, records)
+            s = rec.get("summary") or {}
+            log(f"[{i}/{len(todo)}] {name}: {rec['state']}" +
+                (f", objective {s['objective']:.6g}, {s['iterations']} iterations, {s['wall_time_s']:.1f} s"
+                 if s.get("objective") is not None else f" ({rec.get('message', '')})"))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return [records[r.name] for r in study.runs]
+
+
+def print_log(msg: str) -> None:
+    sys.stderr.write(msg + "\n")
+    sys.stderr.flush()

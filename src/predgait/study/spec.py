@@ -1,0 +1,138 @@
+"""Study files: a grid of scenario variants, each a base scenario plus ``--set`` overrides.
+
+A study TOML names one base scenario and the variants to run::
+
+    name = "cp_child_mt_parameters"
+    description = "Personalized vs generic muscle-tendon parameters, from both guesses."
+    scenario = "cp_child_personalized.toml"      # relative to this file
+    set = ["solver.n_threads=1"]                 # applied to every run (optional)
+
+    [grid]                                       # every combination of these values
+    "model.muscle_parameters" = ["personalized", "generic"]
+    "problem.synergies" = [0, 4]
+
+    [[run]]                                      # single runs besides the grid (optional)
+    name = "td_tracking"
+    set = ["problem.track_td=true", "weights.tracking=100"]
+
+Keys of ``[grid]`` and the texts of ``set`` are the overrides of ``predgait simulate --set``.
+:func:`load_study` expands the grid and validates every variant's scenario before any work, so
+a bad field is reported (with the study file and the run's name) before anything runs.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..scenario import _toml_value, load_scenario
+
+__all__ = ["StudyRun", "Study", "load_study"]
+
+_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_KEYS = ("name", "description", "scenario", "set", "grid", "run")
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    """One variant: its ``name`` (its result folder), the base scenario file and the overrides."""
+
+    name: str
+    scenario_file: Path
+    overrides: tuple[str, ...]
+
+    def load(self):
+        """The validated scenario of this run."""
+        return load_scenario(self.scenario_file, self.overrides)
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the effective scenario text: a changed study or base file changes it."""
+        return hashlib.sha256(self.load().to_toml().encode("utf-8")).hexdigest()
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    description: str
+    file: Path
+    runs: tuple[StudyRun, ...]
+
+
+def _slug(key: str, value) -> str:
+    leaf = key.rsplit(".", 1)[-1]
+    if isinstance(value, list):
+        value = "_".join(v if isinstance(v, str) else _toml_value(v) for v in value)
+    text = value if isinstance(value, str) else _toml_value(value)
+    text = Path(text).stem if isinstance(value, str) and ("/" in text or text.endswith(".mat")) else text
+    return re.sub(r"[^A-Za-z0-9_.\-]+", "-", f"{leaf}-{text}").strip("-")
+
+
+def _strings(value, where: str, file) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(v, str) and "=" in v for v in value):
+        raise ConfigError(where, f"expected an array of 'key=value' texts, got {value!r}", file)
+    return tuple(value)
+
+
+def load_study(path) -> Study:
+    """Read and validate a study file (see the module doc). Raises ConfigError naming the field."""
+    path = Path(path).resolve()
+    if not path.is_file():
+        raise ConfigError("(file)", "study file not found", path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError("(syntax)", f"not valid TOML: {e}", path) from None
+    for k in raw:
+        if k not in _KEYS:
+            raise ConfigError(k, f"unknown key (allowed: {', '.join(_KEYS)})", path)
+    name = raw.get("name", path.stem)
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ConfigError("name", f"letters, digits, '_', '.', '-' only, got {name!r}", path)
+    if not isinstance(raw.get("scenario"), str):
+        raise ConfigError("scenario", "the base scenario file (a path) is required", path)
+    base = (path.parent / raw["scenario"]).resolve()
+    if not base.is_file():
+        raise ConfigError("scenario", f"base scenario file {base} not found", path)
+    common = _strings(raw.get("set", []), "set", path)
+    grid = raw.get("grid", {})
+    if not isinstance(grid, dict):
+        raise ConfigError("grid", "expected a table of key = [values]", path)
+    for k, vals in grid.items():
+        if not isinstance(vals, list) or not vals:
+            raise ConfigError(f"grid.{k}", f"expected a non-empty array of values, got {vals!r}", path)
+    runs: list[StudyRun] = []
+    if grid:
+        keys = list(grid)
+        for combo in itertools.product(*(grid[k] for k in keys)):
+            sets = tuple(f"{k}={_toml_value(v)}" for k, v in zip(keys, combo))
+            rname = "__".join(_slug(k, v) for k, v in zip(keys, combo))
+            runs.append(StudyRun(rname, base, common + sets))
+    extra = raw.get("run", [])
+    if not isinstance(extra, list):
+        raise ConfigError("run", "expected an array of tables ([[run]])", path)
+    for i, r in enumerate(extra):
+        if not isinstance(r, dict) or not isinstance(r.get("name"), str) or not _NAME.match(r["name"]):
+            raise ConfigError(f"run[{i}].name", "each [[run]] needs a name (letters, digits, '_', '.', '-')", path)
+        bad = set(r) - {"name", "set", "scenario"}
+        if bad:
+            raise ConfigError(f"run[{i}]", f"unknown keys {sorted(bad)} (allowed: name, set, scenario)", path)
+        rbase = (path.parent / r["scenario"]).resolve() if "scenario" in r else base
+        runs.append(StudyRun(r["name"], rbase, common + _strings(r.get("set", []), f"run[{i}].set", path)))
+    if not runs:
+        runs.append(StudyRun(base.stem, base, common))
+    names = [r.name for r in runs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError("run", f"run names must be unique, repeated: {dup}", path)
+    for r in runs:   # every variant must be a valid scenario before anything runs
+        try:
+            r.load()
+        except ConfigError as e:
+            msg = str(e).split(f"field '{e.field}': ", 1)[-1]
+            raise ConfigError(e.field, f"in run '{r.name}' (base {r.scenario_file.name}, "
+                                       f"--set {' '.join(r.overrides) or '(none)'}): {msg}", path) from None
+    return Study(name, raw.get("description", ""), path, tuple(runs))
