@@ -9,6 +9,7 @@ from predgait.errors import DataError
 from predgait.problem.cp_child import cp_child_problem, data_guess
 from predgait.problem.nlp import transcribe
 from predgait.problem.settings import ProblemSettings
+from predgait.problem.transcribed import COLLOCATION
 from predgait.scenario import TRAJECTORIES_FILE, scenario_from_dict
 from predgait.solve.ipopt import SolveResult
 from predgait.study.simulate import _best, previous_guess, run_scenario
@@ -37,7 +38,14 @@ def test_previous_guess_same_mesh_reproduces_w(previous):
     blocks, tf = previous_guess(folder, nlp)
     assert tf == pytest.approx(0.8)
     assert {"q", "qd", "qdd", "a", "ft", "da", "dft"} <= set(blocks)
-    assert np.abs(nlp.initial_guess(blocks, tf=tf) - w).max() < 1e-12
+    col = blocks.pop(COLLOCATION)
+    assert np.abs(nlp.initial_guess(blocks, tf=tf) - w).max() < 1e-12     # mesh points and controls
+    # collocation points: linear in t/tf between the file's mesh samples
+    q = nlp.unpack(w)["states"]["q"]
+    np.testing.assert_allclose(col["q"], [np.interp(nlp.collocation_times(10), np.arange(11) / 10, r) for r in q],
+                               atol=1e-12)
+    assert np.abs(nlp.unpack(nlp.initial_guess({**blocks, COLLOCATION: col}, tf=tf))["states_col"]["q"]
+                  - col["q"]).max() < 1e-12
 
 
 def test_previous_guess_resampled_to_another_mesh(previous):
@@ -95,6 +103,8 @@ def test_resampled_solution_equals_the_previous_result_guess(previous):
     from_file, tf_file = previous_guess(folder, nlp15)
     in_memory, tf = nlp10.resampled(w, 15)
     assert tf == pytest.approx(tf_file)
+    assert set(in_memory.pop(COLLOCATION)) == set(from_file.pop(COLLOCATION)) == {"q", "qd", "a", "ft", "a_act"}
+    assert set(in_memory) == set(from_file)
     np.testing.assert_allclose(nlp15.initial_guess(in_memory, tf=tf), nlp15.initial_guess(from_file, tf=tf_file),
                                atol=1e-12)
     same, _ = nlp10.resampled(w, 10)

@@ -77,11 +77,12 @@ def _node_symbols(blocks: list[Var], prefix: str) -> tuple[ca.SX, dict[str, ca.S
 
 def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
                parallelization: str = "thread", n_threads: int = 2,
-               node_options: dict | None = None) -> TranscribedNLP:
+               node_options: dict | None = None, compiled: bool = False) -> TranscribedNLP:
     """Transcribe ``problem`` on ``N`` mesh intervals with Radau points of ``degree``.
 
     ``parallelization`` is CasADi's map mode for the per-node functions: ``'serial'``,
-    ``'thread'`` (``n_threads`` workers) or ``'openmp'``.
+    ``'thread'`` (``n_threads`` workers) or ``'openmp'``. ``compiled``: evaluate the node functions
+    as C code compiled once and cached by content (:mod:`predgait.problem.codegen`).
     """
     if N < 2:
         raise ValueError("need at least 2 mesh intervals")
@@ -148,6 +149,10 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
     Xcr = [Xc[:, r * N:(r + 1) * N] for r in range(d)]
 
     def mapped(fn: ca.Function, n: int) -> ca.Function:
+        if compiled:
+            from .codegen import compiled as compile_fn
+
+            fn = compile_fn(fn)
         if parallelization == "serial":
             return fn.map(n)
         return fn.map(n, parallelization, n_threads)

@@ -16,6 +16,10 @@ from .ocp import CONTROL, PARAMETER, STATE, OptimalControlProblem, Var
 from .transcription import Collocation
 
 
+#: key of :meth:`TranscribedNLP.initial_guess` overrides holding collocation-point values
+COLLOCATION = "@collocation"
+
+
 def resample_mesh(arr: np.ndarray, n_from: int, n_to: int, with_end: bool) -> np.ndarray:
     """Time-major ``arr`` (samples × labels) on mesh points k/n_from (k = 0 … n_from, or … n_from−1
     without the end point), linearly resampled in normalized time to labels × (n_to[+1])."""
@@ -108,7 +112,9 @@ class TranscribedNLP:
         An override (or a block guess) is a vector (one value per label, constant in time) or
         an array (labels × N+1) of mesh-point values for states, (labels × N) or
         (labels × N+1) for controls. Collocation points of interval k take the value of mesh
-        point k (the reference's rule).
+        point k (the reference's rule), unless ``overrides[COLLOCATION]`` maps a state block to its
+        values at the collocation points (labels × N·d, interval-major, as ``unpack``'s
+        ``states_col``).
         """
         lay = self.layout
         overrides = overrides or {}
@@ -135,16 +141,42 @@ class TranscribedNLP:
                     raise ValueError(f"guess for control {name}: expected {N} columns, got {val.shape[1]}")
                 U[sl, :] = val[:, :N] / var.scale[:, None]
         Xc = np.tile(Xm[list(lay.col_rows), :N], (1, lay.d))
+        pos = {row: i for i, row in enumerate(lay.col_rows)}
+        for name, val in (overrides.get(COLLOCATION) or {}).items():
+            var, sl = lay.blocks[name], lay.node_slices[name]
+            val = np.asarray(val, dtype=float)
+            if var.kind != STATE or sl.start not in pos or val.shape != (var.size, N * lay.d):
+                raise ValueError(f"collocation guess for {name}: expected a collocated state of "
+                                 f"{var.size} × {N * lay.d} values")
+            rm = val.reshape(var.size, N, lay.d).transpose(0, 2, 1).reshape(var.size, lay.d * N)
+            Xc[[pos[r] for r in range(sl.start, sl.stop)], :] = rm / var.scale[:, None]
         t0 = float(self.problem.final_time.guess if tf is None else tf)
         return np.concatenate([[t0], P, Xm.ravel(order="F"), Xc.ravel(order="F"), U.ravel(order="F")])
+
+    def collocation_times(self, n: int) -> np.ndarray:
+        """Normalized times t/tf of the collocation points on a mesh of ``n`` intervals
+        (interval-major, n·d values)."""
+        return ((np.arange(n)[:, None] + self.colloc.tau[1:][None, :]) / n).reshape(-1)
 
     def resampled(self, w: np.ndarray, n_to: int) -> tuple[dict[str, np.ndarray], float]:
         """(block overrides, tf s) that carry the solution ``w`` onto a mesh of ``n_to`` intervals,
         for :meth:`initial_guess` of the same problem transcribed with ``n_to``: states and
         controls linearly resampled in normalized time t/tf, static parameters as they are."""
         sol = self.unpack(w)
-        N = self.layout.N
+        N, d = self.layout.N, self.layout.d
         out = {n: resample_mesh(v.T, N, n_to, with_end=True) for n, v in sol["states"].items()}
+        # collocated states: every sample (mesh and collocation points) interpolated at the new
+        # mesh's collocation times, so the guess starts close to the collocation equations
+        t_src = np.concatenate([np.arange(N + 1) / N, self.collocation_times(N)])
+        order = np.argsort(t_src, kind="stable")
+        t_to = self.collocation_times(n_to)
+        col = {}
+        for n, vc in sol["states_col"].items():
+            if n in self.layout.chains:
+                continue
+            vals = np.hstack([sol["states"][n], vc])[:, order]
+            col[n] = np.vstack([np.interp(t_to, t_src[order], row) for row in vals])
+        out[COLLOCATION] = col
         out.update({n: resample_mesh(v.T, N, n_to, with_end=False) for n, v in sol["controls"].items()})
         out.update({n: np.asarray(v, dtype=float) for n, v in sol["parameters"].items()})
         return out, sol["tf"]

@@ -44,6 +44,7 @@ class SolverOptions:
     n_threads: int = 2
     structured_hessian: bool = True  # with the exact Hessian: assemble it per node (problem/hessian.py)
     mesh_continuation: tuple[int, ...] = ()
+    compiled: bool = False  # node functions as compiled C (problem/codegen.py); measured slower for the Jacobian
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):

@@ -44,7 +44,7 @@ def _cp_child(sc) -> PreparedRun:
     gp = cp_child_problem(files, sc.problem, sc.model.muscle_parameters, contact)
     opts = sc.solver
     nlp = transcribe(gp.ocp, sc.problem.mesh_intervals, degree=sc.problem.collocation_degree,
-                     parallelization=opts.parallelization, n_threads=opts.n_threads)
+                     parallelization=opts.parallelization, n_threads=opts.n_threads, compiled=opts.compiled)
     build_s = time.perf_counter() - t0
     guesses = [(g.label, *build_guess(g, files, gp, nlp)) for g in sc.guesses]
     return PreparedRun(sc.name, gp, nlp, guesses, opts, cp_child_report(files), build_s)
@@ -67,7 +67,7 @@ def _gait2d(sc) -> PreparedRun:
         raise ConfigError(e.field, str(e).split(f"field '{e.field}': ", 1)[-1], sc.file) from None
     opts = sc.solver
     nlp = transcribe(setup.problem.ocp, setup.spec.mesh_intervals, degree=setup.spec.collocation_degree,
-                     parallelization=opts.parallelization, n_threads=opts.n_threads)
+                     parallelization=opts.parallelization, n_threads=opts.n_threads, compiled=opts.compiled)
     build_s = time.perf_counter() - t0
     guesses = []
     for kind in sc.guesses:

@@ -25,7 +25,7 @@ from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError, SolverError
 from ..problem.cp_child import data_guess
 from ..problem.nlp import TranscribedNLP
-from ..problem.transcribed import resample_mesh
+from ..problem.transcribed import COLLOCATION, resample_mesh
 from ..problem.ocp import PARAMETER, STATE
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
 from ..solve.ipopt import SolveResult, print_progress, solve_nlp
@@ -58,6 +58,7 @@ def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], 
     N = nlp.layout.N
     params = json.loads(traj.attrs.get("parameters", "{}")) if isinstance(traj.attrs.get("parameters"), str) else {}
     out: dict[str, np.ndarray] = {}
+    col: dict[str, np.ndarray] = {}
     for name, var in nlp.layout.blocks.items():
         if var.kind == PARAMETER:
             vals = np.asarray(params.get(name, []), dtype=float).reshape(-1)
@@ -76,12 +77,17 @@ def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], 
         if var.kind == STATE and qn.end is not None:
             vals = np.vstack([vals, np.asarray(qn.end, dtype=float).reshape(-1)[cols]])
             out[name] = resample_mesh(vals, traj.n, N, with_end=True)
+            if name not in nlp.layout.chains:   # collocation points: linear between the samples
+                t_to = nlp.collocation_times(N)
+                col[name] = np.vstack([np.interp(t_to, np.arange(traj.n + 1) / traj.n, v) for v in vals.T])
         else:
             out[name] = resample_mesh(vals, traj.n, N, with_end=False)
             if var.kind == STATE:
                 out[name] = np.hstack([out[name], out[name][:, -1:]])
     if not any(n in out for n, v in nlp.layout.blocks.items() if v.kind != PARAMETER):
         raise DataError(path, f"holds none of the problem's variables {list(nlp.layout.blocks)}")
+    if col:
+        out[COLLOCATION] = col
     return out, float(traj.tf)
 
 
