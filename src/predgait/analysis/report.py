@@ -187,6 +187,15 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
                              muscles=report.muscles, emg=report.emg, translations=report.translations)
 
     gm, errors = gait_metrics(traj, spec=report)
+    if report.synergies is not None:
+        from .synergies import gait_synergy_similarity
+
+        n = int(getattr(gp.settings, "synergies", 0) or report.synergy_count)
+        try:
+            gm["synergy_similarity"] = gait_synergy_similarity(traj, report.synergies, n)
+        except (ValueError, KeyError, IndexError) as e:
+            gm["synergy_similarity"] = None
+            errors["synergy_similarity"] = str(e)
     viol = nlp.constraint_violation(result.w)
     summary = {
         "status": result.status, "success": bool(result.success), "iterations": int(result.iterations),

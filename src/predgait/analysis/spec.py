@@ -48,6 +48,10 @@ class ReportSpec:
         antisymmetric: labels that change sign between the halves (3-D models).
         points: callable ``q (n_coordinates,) → {quantity name: (3,) m}`` computing the
             ``heel_points`` a problem does not output (None: the problem outputs them).
+        synergies: reference muscle synergies (:class:`~predgait.data.neuro.Synergies`) the
+            predicted activations' synergies are compared with, or None.
+        synergy_count: synergies per leg extracted for that comparison when the problem has
+            none of its own.
     """
 
     experimental: Mapping | None
@@ -60,6 +64,8 @@ class ReportSpec:
     emg: Mapping[str, str] = field(default_factory=dict)
     translations: tuple[str, ...] | None = None
     half_cycle: bool = False
+    synergies: object | None = None
+    synergy_count: int = 4
     antisymmetric: tuple[str, ...] = ()
     points: Callable | None = None
 
@@ -75,12 +81,14 @@ CP_EMG = {"rectus_fem": "REF", "vas_lat": "VAL", "bi_fem_lh": "BIF", "semiten": 
 def cp_child_report(files) -> ReportSpec:
     """The predictcpgait child (``files``: SubjectFiles): its measured mean ± 2 SD per side,
     loads on ``foot_r``/``foot_l``, calcaneus points ``point_calcn_*`` output by the problem."""
+    from ..data.neuro import load_synergies
     from ..data.predictcpgait import load_experimental_data
 
     exp = {s: load_experimental_data(files.experimental(s)) for s in SIDES}
     return ReportSpec(experimental=exp, contact_bodies={s: f"foot_{s}" for s in SIDES},
                       heel_points={s: f"point_calcn_{s}" for s in SIDES}, knee={s: f"knee_flex_{s}" for s in SIDES},
-                      joints=CP_JOINTS, muscles=tuple(CP_EMG), emg=dict(CP_EMG))
+                      joints=CP_JOINTS, muscles=tuple(CP_EMG), emg=dict(CP_EMG),
+                      synergies=load_synergies(files.synergies))
 
 
 def side_stems(names) -> tuple[str, ...]:
