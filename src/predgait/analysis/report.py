@@ -211,6 +211,7 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
         "contact_bodies": dict(report.contact_bodies),
         "constraint_violation": viol,
         "timing": dict(result.timing),
+        "solver_phases": list(getattr(result, "phases", None) or []),
         "scenario": dict(extra or {}),
         "metric_errors": errors,
         "files": {"trajectories": "trajectories.nc", "kinematics": "kinematics.mot", "grf": "grf.mot",

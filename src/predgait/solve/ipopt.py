@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
 import casadi as ca
@@ -18,6 +18,9 @@ from ..errors import ConfigError
 from ..problem.nlp import TranscribedNLP
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: IPOPT options of the exact-Hessian phase that continues from an L-BFGS iterate
+WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-6,
+              "warm_start_mult_bound_push": 1e-6}
 
 
 @dataclass
@@ -31,6 +34,11 @@ class SolverOptions:
     problem's) solved first from each guess; each solution, resampled in normalized time, is
     the guess of the next mesh, the last one of the problem's own mesh. Empty = solve the
     problem's mesh directly from the guess.
+
+    ``exact_hessian_after``: with the limited-memory Hessian, stop L-BFGS after this many
+    iterations if it has not converged and continue with the exact Hessian (structured),
+    warm-started from its iterate and multipliers (:data:`WARM_START`); ``max_iter`` and
+    ``max_wall_time_s`` bound both phases together. None = L-BFGS only.
     """
 
     tol: float = 1e-4
@@ -45,6 +53,7 @@ class SolverOptions:
     structured_hessian: bool = True  # with the exact Hessian: assemble it per node (problem/hessian.py)
     mesh_continuation: tuple[int, ...] = ()
     compiled: bool = False  # node functions as compiled C (problem/codegen.py); measured slower for the Jacobian
+    exact_hessian_after: int | None = None
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -54,6 +63,9 @@ class SolverOptions:
             raise ConfigError("solver.max_iter", f"must be >= 0, got {self.max_iter}")
         if self.hessian_approximation not in ("limited-memory", "exact"):
             raise ConfigError("solver.hessian_approximation", "must be 'limited-memory' or 'exact'")
+        if self.exact_hessian_after is not None and not (isinstance(self.exact_hessian_after, (int, np.integer))
+                                                         and self.exact_hessian_after >= 1):
+            raise ConfigError("solver.exact_hessian_after", f"must be an integer >= 1, got {self.exact_hessian_after}")
         mc = tuple(self.mesh_continuation)
         if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 2 for m in mc) or \
                 list(mc) != sorted(set(mc)):
@@ -88,10 +100,14 @@ class SolveResult:
     timing: dict
     max_infeasibility: float
     history: list = field(default_factory=list)
+    lam_g: np.ndarray | None = None   # constraint multipliers at w (for a warm start)
+    lam_x: np.ndarray | None = None   # bound multipliers at w
+    phases: list = field(default_factory=list)   # two-phase solves: one record per phase
 
     def summary(self) -> dict:
         d = asdict(self)
-        d.pop("w")
+        for k in ("w", "lam_g", "lam_x"):
+            d.pop(k)
         return d
 
 
@@ -154,9 +170,48 @@ def print_progress(rec: dict, stream=sys.stderr) -> None:
 
 
 def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None = None,
-              progress: Callable[[dict], None] | None = None, progress_every: int = 10) -> SolveResult:
-    """Run IPOPT on ``nlp`` from ``w0``; never raises on non-convergence (see ``success``)."""
+              progress: Callable[[dict], None] | None = None, progress_every: int = 10,
+              lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None) -> SolveResult:
+    """Run IPOPT on ``nlp`` from ``w0``; never raises on non-convergence (see ``success``).
+
+    ``lam_g0``/``lam_x0``: initial multipliers (e.g. a previous result's ``lam_g``/``lam_x``),
+    used by IPOPT with ``warm_start_init_point = "yes"`` in ``options.extra``. With
+    ``options.exact_hessian_after`` the solve has two phases (L-BFGS, then the exact Hessian
+    from its iterate); the result's iterations, wall time and timing are the totals and
+    ``phases`` lists each phase's status, iterations and wall time."""
     options = options or SolverOptions()
+    k = options.exact_hessian_after
+    if k is None or options.hessian_approximation != "limited-memory" or k >= options.max_iter:
+        return _ipopt(nlp, w0, options, progress, progress_every, lam_g0, lam_x0)
+    first = _ipopt(nlp, w0, replace(options, max_iter=k), progress, progress_every, lam_g0, lam_x0)
+    phases = [_phase("limited-memory", first)]
+    if first.success or first.iterations < k:      # converged, or stopped for another reason
+        return replace(first, phases=phases)
+    left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - first.wall_time_s
+    if left_s is not None and left_s <= 0:
+        return replace(first, phases=phases)
+    shifted = None if progress is None else (lambda rec: progress({**rec, "iteration": rec["iteration"] + k}))
+    exact = replace(options, hessian_approximation="exact", max_iter=options.max_iter - k, max_wall_time_s=left_s,
+                    extra={**WARM_START, **options.extra})
+    second = _ipopt(nlp, first.w, exact, shifted, progress_every, first.lam_g, first.lam_x)
+    phases.append(_phase("exact", second))
+    timing = {key: first.timing.get(key, 0.0) + second.timing.get(key, 0.0)
+              for key in set(first.timing) | set(second.timing)}
+    return replace(second, iterations=first.iterations + second.iterations,
+                   wall_time_s=first.wall_time_s + second.wall_time_s,
+                   build_time_s=first.build_time_s + second.build_time_s, timing=timing,
+                   history=first.history + [{**h, "iteration": h["iteration"] + k} for h in second.history],
+                   phases=phases)
+
+
+def _phase(hessian: str, res: "SolveResult") -> dict:
+    return {"hessian_approximation": hessian, "status": res.status, "iterations": int(res.iterations),
+            "wall_time_s": float(res.wall_time_s), "objective": float(res.objective)}
+
+
+def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress, progress_every: int,
+           lam_g0, lam_x0) -> SolveResult:
+    """One IPOPT run (see :func:`solve_nlp`)."""
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     if w0.size != nlp.n_variables:
         raise ValueError(f"initial guess has {w0.size} entries, the NLP {nlp.n_variables}")
@@ -175,7 +230,9 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     w0c = np.clip(w0, nlp.lbw, nlp.ubw)
     t0 = time.perf_counter()
     cb.t0 = t0
-    sol = solver(x0=w0c, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg)
+    warm = {k: np.asarray(v, dtype=float).reshape(-1) for k, v in (("lam_g0", lam_g0), ("lam_x0", lam_x0))
+            if v is not None}
+    sol = solver(x0=w0c, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg, **warm)
     wall = time.perf_counter() - t0
     st = solver.stats()
     status = str(st.get("return_status", "unknown"))
@@ -189,4 +246,5 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     iters = int(st.get("iter_count", len(cb.history)))
     return SolveResult(status=status, success=bool(st.get("success", False)) or status in SUCCESS_STATUSES,
                        iterations=iters, objective=float(sol["f"]), w=w, wall_time_s=wall,
-                       build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history)
+                       build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history,
+                       lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1))

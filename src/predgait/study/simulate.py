@@ -106,7 +106,8 @@ def guess_outcome(label: str, res: SolveResult) -> dict:
     max constraint violation (physical residual units)."""
     return {"guess": label, "status": res.status, "success": bool(res.success), "objective": float(res.objective),
             "iterations": int(res.iterations), "wall_time_s": float(res.wall_time_s),
-            "max_infeasibility": float(res.max_infeasibility)}
+            "max_infeasibility": float(res.max_infeasibility),
+            **({"phases": list(res.phases)} if getattr(res, "phases", None) else {})}
 
 
 def _best(results: list[tuple[str, SolveResult]]) -> int:
