@@ -45,3 +45,25 @@ def test_converged_walking_at_imposed_speed(solved):
     fy = sum(out[f"grf_{side}"][1] for side in ("l", "r"))
     mg = s.mass * 9.80665
     assert 0.8 * mg < float(np.mean(fy)) < 1.2 * mg
+
+
+def test_two_phase_solve_records_both_phases():
+    """exact_hessian_after=60: 60 L-BFGS iterations, then the exact Hessian warm-started from
+    that iterate (and its multipliers); iterations, wall time and history are the totals."""
+    from dataclasses import replace
+
+    from predgait.problem.planar_config import gait2d_from_scenario
+
+    sc = tomllib.loads(CONFIG.read_text())
+    setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
+    nlp = transcribe(setup.problem.ocp, 10)
+    opts = replace(setup.solver, exact_hessian_after=60, max_iter=400, max_wall_time_s=120.0)
+    res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), opts)
+    assert [p["hessian_approximation"] for p in res.phases] == ["limited-memory", "exact"]
+    assert res.phases[0]["iterations"] == 60 and res.phases[0]["status"] == "Maximum_Iterations_Exceeded"
+    assert res.iterations == sum(p["iterations"] for p in res.phases)
+    assert res.wall_time_s == pytest.approx(sum(p["wall_time_s"] for p in res.phases))
+    assert res.status == res.phases[1]["status"]
+    its = [h["iteration"] for h in res.history]
+    assert its == sorted(its) and its[-1] >= 60
+    assert res.lam_g.shape == (nlp.n_constraints,) and res.lam_x.shape == (nlp.n_variables,)
