@@ -170,3 +170,18 @@ def test_check_model_range_option_parses_degrees():
     from predgait.cli import _coordinate_range
     name, (lo, hi) = _coordinate_range("hip_flexion_r=-30:100")
     assert name == "hip_flexion_r" and lo == pytest.approx(-0.5235987756) and hi == pytest.approx(1.745329252)
+
+
+def test_compare_prints_one_row_per_folder(tmp_path, capsys):
+    from predgait.cli import main
+
+    for name, rmse in (("personalized", 12.5), ("generic", 30.25)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.json").write_text(json.dumps(
+            {"scenario": {"name": name}, "success": True, "cot_j_per_kg_m": 3.0, "knee_rmse_deg": {"right": rmse}}))
+    assert main(["compare", str(tmp_path / "personalized"), str(tmp_path / "generic")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[2].startswith("| personalized | yes | 3.000 |") and "| 12.5 |" in out[2]
+    assert out[3].startswith("| generic |") and "| 30.2 |" in out[3]
+    assert main(["compare", str(tmp_path / "missing")]) == 2
+    assert "missing" in capsys.readouterr().err

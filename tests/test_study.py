@@ -82,7 +82,7 @@ def test_runs_finish_with_results_and_index(ran):
     index = json.loads((out / "study.json").read_text())
     assert [r["run"] for r in index["runs"]] == ["speed-1.1", "speed-1.2"]
     md = (out / "study.md").read_text()
-    assert "| speed-1.1 |" in md and "| speed-1.2 |" in md and "CoT (J/kg/m)" in md
+    assert "| speed-1.1 |" in md and "| speed-1.2 |" in md and "COT (J/kg/m)" in md
 
 
 def test_rerun_skips_finished_and_resumes_interrupted(ran):

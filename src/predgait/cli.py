@@ -14,6 +14,7 @@ Subcommands:
 * ``predgait study STUDY.toml --out DIR [--scheduler ADDRESS] [--workers N] [--retry-failed]``
   runs a study's scenario variants (:mod:`predgait.study.spec`) in parallel on Dask, skipping
   finished runs (:mod:`predgait.study.runner`); exit 3 unless every run converged.
+* ``predgait compare DIR [DIR ...]`` prints a markdown table of the results folders' summaries.
 
 Exit codes: 0 success; 2 a user-facing error (:class:`~predgait.errors.PredgaitError`: bad
 config, missing data, unreadable model, OpenSim unavailable), printed on stderr without a
@@ -131,6 +132,18 @@ def _cmd_study(args) -> int:
     return EXIT_OK if all(s == "converged" for s in states) else EXIT_SOLVER
 
 
+def _cmd_compare(args) -> int:
+    from .analysis.compare import compare_summaries
+    from .errors import DataError
+
+    for p in args.results:
+        path = Path(p)
+        if not (path / "summary.json" if path.is_dir() else path).is_file():
+            raise DataError(path, "not a results folder or summary.json (no summary.json found)")
+    print(compare_summaries(args.results), end="")
+    return EXIT_OK
+
+
 def _coordinate_range(text: str) -> tuple[str, tuple[float, float]]:
     """``COORD=LO:HI`` in degrees (metres for translations are not sampled) -> (name, (lo, hi) rad)."""
     try:
@@ -186,6 +199,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--retry-failed", action="store_true", help="rerun runs that finished without converging")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=_cmd_study)
+    cm = sub.add_parser("compare", help="tabulate the summaries of several results folders",
+                        description="One markdown row per results folder: convergence, COT, stride, cycle, "
+                                    "knee RMSE and stance knee flexion per leg.")
+    cm.add_argument("results", nargs="+", metavar="DIR", help="results folders (or summary.json files)")
+    cm.set_defaults(func=_cmd_compare)
     return p
 
 

@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 from typing import Iterable
 
-__all__ = ["load_summary", "compare_summaries", "COLUMNS"]
+__all__ = ["load_summary", "compare_summaries", "summary_cells", "COLUMNS"]
 
 #: (header, summary key path, format). Units are in the headers.
 COLUMNS = (
@@ -43,6 +43,26 @@ def _scenario_name(summary: dict, path: Path) -> str:
     return str(sc.get("name") or (path.name if path.is_dir() else path.parent.name))
 
 
+def summary_cells(summary: dict, columns=COLUMNS) -> list[str]:
+    """The formatted cells of ``columns`` for one summary ("–" where a value is missing)."""
+    cells = []
+    for _, keys, fmt in columns:
+        v = _get(summary, keys)
+        if v is None:
+            cells.append("–")
+        elif isinstance(v, bool):
+            cells.append("yes" if v else "no")
+        else:
+            cells.append(fmt.format(v))
+    return cells
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
 def compare_summaries(paths: Iterable[str | os.PathLike]) -> str:
     """Markdown table, one row per scenario (name from ``scenario.name`` or the folder name):
     convergence, COT, stride length, cycle duration, knee RMSE and mean stance knee flexion
@@ -51,17 +71,5 @@ def compare_summaries(paths: Iterable[str | os.PathLike]) -> str:
     for path in paths:
         p = Path(path)
         s = load_summary(p)
-        cells = [_scenario_name(s, p)]
-        for _, keys, fmt in COLUMNS:
-            v = _get(s, keys)
-            if v is None:
-                cells.append("–")
-            elif isinstance(v, bool):
-                cells.append("yes" if v else "no")
-            else:
-                cells.append(fmt.format(v))
-        rows.append(cells)
-    header = ["scenario"] + [c[0] for c in COLUMNS]
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+        rows.append([_scenario_name(s, p)] + summary_cells(s))
+    return markdown_table(["scenario"] + [c[0] for c in COLUMNS], rows)

@@ -78,29 +78,15 @@ def _finished(path: Path, fingerprint: str, retry_failed: bool) -> dict | None:
     return None
 
 
-def _fmt(v, nd=3) -> str:
-    if v is None:
-        return "–"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    if isinstance(v, dict):
-        return "/".join(_fmt(x, nd) for x in v.values())
-    return str(v)
-
-
 def study_table(records: list[dict]) -> str:
-    """Markdown table of the runs: state, iterations, wall time (s), objective, cost of transport
-    (J/kg/m), stride (m), knee RMSE left/right (deg), stance knee flexion left/right (deg)."""
-    head = ("| run | state | iterations | wall time (s) | objective | CoT (J/kg/m) | stride (m) | "
-            "knee RMSE l/r (deg) | stance knee flexion l/r (deg) |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for r in records:
-        s = r.get("summary") or {}
-        lines.append(f"| {r['run']} | {r.get('state', 'pending')} | {_fmt(s.get('iterations'))} | "
-                     f"{_fmt(s.get('wall_time_s'), 4)} | {_fmt(s.get('objective'), 5)} | "
-                     f"{_fmt(s.get('cot_j_per_kg_m'))} | {_fmt(s.get('stride_length_m'))} | "
-                     f"{_fmt(s.get('knee_rmse_deg'))} | {_fmt(s.get('stance_knee_flexion_deg'))} |")
-    return "\n".join(lines) + "\n"
+    """Markdown table of the runs: state, iterations, wall time (s), objective, then the
+    :data:`~predgait.analysis.compare.COLUMNS` of their summaries (COT, stride, knee RMSE, ...)."""
+    from ..analysis.compare import COLUMNS, markdown_table, summary_cells
+
+    cols = (("iterations", ("iterations",), "{}"), ("wall time (s)", ("wall_time_s",), "{:.1f}"),
+            ("objective", ("objective",), "{:.5g}")) + tuple(c for c in COLUMNS if c[0] != "converged")
+    rows = [[r["run"], r.get("state", "pending")] + summary_cells(r.get("summary") or {}, cols) for r in records]
+    return markdown_table(["run", "state"] + [c[0] for c in cols], rows)
 
 
 def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
