@@ -45,6 +45,12 @@ def test_round_trip_through_toml(tmp_path):
     again = load_scenario(_write(tmp_path, s.to_toml()))
     assert again.to_dict() == s.to_dict()
     assert again.solver.extra == {"acceptable_tol": 1e-3} and again.problem.final_time == (0.2, 1.5, 0.9)
+    s2 = load_scenario(PERSONALIZED, ["solver.exact_hessian_after=500", "solver.mesh_continuation=[30, 60]",
+                                      "solver.compiled=true"])
+    again = load_scenario(_write(tmp_path, s2.to_toml()))
+    assert again.to_dict() == s2.to_dict()
+    assert again.solver.exact_hessian_after == 500 and again.solver.mesh_continuation == (30, 60)
+    assert again.solver.compiled is True and s.solver.exact_hessian_after is None
 
 
 def test_defaults_of_a_minimal_file(tmp_path):

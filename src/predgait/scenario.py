@@ -119,9 +119,7 @@ class Scenario:
         for k in _PROBLEM_HIDDEN:
             prob.pop(k, None)
         prob["final_time"] = list(prob["final_time"])
-        solver = asdict(self.solver)
-        if solver["max_wall_time_s"] is None:
-            solver.pop("max_wall_time_s")
+        solver = {k: v for k, v in asdict(self.solver).items() if v is not None}   # None = not set
         return {"name": self.name, "description": self.description, "data_root": str(self.data_root),
                 "model": asdict(self.model), "problem": prob,
                 "guesses": [g.to_toml_value() for g in self.guesses], "solver": solver}
