@@ -146,3 +146,29 @@ def test_bad_mesh_continuation_is_a_config_error(tmp_path, capsys, value):
                "--set", 'guess.kinds=["data"]', "--set", f"solver.mesh_continuation={value}"])
     assert rc == 2
     assert "solver.mesh_continuation" in capsys.readouterr().err
+
+
+def test_sigint_stops_ipopt_and_writes_the_partial_result(tmp_path):
+    """Ctrl-C (SIGINT) during a solve: IPOPT stops at its next iteration, the last iterate is
+    written as a partial result with status User_Requested_Stop, and the exit code is 3."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "stopped"
+    env = {**os.environ, "PREDGAIT_MALLOC_TUNING": "0"}
+    proc = subprocess.Popen([sys.executable, "-m", "predgait.cli", "simulate", str(CONFIG), "--out", str(out),
+                             "--set", 'guess.kinds=["quasi_random"]', "--set", "solver.max_iter=100000"],
+                            stderr=subprocess.PIPE, text=True, env=env)
+    t0 = time.time()
+    for line in proc.stderr:            # wait until IPOPT iterates
+        if "iter    20" in line or time.time() - t0 > 120:
+            break
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 3, err[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "User_Requested_Stop" and s["success"] is False
+    assert 20 <= s["iterations"] < 100000 and (out / "trajectories.nc").is_file()

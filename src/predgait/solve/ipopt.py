@@ -103,6 +103,7 @@ class SolveResult:
     lam_g: np.ndarray | None = None   # constraint multipliers at w (for a warm start)
     lam_x: np.ndarray | None = None   # bound multipliers at w
     phases: list = field(default_factory=list)   # two-phase solves: one record per phase
+    interrupted: bool = False   # stopped by SIGINT/SIGTERM (status User_Requested_Stop)
 
     def summary(self) -> dict:
         d = asdict(self)
@@ -159,7 +160,44 @@ class _Progress(ca.Callback):
         self.last_w = x
         if self.report is not None and rec["iteration"] % self.every == 0:
             self.report(rec)
-        return [0]
+        return [1 if _STOP.requested else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM during a solve: IPOPT stops at its next iteration and the solve returns
+    its last iterate with status ``User_Requested_Stop`` (so a partial result can be written)
+    instead of dying mid-iteration. A second signal interrupts at once."""
+
+    def __init__(self):
+        self.requested = False
+        self._saved: dict = {}
+
+    def _handler(self, signum, frame):
+        if self.requested:   # second signal: give up waiting for the iteration to end
+            raise KeyboardInterrupt
+        self.requested = True
+        sys.stderr.write(f"\nsignal {signum}: stopping IPOPT after this iteration (again to abort)\n")
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.requested = False
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._saved[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, old in self._saved.items():
+            signal.signal(sig, old)
+        self._saved.clear()
+        return False
+
+
+_STOP = _StopRequest()
 
 
 def print_progress(rec: dict, stream=sys.stderr) -> None:
@@ -185,7 +223,7 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
         return _ipopt(nlp, w0, options, progress, progress_every, lam_g0, lam_x0)
     first = _ipopt(nlp, w0, replace(options, max_iter=k), progress, progress_every, lam_g0, lam_x0)
     phases = [_phase("limited-memory", first)]
-    if first.success or first.iterations < k:      # converged, or stopped for another reason
+    if first.success or first.iterations < k or first.interrupted:   # converged, or stopped otherwise
         return replace(first, phases=phases)
     left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - first.wall_time_s
     if left_s is not None and left_s <= 0:
@@ -232,7 +270,9 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     cb.t0 = t0
     warm = {k: np.asarray(v, dtype=float).reshape(-1) for k, v in (("lam_g0", lam_g0), ("lam_x0", lam_x0))
             if v is not None}
-    sol = solver(x0=w0c, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg, **warm)
+    with _STOP:
+        sol = solver(x0=w0c, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg, **warm)
+        interrupted = _STOP.requested
     wall = time.perf_counter() - t0
     st = solver.stats()
     status = str(st.get("return_status", "unknown"))
@@ -247,4 +287,5 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     return SolveResult(status=status, success=bool(st.get("success", False)) or status in SUCCESS_STATUSES,
                        iterations=iters, objective=float(sol["f"]), w=w, wall_time_s=wall,
                        build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history,
-                       lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1))
+                       lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1),
+                       interrupted=interrupted)

@@ -142,6 +142,9 @@ def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[Solv
     stages: list[dict] = []
     prev = None
     for m, cnlp, (_, c_over, c_tf) in coarse:
+        if prev is not None and prev[1].interrupted:
+            return replace(prev[1], iterations=sum(x["iterations"] for x in stages),
+                           wall_time_s=sum(x["wall_time_s"] for x in stages)), stages
         if prev is not None:
             c_over, c_tf = prev[0].resampled(prev[1].w, m)
         res = _solve_logged(f"{label}@N{m}", cnlp, cnlp.initial_guess(c_over, tf=c_tf), opts, progress)
@@ -201,6 +204,8 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
         res, st = _solve_from(label, nlp, overrides, tf, opts, [(m, r.nlp, r.guesses[i]) for m, r in coarse], progress)
         results.append((label, res))
         stages.append(st)
+        if res.interrupted:   # SIGINT/SIGTERM: write what there is, try no further guess
+            break
     outcomes = [guess_outcome(lab, r) for lab, r in results]
     for o, st in zip(outcomes, stages):
         if st:
