@@ -70,6 +70,7 @@ def test_summary_keys_and_types(solved):
     assert s["timing"] == pytest.approx(res.timing)
     assert s["scenario"] == {"name": "cp_short", "mt": "personalized"}
     assert s["gait_cycle_s"] == pytest.approx(float(res.w[0]))
+    assert s["peak_rss_mib"] > 50
     syn = s["synergy_similarity"]       # 4 synergies per leg vs the child's experimental ones
     for side in ("r", "l"):
         assert syn[side]["n"] == 4 and sorted(syn[side]["pairs"]) == [0, 1, 2, 3]

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -159,6 +160,16 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
     return out, errors
 
 
+def _peak_rss_mib() -> float | None:
+    """Peak resident memory of this process so far (MiB), None where unknown."""
+    try:
+        import resource
+    except ImportError:   # Windows
+        return None
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return float(rss) / (1024.0 * 1024.0 if sys.platform == "darwin" else 1024.0)
+
+
 def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dict], files=None,
                   extra: dict | None = None, report: ReportSpec | None = None) -> dict:
     """Write the results folder of one solve (see module doc) and return the summary dict.
@@ -212,6 +223,7 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
         "constraint_violation": viol,
         "timing": dict(result.timing),
         "solver_phases": list(getattr(result, "phases", None) or []),
+        "peak_rss_mib": _peak_rss_mib(),
         "scenario": dict(extra or {}),
         "metric_errors": errors,
         "files": {"trajectories": "trajectories.nc", "kinematics": "kinematics.mot", "grf": "grf.mot",
