@@ -34,7 +34,7 @@ def test_grid_and_runs_expand_with_names_and_overrides(tmp_path):
 
 
 def test_shipped_studies_load():
-    assert len(load_study(CONFIGS / "cp_child_study.toml").runs) == 7
+    assert len(load_study(CONFIGS / "cp_child_study.toml").runs) == 8
     assert [r.name for r in load_study(CONFIGS / "gait2d_study.toml").runs] == ["speed-1.0", "speed-1.2"]
 
 

@@ -27,7 +27,7 @@ import math
 import re
 import types
 import typing
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +58,7 @@ LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "p
 #: fixed by the system (spec §2.7), so a value here would have no effect.
 _PROBLEM_HIDDEN: tuple[str, ...] = ()
 _TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver")
-_MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction")
+_MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction", "muscle_edits")
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 
@@ -71,6 +71,7 @@ class ModelSpec:
     kind: str = "cp_child"
     muscle_parameters: str = "personalized"
     contact_friction: str = "reference"
+    muscle_edits: dict = field(default_factory=dict)   # muscle or stem -> {parameter: factor}
 
 
 @dataclass(frozen=True)
@@ -280,7 +281,19 @@ def _model(table, base: Path, file) -> ModelSpec:
                               f"not 'personalized' or 'generic', and {p} is not an existing .mat file", file)
         mp = str(p)
     fr = _choice(table.get("contact_friction", "reference"), FRICTION_LAWS, "model.contact_friction", file)
-    return ModelSpec(kind, mp, fr)
+    edits = table.get("muscle_edits", {})
+    if not isinstance(edits, dict):
+        raise ConfigError("model.muscle_edits", f"expected a table of muscle = {{parameter = factor}}, got {edits!r}",
+                          file)
+    from .data.names import MUSCLE_NAMES
+    from .physics.muscle import MuscleParameters
+
+    try:   # names and factors checked against the child's 86 muscles (unit parameters)
+        ones = [1.0] * len(MUSCLE_NAMES)
+        MuscleParameters(MUSCLE_NAMES, ones, ones, ones, [0.0] * len(ones), ones).edited(edits)
+    except ConfigError as e:
+        raise _relocated(e, "model", file) from None
+    return ModelSpec(kind, mp, fr, {k: dict(v) for k, v in edits.items()})
 
 
 def _problem(table, file) -> ProblemSettings:

@@ -166,6 +166,34 @@ class MuscleParameters:
             arr.setflags(write=False)
             object.__setattr__(self, f.name, arr)
 
+    #: parameters an edit may scale
+    EDITABLE = ("fmax", "lopt", "ltslack", "alpha0", "vmax")
+
+    def edited(self, edits) -> "MuscleParameters":
+        """A copy with parameters scaled: ``edits`` maps a muscle name, or a stem naming both
+        legs' muscles (``"gastroc"`` → ``gastroc_l``, ``gastroc_r``), to ``{parameter: factor}``
+        over :data:`EDITABLE` (e.g. ``{"ltslack": 1.05}`` lengthens the tendon by 5 %, an
+        in-silico treatment). Scaling ``lopt`` scales ``vmax`` too (vmax = 10·lopt, spec §2.1)
+        unless ``vmax`` has its own factor. Raises ConfigError for an unknown muscle, parameter
+        or a factor that is not a positive finite number."""
+        vals = {f: np.array(getattr(self, f), dtype=float) for f in self.EDITABLE}
+        for key, change in dict(edits or {}).items():
+            idx = [i for i, n in enumerate(self.names) if n == key or n in (f"{key}_l", f"{key}_r")]
+            if not idx:
+                raise _err(f"muscle_edits.{key}", "no such muscle (a name or a stem of _l/_r names)")
+            if not isinstance(change, dict) or not change:
+                raise _err(f"muscle_edits.{key}", f"expected a table of parameter = factor, got {change!r}")
+            for par, factor in change.items():
+                if par not in self.EDITABLE:
+                    raise _err(f"muscle_edits.{key}.{par}", f"not an editable parameter ({', '.join(self.EDITABLE)})")
+                if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not (
+                        math.isfinite(factor) and factor > 0):
+                    raise _err(f"muscle_edits.{key}.{par}", f"factor must be a positive number, got {factor!r}")
+                vals[par][idx] *= float(factor)
+                if par == "lopt" and "vmax" not in change:
+                    vals["vmax"][idx] *= float(factor)
+        return MuscleParameters(self.names, **vals)
+
     @classmethod
     def from_table(cls, names: Sequence[str], table) -> "MuscleParameters":
         """From the spec's MTParameters layout: a 5 x n array (FMo, lMo, lTs, α0, vMmax)."""

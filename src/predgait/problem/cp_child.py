@@ -60,10 +60,11 @@ def mt_parameters(files: SubjectFiles, variant: str) -> MuscleParameters:
 
 def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
                     contact: ContactParameters | None = None, min_separation_calcn: float = 0.09,
-                    min_separation_tibia: float = 0.11) -> GaitSystem:
+                    min_separation_tibia: float = 0.11, muscle_edits=None) -> GaitSystem:
     """The child's :class:`GaitSystem`: reference skeleton (§2.7), 8 contact spheres, 86 muscles
     with the reference polynomials (§2.5), passive torques (§2.4), trunk actuators (§2.3);
-    calcaneus and tibia origins kept ``min_separation_*`` (m) apart in the transverse plane."""
+    calcaneus and tibia origins kept ``min_separation_*`` (m) apart in the transverse plane.
+    ``muscle_edits``: parameter factors per muscle (:meth:`MuscleParameters.edited`)."""
     model = reference_skeleton_model(read_osim(files.model))
     skel = Skeleton(model)
     coords = skel.coordinate_names
@@ -73,7 +74,7 @@ def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
     points.update({f"tibia_{s}": (f"tibia_{s}", (0.0, 0.0, 0.0)) for s in SIDES})
     sk = skeleton_with_contact(skel, contact_spheres(contact or ContactParameters()), points)
 
-    params = mt_parameters(files, mt_variant)
+    params = mt_parameters(files, mt_variant).edited(muscle_edits)
     if tuple(params.names) != MUSCLE_NAMES:
         raise ConfigError("muscle_parameters", "MTParameters must hold the 86 muscles, left then right")
     blocks, legs = [], {}
@@ -174,10 +175,11 @@ class CpChildProblem:
 
 
 def cp_child_problem(files: SubjectFiles, settings: ProblemSettings, mt_variant: str = "personalized",
-                     contact: ContactParameters | None = None) -> GaitProblem:
-    """The full-cycle problem of spec §1 for the child with the given settings."""
+                     contact: ContactParameters | None = None, muscle_edits=None) -> GaitProblem:
+    """The full-cycle problem of spec §1 for the child with the given settings (and muscle
+    parameter edits, see :func:`cp_child_system`)."""
     system = cp_child_system(files, mt_variant, contact, settings.min_separation_calcn,
-                             settings.min_separation_tibia)
+                             settings.min_separation_tibia, muscle_edits)
     N = settings.mesh_intervals
     bounds = joint_bounds(files, system, N)
     spas = spasticity_spec(files, system) if settings.spasticity else None
