@@ -1,7 +1,7 @@
 """Race: predgait vs OpenSim Moco on the symmetric half-cycle walking of gait10dof18musc.
 
 Usage: ``.venv/bin/python benchmarks/moco_race.py [--config configs/gait2d_predictive.toml]
-[--moco-cap-min 30] [--guesses data,quasi_random]``
+[--moco-cap-min 30] [--guesses data,quasi_random] [--exact-hessian-after K]``
 
 For each guess (data-informed, then quasi-random) predgait solves the scenario's problem, then
 Moco solves the same problem (``predgait.bridge.moco_worker`` in its own process: opensim and casadi do
@@ -148,16 +148,21 @@ def main(argv=None) -> None:
     ap.add_argument("--config", default=str(ROOT / "configs" / "gait2d_predictive.toml"))
     ap.add_argument("--moco-cap-min", type=float, default=30.0)
     ap.add_argument("--guesses", default="data,quasi_random")
+    ap.add_argument("--exact-hessian-after", type=int, default=None, metavar="K",
+                    help="predgait: L-BFGS for K iterations, then the exact Hessian (solver.exact_hessian_after)")
     a = ap.parse_args(argv)
     if a.moco_cap_min < 30:
         raise SystemExit("the Moco wall-time cap must be at least 30 minutes")
     from predgait.problem.planar_config import gait2d_from_scenario
 
     scenario = tomllib.loads(Path(a.config).read_text())
+    if a.exact_hessian_after is not None:
+        scenario.setdefault("solver", {})["exact_hessian_after"] = a.exact_hessian_after
     setup = gait2d_from_scenario(scenario)
     results = {"config": os.path.relpath(a.config, ROOT), "moco_cap_min": a.moco_cap_min, "tol": setup.solver.tol,
                "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
-               "runs": {}}
+               "predgait_solver": {k: v for k, v in vars(setup.solver).items() if v not in (None, {}, ())},
+               "malloc_tunables": os.environ.get("GLIBC_TUNABLES", ""), "runs": {}}
     for kind in a.guesses.split(","):
         r = results["runs"].setdefault(kind, {})
         r["predgait"], guess = predgait_run(setup, kind)
