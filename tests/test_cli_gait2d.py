@@ -150,7 +150,7 @@ def test_bad_mesh_continuation_is_a_config_error(tmp_path, capsys, value):
 
 def test_sigint_stops_ipopt_and_writes_the_partial_result(tmp_path):
     """Ctrl-C (SIGINT) during a solve: IPOPT stops at its next iteration, the last iterate is
-    written as a partial result with status User_Requested_Stop, and the exit code is 3."""
+    written as a partial result with status User_Requested_Stop, and the exit code is 130."""
     import os
     import signal
     import subprocess
@@ -168,7 +168,7 @@ def test_sigint_stops_ipopt_and_writes_the_partial_result(tmp_path):
             break
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=120)[1]
-    assert proc.returncode == 3, err[-2000:]
+    assert proc.returncode == 130, err[-2000:]
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "User_Requested_Stop" and s["success"] is False
     assert 20 <= s["iterations"] < 100000 and (out / "trajectories.nc").is_file()

@@ -67,3 +67,28 @@ def test_two_phase_solve_records_both_phases():
     its = [h["iteration"] for h in res.history]
     assert its == sorted(its) and its[-1] >= 60
     assert res.lam_g.shape == (nlp.n_constraints,) and res.lam_x.shape == (nlp.n_variables,)
+
+
+def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypatch):
+    """Mesh continuation stopped (SIGINT) in its coarse stage: no fine solve is started, and the
+    partial result is the coarse iterate carried onto the fine mesh (so it can be written)."""
+    from dataclasses import replace
+
+    from predgait.problem.planar_config import gait2d_from_scenario
+    from predgait.study import simulate
+
+    sc = tomllib.loads(CONFIG.read_text())
+    coarse, fine = (gait2d_from_scenario(sc, mesh_intervals=n, guess="data") for n in (6, 12))
+    nlp6, nlp12 = transcribe(coarse.problem.ocp, 6), transcribe(fine.problem.ocp, 12)
+    calls = []
+
+    def fake(label, nlp, w0, opts, progress):
+        calls.append(nlp.layout.N)
+        return simulate.SolveResult("User_Requested_Stop", False, 7, 1.0, w0, 2.0, 0.1, {}, 1.0, interrupted=True)
+
+    monkeypatch.setattr(simulate, "_solve_logged", fake)
+    g6 = ("data", coarse.guess.overrides(), coarse.guess.tf)
+    res, stages = simulate._solve_from("data", nlp12, fine.guess.overrides(), fine.guess.tf, replace(fine.solver),
+                                       [(6, nlp6, g6)], progress=False)
+    assert calls == [6] and res.interrupted and res.status == "User_Requested_Stop"
+    assert res.w.shape == (nlp12.n_variables,) and res.iterations == 7 and len(stages) == 1

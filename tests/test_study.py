@@ -105,3 +105,14 @@ def test_rerun_skips_finished_and_resumes_interrupted(ran):
     assert (out / "runs" / "speed-1.2" / RUN_RECORD).is_file()
     assert (out / "runs" / "speed-1.1" / RUN_RECORD).stat().st_mtime_ns == stamps["speed-1.1"]
     assert resumed[1]["state"] == records[1]["state"]
+
+
+def test_fingerprint_ignores_spelling_and_cosmetics(tmp_path):
+    from predgait.study.spec import StudyRun, fingerprint
+
+    a = StudyRun("a", BASE, ("problem.speed=1.1", "mesh_intervals=10"))
+    b = StudyRun("b", BASE, ("mesh_intervals=10", "speed=1.1", "solver.print_level=5", "solver.n_threads=1"))
+    c = StudyRun("c", BASE, ("mesh_intervals=10", "problem.speed=1.0"))
+    assert fingerprint(a.load()) == fingerprint(b.load()) != fingerprint(c.load())
+    with pytest.raises(ConfigError):
+        load_study(_study(tmp_path, '[[run]]\nname = ".."\n'))

@@ -18,7 +18,8 @@ Subcommands:
 
 Exit codes: 0 success; 2 a user-facing error (:class:`~predgait.errors.PredgaitError`: bad
 config, missing data, unreadable model, OpenSim unavailable), printed on stderr without a
-traceback; 3 the solver did not converge (the partial result is still written); 130 interrupted.
+traceback; 3 the solver did not converge (the partial result is still written); 130 interrupted
+(a solve stopped by Ctrl-C or SIGTERM also writes its partial result).
 
 The solving commands restart themselves once with faster malloc settings
 (:mod:`predgait.solve.process`; ``PREDGAIT_MALLOC_TUNING=0`` turns that off).
@@ -218,7 +219,7 @@ def main(argv=None) -> int:
         return args.func(args)
     except SolverError as e:
         print(f"predgait {args.command}: {e}", file=sys.stderr)
-        return EXIT_SOLVER
+        return EXIT_INTERRUPT if e.status == "User_Requested_Stop" else EXIT_SOLVER
     except PredgaitError as e:
         print(f"predgait {args.command}: error: {e}", file=sys.stderr)
         return EXIT_ERROR

@@ -57,7 +57,7 @@ def extract_synergies(A: np.ndarray, n: int, restarts: int = 5, iterations: int 
             W *= (A @ H.T) / (W @ H @ H.T + _EPS)
             if it % 50 == 49:   # relative decrease of the residual over the last 50 updates
                 err = np.sum((A - W @ H) ** 2)
-                if abs(err_prev - err) <= tol * max(err_prev, _EPS) * 50:
+                if np.isfinite(err_prev) and abs(err_prev - err) <= tol * max(err_prev, _EPS) * 50:
                     break
                 err_prev = err
         v = vaf(A, W, H)

@@ -66,6 +66,10 @@ class SolverOptions:
         if self.exact_hessian_after is not None and not (isinstance(self.exact_hessian_after, (int, np.integer))
                                                          and self.exact_hessian_after >= 1):
             raise ConfigError("solver.exact_hessian_after", f"must be an integer >= 1, got {self.exact_hessian_after}")
+        if self.compiled and not self.structured_hessian and (self.hessian_approximation == "exact" or
+                                                              self.exact_hessian_after is not None):
+            raise ConfigError("solver.compiled", "compiled node functions carry first derivatives only: an exact "
+                              "Hessian needs structured_hessian = true")
         mc = tuple(self.mesh_continuation)
         if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 2 for m in mc) or \
                 list(mc) != sorted(set(mc)):

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import PredgaitError, SolverError
-from .spec import Study, StudyRun
+from .spec import Study, StudyRun, fingerprint
 
 __all__ = ["RUN_RECORD", "run_study", "run_one", "study_table"]
 
@@ -40,23 +40,31 @@ def _write_json_atomic(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-def run_one(run: StudyRun, out_dir: str, fingerprint: str) -> dict:
+def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None) -> dict:
     """Solve one study run into ``out_dir`` and write its ``run.json``; returns the record.
-    Runs in a Dask worker: a solver failure or a user-facing error becomes the record's state."""
+    Runs in a Dask worker: a solver failure or any error becomes the record's state.
+    ``scenario``: the validated scenario the fingerprint was computed from (loaded again from
+    ``run`` when None)."""
     from .simulate import run_scenario
+
+    import traceback
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in (RUN_RECORD, "summary.json"):   # a rerun must not mix in an earlier attempt's files
+        (out / stale).unlink(missing_ok=True)
     rec = {"run": run.name, "scenario_file": str(run.scenario_file), "overrides": list(run.overrides),
            "fingerprint": fingerprint, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
     t0 = time.perf_counter()
     try:
-        run_scenario(run.load(), out, progress=False)
+        run_scenario(scenario if scenario is not None else run.load(), out, progress=False)
         rec["state"] = "converged"
     except SolverError as e:
         rec.update(state="not_converged", message=str(e))
     except PredgaitError as e:
         rec.update(state="error", message=str(e))
+    except Exception as e:   # a bug, not a user error: keep the traceback in the record
+        rec.update(state="error", message=f"{type(e).__name__}: {e}", traceback=traceback.format_exc())
     rec["elapsed_s"] = time.perf_counter() - t0
     summary = out / "summary.json"
     if summary.is_file():
@@ -109,29 +117,31 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     records: dict[str, dict] = {}
-    todo: list[tuple[StudyRun, str]] = []
+    todo: list[tuple[StudyRun, str, object]] = []
     for r in study.runs:
-        fp = r.fingerprint()
+        sc = r.load()
+        fp = fingerprint(sc)
         done = _finished(out / "runs" / r.name, fp, retry_failed)
         if done is not None:
             records[r.name] = done
             log(f"{r.name}: already {done['state']}, skipped")
         else:
-            todo.append((r, fp))
+            todo.append((r, fp, sc))
     _write_index(study, out, records)
     if not todo:
         return [records[r.name] for r in study.runs]
     cluster = None
     if scheduler is None:
         n = max(1, min(len(todo), workers or os.cpu_count() or 1))
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               memory_limit=0)   # no nanny restarts of a long solve
         client = Client(cluster)
     else:
         client = Client(scheduler)
     log(f"{len(todo)} run(s) to do on {scheduler or f'a local cluster of {len(cluster.workers)} worker(s)'}")
     try:
-        futures = {client.submit(run_one, r, str(out / "runs" / r.name), fp, key=f"predgait-{study.name}-{r.name}",
-                                 pure=False): r.name for r, fp in todo}
+        futures = {client.submit(run_one, r, str(out / "runs" / r.name), fp, sc, key=f"predgait-{study.name}-{r.name}",
+                                 pure=False): r.name for r, fp, sc in todo}
         for i, fut in enumerate(as_completed(futures), start=1):
             name = futures[fut]
             try:

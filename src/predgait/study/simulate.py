@@ -143,8 +143,7 @@ def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[Solv
     prev = None
     for m, cnlp, (_, c_over, c_tf) in coarse:
         if prev is not None and prev[1].interrupted:
-            return replace(prev[1], iterations=sum(x["iterations"] for x in stages),
-                           wall_time_s=sum(x["wall_time_s"] for x in stages)), stages
+            break
         if prev is not None:
             c_over, c_tf = prev[0].resampled(prev[1].w, m)
         res = _solve_logged(f"{label}@N{m}", cnlp, cnlp.initial_guess(c_over, tf=c_tf), opts, progress)
@@ -152,6 +151,11 @@ def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[Solv
         prev = (cnlp, res)
     if prev is not None:
         overrides, tf = prev[0].resampled(prev[1].w, nlp.layout.N)
+        if prev[1].interrupted:   # stopped in a coarse stage: its iterate, on this mesh, is the partial result
+            w = nlp.initial_guess(overrides, tf=tf)
+            return replace(prev[1], w=w, lam_g=None, lam_x=None, max_infeasibility=_infeasibility(nlp, w),
+                           iterations=sum(x["iterations"] for x in stages),
+                           wall_time_s=sum(x["wall_time_s"] for x in stages)), stages
     res = _solve_logged(label if not stages else f"{label}@N{nlp.layout.N}", nlp,
                         nlp.initial_guess(overrides, tf=tf), opts, progress)
     if not stages:
@@ -160,6 +164,11 @@ def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[Solv
     total = replace(res, iterations=sum(s["iterations"] for s in stages),
                     wall_time_s=sum(s["wall_time_s"] for s in stages))
     return total, stages
+
+
+def _infeasibility(nlp, w) -> float:
+    v = nlp.constraint_violation(w)
+    return max(v.values()) if v else 0.0
 
 
 def _solve_logged(label: str, nlp, w0, opts, progress) -> SolveResult:

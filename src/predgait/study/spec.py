@@ -22,6 +22,7 @@ a bad field is reported (with the study file and the run's name) before anything
 from __future__ import annotations
 
 import hashlib
+import json
 import itertools
 import re
 import tomllib
@@ -31,9 +32,9 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..scenario import _toml_value, load_scenario
 
-__all__ = ["StudyRun", "Study", "load_study"]
+__all__ = ["StudyRun", "Study", "load_study", "fingerprint"]
 
-_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_NAME = re.compile(r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")   # no leading dot ("..", ".hidden")
 _KEYS = ("name", "description", "scenario", "set", "grid", "run")
 
 
@@ -50,8 +51,27 @@ class StudyRun:
         return load_scenario(self.scenario_file, self.overrides)
 
     def fingerprint(self) -> str:
-        """SHA-256 of the effective scenario text: a changed study or base file changes it."""
-        return hashlib.sha256(self.load().to_toml().encode("utf-8")).hexdigest()
+        """:func:`fingerprint` of this run's scenario."""
+        return fingerprint(self.load())
+
+
+#: fields of a scenario that do not change its solution (left out of the fingerprint)
+COSMETIC = ("description", "solver.print_level", "solver.n_threads", "solver.parallelization")
+
+
+def fingerprint(scenario) -> str:
+    """SHA-256 of the scenario's effective values (sorted JSON of ``to_dict()`` without
+    :data:`COSMETIC` fields): the same for any spelling or order of the same overrides, and
+    different whenever a value that shapes the solution changes."""
+    d = json.loads(json.dumps(scenario.to_dict(), default=str))
+    for key in COSMETIC:
+        *head, leaf = key.split(".")
+        t = d
+        for h in head:
+            t = t.get(h, {}) if isinstance(t, dict) else {}
+        if isinstance(t, dict):
+            t.pop(leaf, None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode("utf-8")).hexdigest()
 
 
 @dataclass(frozen=True)
