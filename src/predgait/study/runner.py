@@ -40,6 +40,20 @@ def _write_json_atomic(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
+#: IPOPT iterations between the progress lines a worker prints (its stderr is the terminal's)
+WORKER_PROGRESS_EVERY = 100
+
+
+def _worker_progress(name: str):
+    def show(rec: dict) -> None:
+        if rec["iteration"] % WORKER_PROGRESS_EVERY == 0:
+            sys.stderr.write(f"  [{name} / {rec.get('guess', '')}] iter {rec['iteration']:5d}  objective "
+                             f"{rec['objective']:.6e}  infeasibility {rec['infeasibility']:.2e}  "
+                             f"{rec['elapsed_s']:7.1f} s\n")
+            sys.stderr.flush()
+    return show
+
+
 def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None) -> dict:
     """Solve one study run into ``out_dir`` and write its ``run.json``; returns the record.
     Runs in a Dask worker: a solver failure or any error becomes the record's state.
@@ -57,7 +71,7 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None) -> dic
            "fingerprint": fingerprint, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
     t0 = time.perf_counter()
     try:
-        run_scenario(scenario if scenario is not None else run.load(), out, progress=False)
+        run_scenario(scenario if scenario is not None else run.load(), out, progress=_worker_progress(run.name))
         rec["state"] = "converged"
     except SolverError as e:
         rec.update(state="not_converged", message=str(e))
