@@ -443,18 +443,24 @@ def apply_overrides(raw: dict, overrides, file=None, known: list[str] | None = N
     return out
 
 
-def load_scenario(path: str | Path, overrides=()):
-    """Read, override and validate the scenario file at ``path``: a :class:`Scenario` for
-    ``model.kind = "cp_child"``, a :class:`~predgait.scenario_gait2d.Gait2DScenario` for ``"gait2d"``."""
-    path = Path(path)
+def read_toml(path: Path, what: str) -> dict:
+    """The table of the TOML file ``path``; ConfigError naming the file when it is missing, not
+    UTF-8 or not valid TOML (``what`` names the kind of file in the message)."""
     if not path.is_file():
-        raise ConfigError("(file)", "scenario file not found", path)
+        raise ConfigError("(file)", f"{what} file not found", path)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise ConfigError("(syntax)", f"not valid TOML: {e}", path) from None
     except UnicodeDecodeError as e:
         raise ConfigError("(file)", f"not UTF-8 text: {e}", path) from None
+
+
+def load_scenario(path: str | Path, overrides=()):
+    """Read, override and validate the scenario file at ``path``: a :class:`Scenario` for
+    ``model.kind = "cp_child"``, a :class:`~predgait.scenario_gait2d.Gait2DScenario` for ``"gait2d"``."""
+    path = Path(path)
+    raw = read_toml(path, "scenario")
     overrides = tuple(overrides)
     kind = raw.get("model", {}).get("kind", "cp_child") if isinstance(raw.get("model", {}), dict) else None
     if kind in GAIT2D_KINDS:

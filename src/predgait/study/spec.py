@@ -25,12 +25,11 @@ import hashlib
 import json
 import itertools
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..scenario import _toml_value, load_scenario
+from ..scenario import _toml_value, load_scenario, read_toml
 
 __all__ = ["StudyRun", "Study", "load_study", "fingerprint"]
 
@@ -100,12 +99,7 @@ def _strings(value, where: str, file) -> tuple[str, ...]:
 def load_study(path) -> Study:
     """Read and validate a study file (see the module doc). Raises ConfigError naming the field."""
     path = Path(path).resolve()
-    if not path.is_file():
-        raise ConfigError("(file)", "study file not found", path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError("(syntax)", f"not valid TOML: {e}", path) from None
+    raw = read_toml(path, "study")
     for k in raw:
         if k not in _KEYS:
             raise ConfigError(k, f"unknown key (allowed: {', '.join(_KEYS)})", path)
