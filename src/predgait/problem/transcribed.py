@@ -20,6 +20,12 @@ from .transcription import Collocation
 COLLOCATION = "@collocation"
 
 
+def interp_rows(t_to: np.ndarray, t_from: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Each row of ``rows`` (labels × len(t_from), t_from increasing) linearly interpolated at
+    ``t_to``: labels × len(t_to)."""
+    return np.vstack([np.interp(t_to, t_from, r) for r in np.atleast_2d(rows)])
+
+
 def resample_mesh(arr: np.ndarray, n_from: int, n_to: int, with_end: bool) -> np.ndarray:
     """Time-major ``arr`` (samples × labels) on mesh points k/n_from (k = 0 … n_from, or … n_from−1
     without the end point), linearly resampled in normalized time to labels × (n_to[+1])."""
@@ -29,7 +35,7 @@ def resample_mesh(arr: np.ndarray, n_from: int, n_to: int, with_end: bool) -> np
         raise ValueError(f"expected {m} samples, got {arr.shape[0]}")
     x0 = np.arange(m) / n_from
     x1 = np.arange(n_to + 1 if with_end else n_to) / n_to
-    return np.vstack([np.interp(x1, x0, arr[:, j]) for j in range(arr.shape[1])])
+    return interp_rows(x1, x0, arr.T)
 
 
 @dataclass
@@ -175,7 +181,7 @@ class TranscribedNLP:
             if n in self.layout.chains:
                 continue
             vals = np.hstack([sol["states"][n], vc])[:, order]
-            col[n] = np.vstack([np.interp(t_to, t_src[order], row) for row in vals])
+            col[n] = interp_rows(t_to, t_src[order], vals)
         out[COLLOCATION] = col
         out.update({n: resample_mesh(v.T, N, n_to, with_end=False) for n, v in sol["controls"].items()})
         out.update({n: np.asarray(v, dtype=float) for n, v in sol["parameters"].items()})

@@ -25,7 +25,7 @@ from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError, SolverError
 from ..problem.cp_child import data_guess
 from ..problem.nlp import TranscribedNLP
-from ..problem.transcribed import COLLOCATION, resample_mesh
+from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..problem.ocp import PARAMETER, STATE
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
 from ..solve.ipopt import SolveResult, print_progress, solve_nlp
@@ -79,7 +79,7 @@ def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], 
             out[name] = resample_mesh(vals, traj.n, N, with_end=True)
             if name not in nlp.layout.chains:   # collocation points: linear between the samples
                 t_to = nlp.collocation_times(N)
-                col[name] = np.vstack([np.interp(t_to, np.arange(traj.n + 1) / traj.n, v) for v in vals.T])
+                col[name] = interp_rows(t_to, np.arange(traj.n + 1) / traj.n, vals.T)
         else:
             out[name] = resample_mesh(vals, traj.n, N, with_end=False)
             if var.kind == STATE:
@@ -107,7 +107,7 @@ def guess_outcome(label: str, res: SolveResult) -> dict:
     return {"guess": label, "status": res.status, "success": bool(res.success), "objective": float(res.objective),
             "iterations": int(res.iterations), "wall_time_s": float(res.wall_time_s),
             "max_infeasibility": float(res.max_infeasibility),
-            **({"phases": list(res.phases)} if getattr(res, "phases", None) else {})}
+            **({"phases": list(res.phases)} if res.phases else {})}
 
 
 def _best(results: list[tuple[str, SolveResult]]) -> int:
@@ -153,17 +153,20 @@ def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[Solv
         overrides, tf = prev[0].resampled(prev[1].w, nlp.layout.N)
         if prev[1].interrupted:   # stopped in a coarse stage: its iterate, on this mesh, is the partial result
             w = nlp.initial_guess(overrides, tf=tf)
-            return replace(prev[1], w=w, lam_g=None, lam_x=None, max_infeasibility=_infeasibility(nlp, w),
-                           iterations=sum(x["iterations"] for x in stages),
-                           wall_time_s=sum(x["wall_time_s"] for x in stages)), stages
+            return _totals(replace(prev[1], w=w, lam_g=None, lam_x=None,
+                                   max_infeasibility=_infeasibility(nlp, w)), stages), stages
     res = _solve_logged(label if not stages else f"{label}@N{nlp.layout.N}", nlp,
                         nlp.initial_guess(overrides, tf=tf), opts, progress)
     if not stages:
         return res, stages
     stages.append({"mesh_intervals": nlp.layout.N, **guess_outcome(label, res)})
-    total = replace(res, iterations=sum(s["iterations"] for s in stages),
-                    wall_time_s=sum(s["wall_time_s"] for s in stages))
-    return total, stages
+    return _totals(res, stages), stages
+
+
+def _totals(res: SolveResult, stages: list[dict]) -> SolveResult:
+    """``res`` with the iterations and wall time summed over the continuation ``stages``."""
+    return replace(res, iterations=sum(s["iterations"] for s in stages),
+                   wall_time_s=sum(s["wall_time_s"] for s in stages))
 
 
 def _infeasibility(nlp, w) -> float:
