@@ -9,6 +9,11 @@ evaluations). Writes ``benchmarks/results/ipopt_split_N<N>.json``.
 Usage::
 
     python benchmarks/ipopt_split.py --mesh 50 --iterations 30 --repeat 2
+    python benchmarks/ipopt_split.py --mesh 50 --iterations 30 --repeat 1 --tuned-only \
+        --variant default: --variant extended:limited_memory_aug_solver=extended
+
+A ``--variant LABEL:KEY=VALUE,...`` passes further IPOPT options (numbers parsed as numbers) and
+runs with the tuned malloc settings only; its results go to ``ipopt_variants_N<N>.json``.
 """
 from __future__ import annotations
 
@@ -27,7 +32,24 @@ ROWS = {"OverallAlgorithm": "overall", "PDSystemSolverTotal": "pd_system", "Line
 _ROW = re.compile(r"^\s*([A-Za-z ]+?)\.{2,}:\s*([\d.]+) \(sys:\s*([\d.]+) wall:\s*([\d.]+)\)")
 
 
-def child(mesh: int, iterations: int, case: str, guess: str) -> None:
+def parse_variant(text: str) -> tuple[str, dict]:
+    """``"label:key=value,key=value"`` -> (label, IPOPT options); values parsed as int/float if possible."""
+    label, _, rest = text.partition(":")
+    opts = {}
+    for item in filter(None, rest.split(",")):
+        key, _, value = item.partition("=")
+        for conv in (int, float):
+            try:
+                opts[key] = conv(value)
+                break
+            except ValueError:
+                pass
+        else:
+            opts[key] = value
+    return label, opts
+
+
+def child(mesh: int, iterations: int, case: str, guess: str, extra: dict) -> None:
     """Run inside the measured process: solve ``iterations`` iterations with timing statistics."""
     from predgait.data.subject import SubjectFiles
     from predgait.problem.cp_child import cp_child_problem, data_guess
@@ -39,10 +61,11 @@ def child(mesh: int, iterations: int, case: str, guess: str) -> None:
     gp = cp_child_problem(files, ProblemSettings(mesh_intervals=mesh), mt_variant=case)
     nlp = transcribe(gp.ocp, mesh, parallelization="thread")
     w0 = nlp.initial_guess(data_guess(files, gp.system, guess, mesh))
-    opts = SolverOptions(max_iter=iterations, print_level=5, extra={"print_timing_statistics": "yes"})
+    opts = SolverOptions(max_iter=iterations, print_level=5, extra={"print_timing_statistics": "yes", **extra})
     t = time.perf_counter()
     res = solve_nlp(nlp, w0, opts)
-    print(f"RESULT {json.dumps({'wall_s': time.perf_counter() - t, 'iterations': res.iterations})}")
+    last = res.history[-1] if res.history else {}
+    print(f"RESULT {json.dumps({'wall_s': time.perf_counter() - t, 'iterations': res.iterations, 'final': last})}")
 
 
 def parse(text: str) -> dict:
@@ -57,17 +80,17 @@ def parse(text: str) -> dict:
     return out
 
 
-def measure(mesh: int, iterations: int, case: str, guess: str, tuned: bool) -> dict:
+def measure(mesh: int, iterations: int, case: str, guess: str, tuned: bool, extra: dict | None = None) -> dict:
     from predgait.solve.process import tuned_environment
 
     env = {k: v for k, v in os.environ.items() if k != "GLIBC_TUNABLES"}
     if tuned:
         env = tuned_environment(env)
-    cmd = [sys.executable, __file__, "--child", str(mesh), str(iterations), case, guess]
+    cmd = [sys.executable, __file__, "--child", str(mesh), str(iterations), case, guess, json.dumps(extra or {})]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if r.returncode != 0:
         raise RuntimeError(r.stderr[-2000:])
-    return {"tuned_malloc": tuned, **parse(r.stdout)}
+    return {"tuned_malloc": tuned, "ipopt_options": extra or {}, **parse(r.stdout)}
 
 
 def main(argv=None) -> int:
@@ -77,21 +100,29 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--case", default="personalized")
     ap.add_argument("--guess", default="td")
-    ap.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--variant", action="append", default=[], help="LABEL:KEY=VALUE,... IPOPT options")
+    ap.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
-        child(int(a.child[0]), int(a.child[1]), a.child[2], a.child[3])
+        child(int(a.child[0]), int(a.child[1]), a.child[2], a.child[3], json.loads(a.child[4]))
         return 0
-    runs = [measure(a.mesh, a.iterations, a.case, a.guess, tuned) for _ in range(a.repeat) for tuned in (False, True)]
+    variants = [parse_variant(v) for v in a.variant]
+    if variants:
+        runs = [{"label": label, **measure(a.mesh, a.iterations, a.case, a.guess, True, extra)}
+                for _ in range(a.repeat) for label, extra in variants]
+    else:
+        runs = [measure(a.mesh, a.iterations, a.case, a.guess, tuned) for _ in range(a.repeat) for tuned in (False, True)]
     for r in runs:
-        print(f"tuned={r['tuned_malloc']!s:5} wall {r['overall']['wall_s']:6.1f} s (sys {r['overall']['sys_s']:5.1f}); "
+        fin = r.get("final", {})
+        print(f"{r.get('label', '')} tuned={r['tuned_malloc']!s:5} final obj {fin.get('objective')} inf {fin.get('infeasibility')}; wall {r['overall']['wall_s']:6.1f} s (sys {r['overall']['sys_s']:5.1f}); "
               f"PD system {r['pd_system']['wall_s']:6.1f} s; back-solves {r['back_solve']['wall_s']:5.1f} s; "
               f"functions {r['function_evaluations']['wall_s']:5.1f} s")
-    rec = {"command": f"python benchmarks/ipopt_split.py --mesh {a.mesh} --iterations {a.iterations} --repeat {a.repeat}",
+    command = " ".join(["python benchmarks/ipopt_split.py", *(argv if argv is not None else sys.argv[1:])])
+    rec = {"command": command,
            "mesh_intervals": a.mesh, "iterations": a.iterations, "case": a.case, "guess": a.guess,
            "load_average_at_end": os.getloadavg(), "cpus": os.cpu_count(), "runs": runs}
     RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / f"ipopt_split_N{a.mesh}.json"
+    path = RESULTS / (f"ipopt_variants_N{a.mesh}.json" if variants else f"ipopt_split_N{a.mesh}.json")
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(rec, indent=2))
     os.replace(tmp, path)

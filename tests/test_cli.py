@@ -148,7 +148,8 @@ def test_simulate_keeps_the_converged_guess_and_exits_0(tmp_path, monkeypatch, c
 
     monkeypatch.setattr(simulate, "solve_nlp", fake_solve)
     out = tmp_path / "run"
-    assert main(["simulate", str(CONFIG), "--out", str(out), "--set", "mesh_intervals=10"]) == 0
+    assert main(["simulate", str(CONFIG), "--out", str(out), "--set", "mesh_intervals=10",
+                 "--set", "solver.guess_workers=1"]) == 0   # in this process, where the stub is
     io = capsys.readouterr()
     assert "converged from guess 'cp'" in io.out and "[cp]  iter     0" in io.err
     summary = json.loads((out / "summary.json").read_text())

@@ -39,6 +39,10 @@ class SolverOptions:
     iterations if it has not converged and continue with the exact Hessian (structured),
     warm-started from its iterate and multipliers (:data:`WARM_START`); ``max_iter`` and
     ``max_wall_time_s`` bound both phases together. None = L-BFGS only.
+
+    ``guess_workers``: how many of a scenario's initial guesses are solved at once, each in its
+    own process (``predgait.study.multistart``); 1 = one after the other. With 2 on a 2-core
+    machine, use ``parallelization = "serial"`` so each process keeps to its core.
     """
 
     tol: float = 1e-4
@@ -54,6 +58,7 @@ class SolverOptions:
     mesh_continuation: tuple[int, ...] = ()
     compiled: bool = False  # node functions as compiled C (problem/codegen.py); measured slower for the Jacobian
     exact_hessian_after: int | None = None
+    guess_workers: int = 1
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -70,6 +75,9 @@ class SolverOptions:
                                                               self.exact_hessian_after is not None):
             raise ConfigError("solver.compiled", "compiled node functions carry first derivatives only: an exact "
                               "Hessian needs structured_hessian = true")
+        if isinstance(self.guess_workers, bool) or not isinstance(self.guess_workers, (int, np.integer)) \
+                or self.guess_workers < 1:
+            raise ConfigError("solver.guess_workers", f"must be an integer >= 1, got {self.guess_workers!r}")
         mc = tuple(self.mesh_continuation)
         if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 2 for m in mc) or \
                 list(mc) != sorted(set(mc)):

@@ -29,8 +29,9 @@ from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..problem.ocp import PARAMETER, STATE
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
 from ..solve.ipopt import SolveResult, print_progress, solve_nlp
+from .multistart import parallel_allowed, solve_guesses
 
-__all__ = ["run_scenario", "build_guess", "previous_guess", "guess_outcome"]
+__all__ = ["run_scenario", "build_guess", "previous_guess", "guess_outcome", "coarse_runs", "solve_guess"]
 
 PROGRESS_EVERY = 10  # IPOPT iterations between progress lines
 
@@ -183,6 +184,27 @@ def _solve_logged(label: str, nlp, w0, opts, progress) -> SolveResult:
     return res
 
 
+def coarse_runs(scenario, run) -> list:
+    """(N, PreparedRun) of each coarse mesh of ``solver.mesh_continuation`` (validated against
+    the problem's mesh)."""
+    from .prepare import prepare
+
+    N = run.nlp.layout.N
+    if any(m >= N for m in run.solver.mesh_continuation):
+        raise ConfigError("solver.mesh_continuation", f"every coarse mesh must have fewer than the problem's "
+                          f"{N} intervals, got {list(run.solver.mesh_continuation)}", scenario.file)
+    return [(m, prepare(scenario.with_mesh(m))) for m in run.solver.mesh_continuation]
+
+
+def solve_guess(run, coarse: list, index: int, progress) -> tuple[str, SolveResult, list[dict]]:
+    """Solve guess ``index`` of the prepared ``run`` (through the ``coarse`` stages of
+    :func:`coarse_runs`): (label, result, per-stage outcomes)."""
+    label, overrides, tf = run.guesses[index]
+    res, st = _solve_from(label, run.nlp, overrides, tf, run.solver,
+                          [(m, r.nlp, r.guesses[index]) for m, r in coarse], progress)
+    return label, res, st
+
+
 def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = True) -> dict:
     """Solve ``scenario`` (a :class:`~predgait.scenario.Scenario` or a
     :class:`~predgait.scenario_gait2d.Gait2DScenario`) from each of its guesses and write the
@@ -191,7 +213,9 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     ``progress``: True prints IPOPT progress lines (iteration, objective, infeasibility,
     elapsed s) on stderr every few iterations; a callable receives each record (with its
     ``guess`` label); False is silent. Returns the summary dict of ``write_results`` (its
-    ``guesses`` entry lists every guess's outcome). Raises DataError for missing data files
+    ``guesses`` entry lists every guess's outcome). With ``solver.guess_workers`` > 1 the
+    guesses are solved in parallel processes (:mod:`predgait.study.multistart`), except inside
+    a daemonic process or with a callable ``progress``. Raises DataError for missing data files
     (before any work), SolverError(status) after writing when no guess converged.
     """
     from .prepare import prepare
@@ -203,21 +227,23 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     if progress:
         sys.stderr.write(f"{run.name}: {nlp.n_variables} variables, {nlp.n_constraints} constraints, "
                          f"built in {run.build_s:.1f} s; {len(run.guesses)} guess(es)\n")
-    if any(m >= nlp.layout.N for m in opts.mesh_continuation):
-        raise ConfigError("solver.mesh_continuation", f"every coarse mesh must have fewer than the problem's "
-                          f"{nlp.layout.N} intervals, got {list(opts.mesh_continuation)}", scenario.file)
-    coarse = [(m, prepare(scenario.with_mesh(m))) for m in opts.mesh_continuation]
+    coarse = coarse_runs(scenario, run)
     if coarse and progress:
         sys.stderr.write(f"mesh continuation: N = {', '.join(str(m) for m, _ in coarse)}, then "
                          f"{nlp.layout.N}\n")
-    results: list[tuple[str, SolveResult]] = []
-    stages: list[list[dict]] = []
-    for i, (label, overrides, tf) in enumerate(run.guesses):
-        res, st = _solve_from(label, nlp, overrides, tf, opts, [(m, r.nlp, r.guesses[i]) for m, r in coarse], progress)
-        results.append((label, res))
-        stages.append(st)
-        if res.interrupted:   # SIGINT/SIGTERM: write what there is, try no further guess
-            break
+    workers = min(int(opts.guess_workers), len(run.guesses))
+    if workers > 1 and parallel_allowed() and not callable(progress):
+        if progress:
+            sys.stderr.write(f"solving {len(run.guesses)} guesses in {workers} processes\n")
+        solved = solve_guesses(scenario, len(run.guesses), workers, bool(progress))
+    else:
+        solved = []
+        for i in range(len(run.guesses)):
+            solved.append(solve_guess(run, coarse, i, progress))
+            if solved[-1][1].interrupted:   # SIGINT/SIGTERM: write what there is, try no further guess
+                break
+    results = [(label, res) for label, res, _ in solved]
+    stages = [st for _, _, st in solved]
     outcomes = [guess_outcome(lab, r) for lab, r in results]
     for o, st in zip(outcomes, stages):
         if st:

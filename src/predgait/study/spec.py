@@ -55,7 +55,8 @@ class StudyRun:
 
 
 #: fields of a scenario that do not change its solution (left out of the fingerprint)
-COSMETIC = ("description", "solver.print_level", "solver.n_threads", "solver.parallelization")
+COSMETIC = ("description", "solver.print_level", "solver.n_threads", "solver.parallelization",
+            "solver.guess_workers")
 
 
 def fingerprint(scenario) -> str:
