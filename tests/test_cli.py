@@ -186,3 +186,23 @@ def test_compare_prints_one_row_per_folder(tmp_path, capsys):
     assert out[3].startswith("| generic |") and "| 30.2 |" in out[3]
     assert main(["compare", str(tmp_path / "missing")]) == 2
     assert "missing" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not HAVE_REPORT, reason="predgait.analysis.report (write_results) not there yet")
+def test_compare_figures_draw_results_side_by_side(smoke, tmp_path, capsys):
+    """``compare --figures``: the smoke result twice (labels made unique), drawn over the child's
+    measured gait found through the folder's scenario.toml."""
+    from predgait.cli import main
+    from predgait.study.report import measured_gait
+
+    out, _ = smoke
+    assert measured_gait(out)["r"].Q.mean.shape[0] == 100
+    assert main(["compare", str(out), str(out), "--figures", str(tmp_path / "figs")]) == 0
+    printed = capsys.readouterr().out
+    for name in ("kinematics", "grf", "cost_terms", "metrics"):
+        f = tmp_path / "figs" / f"comparison_{name}.png"
+        assert f"figure: {f}" in printed and f.stat().st_size > 10_000
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "summary.json").write_text("{}")
+    assert main(["compare", str(tmp_path / "empty"), "--figures", str(tmp_path / "f2")]) == 2
+    assert "trajectories.nc" in capsys.readouterr().err

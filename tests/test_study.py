@@ -83,6 +83,11 @@ def test_runs_finish_with_results_and_index(ran):
     assert [r["run"] for r in index["runs"]] == ["speed-1.1", "speed-1.2"]
     md = (out / "study.md").read_text()
     assert "| speed-1.1 |" in md and "| speed-1.2 |" in md and "COT (J/kg/m)" in md
+    report = (out / "report.md").read_text()   # the study report, drawn once the runs are done
+    assert "| speed-1.1 |" in report and "muscle excitation" in report
+    for name in ("kinematics", "grf", "cost_terms", "metrics"):
+        assert f"(figures/comparison_{name}.png)" in report
+        assert (out / "figures" / f"comparison_{name}.png").stat().st_size > 10_000
 
 
 def test_rerun_skips_finished_and_resumes_interrupted(ran):

@@ -14,7 +14,8 @@ Subcommands:
 * ``predgait study STUDY.toml --out DIR [--scheduler ADDRESS] [--workers N] [--retry-failed]``
   runs a study's scenario variants (:mod:`predgait.study.spec`) in parallel on Dask, skipping
   finished runs (:mod:`predgait.study.runner`); exit 3 unless every run converged.
-* ``predgait compare DIR [DIR ...]`` prints a markdown table of the results folders' summaries.
+* ``predgait compare DIR [DIR ...] [--figures OUT]`` prints a markdown table of the results folders'
+  summaries and, with ``--figures``, draws them side by side.
 
 Exit codes: 0 success; 2 a user-facing error (:class:`~predgait.errors.PredgaitError`: bad
 config, missing data, unreadable model, OpenSim unavailable), printed on stderr without a
@@ -142,7 +143,25 @@ def _cmd_compare(args) -> int:
         if not (path / "summary.json" if path.is_dir() else path).is_file():
             raise DataError(path, "not a results folder or summary.json (no summary.json found)")
     print(compare_summaries(args.results), end="")
+    if args.figures:
+        from .study.report import comparison_figures
+
+        labels = {}
+        for p in args.results:
+            path = Path(p) if Path(p).is_dir() else Path(p).parent
+            if not (path / "trajectories.nc").is_file():
+                raise DataError(path, "has no trajectories.nc to draw")
+            labels[_unique_label(labels, path)] = path
+        for f in comparison_figures(labels, args.figures):
+            print(f"figure: {f}")
     return EXIT_OK
+
+
+def _unique_label(taken: dict, path: Path) -> str:
+    label, k = path.name, 2
+    while label in taken:
+        label, k = f"{path.name} ({k})", k + 1
+    return label
 
 
 def _coordinate_range(text: str) -> tuple[str, tuple[float, float]]:
@@ -204,6 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="One markdown row per results folder: convergence, COT, stride, cycle, "
                                     "knee RMSE and stance knee flexion per leg.")
     cm.add_argument("results", nargs="+", metavar="DIR", help="results folders (or summary.json files)")
+    cm.add_argument("--figures", metavar="OUT", help="also draw the results side by side (kinematics, GRF, "
+                                                     "cost terms, metrics) as PNGs into OUT")
     cm.set_defaults(func=_cmd_compare)
     return p
 

@@ -8,6 +8,7 @@ Layout of a study folder ``OUT``::
                              its effective scenario and the key numbers of its summary
     OUT/study.json           every run's record, rewritten atomically as runs finish
     OUT/study.md             the same as a table
+    OUT/report.md            when the runs are done: the table, cost terms, comparison figures (OUT/figures/)
 
 A rerun skips every run whose ``run.json`` exists with the same scenario fingerprint
 (converged, or not converged unless ``retry_failed``); a run interrupted before its record
@@ -143,6 +144,7 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
             todo.append((r, fp, sc))
     _write_index(study, out, records)
     if not todo:
+        _report(study, out, records, log)
         return [records[r.name] for r in study.runs]
     cluster = None
     if scheduler is None:
@@ -172,7 +174,21 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
         client.close()
         if cluster is not None:
             cluster.close()
+    _report(study, out, records, log)
     return [records[r.name] for r in study.runs]
+
+
+def _report(study: Study, out: Path, records: dict[str, dict], log) -> None:
+    """The study report (``report.md`` + comparison figures); a failure to draw it is logged,
+    never lost work: every run's results are already written."""
+    from .report import write_study_report
+
+    ordered = [records.get(r.name, {"run": r.name, "state": "pending"}) for r in study.runs]
+    try:
+        path = write_study_report(study.name, study.description, ordered, out)
+        log(f"report: {path}")
+    except Exception as e:   # noqa: BLE001 - reported, the runs are safe
+        log(f"report not written: {type(e).__name__}: {e}")
 
 
 def print_log(msg: str) -> None:
