@@ -153,7 +153,7 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     if a.moco_cap_min < 30:
         raise SystemExit("the Moco wall-time cap must be at least 30 minutes")
-    from predgait.problem.planar_config import gait2d_from_scenario
+    from predgait.planar_config import gait2d_from_scenario
 
     scenario = tomllib.loads(Path(a.config).read_text())
     if a.exact_hessian_after is not None:

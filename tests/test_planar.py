@@ -25,7 +25,7 @@ def scenario():
 
 @pytest.fixture(scope="module")
 def setup(scenario):
-    from predgait.problem.planar_config import gait2d_from_scenario
+    from predgait.planar_config import gait2d_from_scenario
 
     return gait2d_from_scenario(scenario, mesh_intervals=20)
 

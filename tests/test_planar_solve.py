@@ -16,7 +16,7 @@ N = 20
 
 @pytest.fixture(scope="module")
 def solved():
-    from predgait.problem.planar_config import gait2d_from_scenario
+    from predgait.planar_config import gait2d_from_scenario
 
     sc = tomllib.loads(CONFIG.read_text())
     sc["solver"]["max_wall_time_s"] = 150.0
@@ -52,7 +52,7 @@ def test_two_phase_solve_records_both_phases():
     that iterate (and its multipliers); iterations, wall time and history are the totals."""
     from dataclasses import replace
 
-    from predgait.problem.planar_config import gait2d_from_scenario
+    from predgait.planar_config import gait2d_from_scenario
 
     sc = tomllib.loads(CONFIG.read_text())
     setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
@@ -74,7 +74,7 @@ def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypa
     partial result is the coarse iterate carried onto the fine mesh (so it can be written)."""
     from dataclasses import replace
 
-    from predgait.problem.planar_config import gait2d_from_scenario
+    from predgait.planar_config import gait2d_from_scenario
     from predgait.study import simulate
 
     sc = tomllib.loads(CONFIG.read_text())

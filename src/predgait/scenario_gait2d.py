@@ -1,7 +1,7 @@
 """Validated ``[model] kind = "gait2d"`` scenarios (any OpenSim model with declared contact,
 e.g. ``configs/gait2d_predictive.toml``).
 
-The layout is the one :func:`predgait.problem.planar_config.gait2d_from_scenario` reads:
+The layout is the one :func:`predgait.planar_config.gait2d_from_scenario` reads:
 ``[model]`` (``file``, ``forward_coordinate``, ``[model.muscles]``, ``[model.geometry]``,
 ``[model.contact]`` with ``[[model.contact.spheres]]``, ``[model.actuators]``), ``[problem]``
 (with ``[problem.bounds.q|qd|qdd]``), ``[guess]`` (``kinds``: the multi-start guesses,

@@ -54,7 +54,7 @@ def _gait2d(sc) -> PreparedRun:
     from ..analysis.spec import system_report
     from ..osim.reader import read_osim
     from ..problem.nlp import transcribe
-    from ..problem.planar_config import gait2d_from_scenario
+    from ..planar_config import gait2d_from_scenario
     from ..scenario_gait2d import check_against_model
 
     model = read_osim(sc.raw["model"]["file"])

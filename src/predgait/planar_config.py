@@ -17,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paths
-from ..errors import ConfigError
-from ..physics.contact import ContactParameters
-from ..physics.muscle import OPENSIM_CURVES, SPEC_CURVES, MuscleOptions
-from ..solve.ipopt import SolverOptions
-from .gait import GaitProblem
-from .guesses_planar import Guess, data_guess, standing_guess
-from .pieces import JointBounds
-from .planar import PlanarModelSpec, PlanarProblemSpec, SphereSpec, planar_problem, planar_system
-from .system import GaitSystem
+from . import paths
+from .errors import ConfigError
+from .physics.contact import ContactParameters
+from .physics.muscle import OPENSIM_CURVES, SPEC_CURVES, MuscleOptions
+from .solve.ipopt import SolverOptions
+from .problem.gait import GaitProblem
+from .problem.guesses_planar import Guess, data_guess, standing_guess
+from .problem.pieces import JointBounds
+from .problem.planar import PlanarModelSpec, PlanarProblemSpec, SphereSpec, planar_problem, planar_system
+from .problem.system import GaitSystem
 
 CONTACT_KEYS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
                 "transition_velocity", "hertz_smoothing", "hunt_crossley_smoothing", "constant_contact_force",

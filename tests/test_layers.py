@@ -1,0 +1,78 @@
+"""The package is layered: each module imports only modules of its own layer or below
+(model → muscles → problem → solve → analysis → configuration → study → CLI)."""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "src" / "predgait"
+
+#: lowest first; modules of one tuple form one layer
+LAYERS = (
+    ("errors", "paths"),
+    ("osim",),
+    ("bridge",),            # the only OpenSim user (in a subprocess); caches path samples
+    ("data",),
+    ("physics",),
+    ("problem",),
+    ("solve",),
+    ("analysis",),
+    ("scenario", "scenario_gait2d", "planar_config"),   # TOML configuration → typed settings
+    ("study",),
+    ("cli", "__init__", "__main__"),
+)
+RANK = {name: i for i, names in enumerate(LAYERS) for name in names}
+
+
+def _layer(rel: Path) -> str:
+    return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+
+def _imported_layers(path: Path, rel: Path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    pkg = list(rel.parts[:-1])
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg[:len(pkg) - (node.level - 1)] if node.level > 1 else pkg
+                target = base + (node.module.split(".") if node.module else [node.names[0].name])
+            elif node.module and node.module.split(".")[0] == "predgait":
+                target = node.module.split(".")[1:] or [node.names[0].name]
+            else:
+                continue
+            yield target[0], node.lineno
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                parts = a.name.split(".")
+                if parts[0] == "predgait" and len(parts) > 1:
+                    yield parts[1], node.lineno
+
+
+def test_every_module_belongs_to_a_layer():
+    unknown = sorted({_layer(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")} - set(RANK))
+    assert not unknown, f"add these to LAYERS: {unknown}"
+
+
+def test_modules_import_only_their_layer_or_below():
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE)
+        own = _layer(rel)
+        for target, line in _imported_layers(path, rel):
+            if target in RANK and RANK[target] > RANK[own]:
+                bad.append(f"{rel}:{line} ({own}) imports {target}")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_optimization_side_never_imports_opensim():
+    """OpenSim and pip's CasADi cannot share a process: only the bridge may name it."""
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE)
+        if rel.parts[0] == "bridge":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
+            bad += [f"{rel}:{node.lineno}" for n in names if n.split(".")[0] == "opensim"]
+    assert not bad, bad
