@@ -24,7 +24,7 @@ import numpy as np
 from ..data.names import is_translation
 from .figures import _SIDE, _band, _label_axis, plt, save_figure
 from .halfcycle import unfold_half_cycle
-from .spec import side_stems
+from .spec import CP_JOINTS, side_stems
 from .trajectory import GaitTrajectory, read_netcdf
 
 __all__ = ["load_result", "plot_comparison"]
@@ -50,7 +50,8 @@ def _default_joints(trajs: Sequence[GaitTrajectory]) -> tuple[tuple[str, str], .
     rot = [s for s in side_stems(trajs[0].coordinates) if s in common and not is_translation(f"{s}_r")]
     chosen = [s for pref in _FLEXION_FIRST for s in rot if s.startswith(pref)]
     chosen = list(dict.fromkeys(chosen)) or rot
-    return tuple((s, s.replace("_", " ")) for s in chosen[:4])
+    titles = dict(CP_JOINTS)
+    return tuple((s, titles.get(s, s.replace("_", " "))) for s in chosen[:4])
 
 
 def _kinematics(items, exp, joints):
