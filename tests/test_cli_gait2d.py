@@ -172,3 +172,34 @@ def test_sigint_stops_ipopt_and_writes_the_partial_result(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "User_Requested_Stop" and s["success"] is False
     assert 20 <= s["iterations"] < 100000 and (out / "trajectories.nc").is_file()
+
+
+def test_sigusr1_switches_a_limited_memory_solve_to_the_exact_hessian(tmp_path):
+    """SIGUSR1 during an L-BFGS solve (no exact_hessian_after set): the limited-memory phase ends
+    at its next iteration and the solve continues with the exact Hessian, warm-started; the
+    summary lists both phases and the iterations add up."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "switched"
+    env = {**os.environ, "PREDGAIT_MALLOC_TUNING": "0"}
+    proc = subprocess.Popen([sys.executable, "-m", "predgait.cli", "simulate", str(CONFIG), "--out", str(out),
+                             "--set", "mesh_intervals=10", "--set", 'guess.kinds=["data"]',
+                             "--set", "solver.max_iter=3000"], stderr=subprocess.PIPE, text=True, env=env)
+    t0 = time.time()
+    for line in proc.stderr:            # wait until IPOPT iterates
+        if "iter    20" in line or time.time() - t0 > 120:
+            break
+    proc.send_signal(signal.SIGUSR1)
+    err = proc.communicate(timeout=300)[1]
+    assert proc.returncode in (0, 3), err[-2000:]
+    assert "switching to the exact Hessian" in err
+    s = json.loads((out / "summary.json").read_text())
+    ph = s["solver_phases"]
+    assert [p["hessian_approximation"] for p in ph] == ["limited-memory", "exact"]
+    assert ph[0]["status"] == "User_Requested_Stop" and 20 <= ph[0]["iterations"] < 3000
+    assert s["iterations"] == ph[0]["iterations"] + ph[1]["iterations"]
+    assert s["status"] == ph[1]["status"]

@@ -116,6 +116,7 @@ class SolveResult:
     lam_x: np.ndarray | None = None   # bound multipliers at w
     phases: list = field(default_factory=list)   # two-phase solves: one record per phase
     interrupted: bool = False   # stopped by SIGINT/SIGTERM (status User_Requested_Stop)
+    switched: bool = False      # limited-memory phase ended by SIGUSR1 (continue with the exact Hessian)
 
     def summary(self) -> dict:
         d = asdict(self)
@@ -137,6 +138,7 @@ class _Progress(ca.Callback):
         self.t0 = time.perf_counter()
         self.history: list[dict] = []
         self.last_w: np.ndarray | None = None
+        self.switchable = False   # a limited-memory phase that SIGUSR1 may end
         self.construct("progress", {})
 
     def get_n_in(self):
@@ -172,16 +174,20 @@ class _Progress(ca.Callback):
         self.last_w = x
         if self.report is not None and rec["iteration"] % self.every == 0:
             self.report(rec)
-        return [1 if _STOP.requested else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
+        stop = _STOP.requested or (self.switchable and _STOP.switch)
+        return [1 if stop else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
 
 
 class _StopRequest:
-    """SIGINT/SIGTERM during a solve: IPOPT stops at its next iteration and the solve returns
-    its last iterate with status ``User_Requested_Stop`` (so a partial result can be written)
-    instead of dying mid-iteration. A second signal interrupts at once."""
+    """Signals during a solve. SIGINT/SIGTERM: IPOPT stops at its next iteration and the solve
+    returns its last iterate with status ``User_Requested_Stop`` (so a partial result can be
+    written) instead of dying mid-iteration; a second signal interrupts at once. SIGUSR1 during
+    a limited-memory phase: that phase ends at its next iteration and the solve continues with
+    the exact Hessian from its iterate and multipliers (as ``exact_hessian_after`` does)."""
 
     def __init__(self):
         self.requested = False
+        self.switch = False
         self._saved: dict = {}
 
     def _handler(self, signum, frame):
@@ -190,14 +196,19 @@ class _StopRequest:
         self.requested = True
         sys.stderr.write(f"\nsignal {signum}: stopping IPOPT after this iteration (again to abort)\n")
 
+    def _switch_handler(self, signum, frame):
+        self.switch = True
+        sys.stderr.write(f"\nsignal {signum}: switching to the exact Hessian after this iteration\n")
+
     def __enter__(self):
         import signal
         import threading
 
-        self.requested = False
+        self.requested = self.switch = False
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._saved[sig] = signal.signal(sig, self._handler)
+            self._saved[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, self._switch_handler)
         return self
 
     def __exit__(self, *exc):
@@ -228,15 +239,24 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     used by IPOPT with ``warm_start_init_point = "yes"`` in ``options.extra``. With
     ``options.exact_hessian_after`` the solve has two phases (L-BFGS, then the exact Hessian
     from its iterate); the result's iterations, wall time and timing are the totals and
-    ``phases`` lists each phase's status, iterations and wall time."""
+    ``phases`` lists each phase's status, iterations and wall time.
+
+    SIGUSR1 during a limited-memory solve ends it at the next iteration and continues with the
+    exact Hessian likewise (also without ``exact_hessian_after``): the operator's way to skip a
+    creeping L-BFGS tail."""
     options = options or SolverOptions()
-    k = options.exact_hessian_after
-    if k is None or options.hessian_approximation != "limited-memory" or k >= options.max_iter:
+    if options.hessian_approximation != "limited-memory":
         return _ipopt(nlp, w0, options, progress, progress_every, lam_g0, lam_x0)
-    first = _ipopt(nlp, w0, replace(options, max_iter=k), progress, progress_every, lam_g0, lam_x0)
+    k = options.exact_hessian_after
+    two_phase = k is not None and k < options.max_iter
+    first = _ipopt(nlp, w0, replace(options, max_iter=k) if two_phase else options, progress, progress_every,
+                   lam_g0, lam_x0, switchable=True)
+    if not (two_phase or first.switched):
+        return first
     phases = [_phase("limited-memory", first)]
-    if first.success or first.iterations < k or first.interrupted:   # converged, or stopped otherwise
-        return replace(first, phases=phases)
+    k = first.iterations
+    if first.success or first.interrupted or not (first.switched or k >= options.exact_hessian_after):
+        return replace(first, phases=phases)   # converged, or stopped otherwise
     left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - first.wall_time_s
     if left_s is not None and left_s <= 0:
         return replace(first, phases=phases)
@@ -260,8 +280,8 @@ def _phase(hessian: str, res: "SolveResult") -> dict:
 
 
 def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress, progress_every: int,
-           lam_g0, lam_x0) -> SolveResult:
-    """One IPOPT run (see :func:`solve_nlp`)."""
+           lam_g0, lam_x0, switchable: bool = False) -> SolveResult:
+    """One IPOPT run (see :func:`solve_nlp`); ``switchable``: SIGUSR1 ends it (``switched``)."""
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     if w0.size != nlp.n_variables:
         raise ValueError(f"initial guess has {w0.size} entries, the NLP {nlp.n_variables}")
@@ -269,6 +289,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
         raise ValueError("initial guess holds NaN or inf")
     t_build = time.perf_counter()
     cb = _Progress(nlp, progress, progress_every)
+    cb.switchable = switchable
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
     if options.hessian_approximation == "exact" and options.structured_hessian:
@@ -285,6 +306,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     with _STOP:
         sol = solver(x0=w0c, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg, **warm)
         interrupted = _STOP.requested
+        switched = switchable and _STOP.switch and not interrupted
     wall = time.perf_counter() - t0
     st = solver.stats()
     status = str(st.get("return_status", "unknown"))
@@ -300,4 +322,4 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
                        iterations=iters, objective=float(sol["f"]), w=w, wall_time_s=wall,
                        build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history,
                        lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1),
-                       interrupted=interrupted)
+                       interrupted=interrupted, switched=bool(switched))

@@ -10,7 +10,9 @@ time of the slower one instead of the sum.
 Signals: the workers run in their own process groups, so a terminal's Ctrl-C reaches only the
 parent, which forwards one SIGTERM to each running worker; each worker then stops IPOPT after
 its current iteration and sends back its partial result (status ``User_Requested_Stop``), and
-no further guess is started. A second signal aborts.
+no further guess is started. A second signal aborts. SIGUSR1 is forwarded as it is (each
+worker's L-BFGS phase ends and continues with the exact Hessian, see
+:func:`predgait.solve.ipopt.solve_nlp`).
 
 Inside a daemonic process (a Dask worker of ``predgait study``, which already runs one scenario
 per core) the guesses are solved one after the other instead.
@@ -77,9 +79,13 @@ class _Forward:
                 except ProcessLookupError:
                     pass
 
+    def _forward_switch(self, signum, frame):   # SIGUSR1: every guess switches to the exact Hessian
+        self._send(signal.SIGUSR1)
+
     def __enter__(self):
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._saved[sig] = signal.signal(sig, self._handler)
+        self._saved[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, self._forward_switch)
         return self
 
     def __exit__(self, *exc):
