@@ -189,11 +189,15 @@ def coarse_runs(scenario, run) -> list:
     the problem's mesh)."""
     from .prepare import prepare
 
+    _check_continuation(scenario, run)
+    return [(m, prepare(scenario.with_mesh(m))) for m in run.solver.mesh_continuation]
+
+
+def _check_continuation(scenario, run) -> None:
     N = run.nlp.layout.N
     if any(m >= N for m in run.solver.mesh_continuation):
         raise ConfigError("solver.mesh_continuation", f"every coarse mesh must have fewer than the problem's "
                           f"{N} intervals, got {list(run.solver.mesh_continuation)}", scenario.file)
-    return [(m, prepare(scenario.with_mesh(m))) for m in run.solver.mesh_continuation]
 
 
 def solve_guess(run, coarse: list, index: int, progress) -> tuple[str, SolveResult, list[dict]]:
@@ -227,9 +231,9 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     if progress:
         sys.stderr.write(f"{run.name}: {nlp.n_variables} variables, {nlp.n_constraints} constraints, "
                          f"built in {run.build_s:.1f} s; {len(run.guesses)} guess(es)\n")
-    coarse = coarse_runs(scenario, run)
-    if coarse and progress:
-        sys.stderr.write(f"mesh continuation: N = {', '.join(str(m) for m, _ in coarse)}, then "
+    _check_continuation(scenario, run)
+    if opts.mesh_continuation and progress:
+        sys.stderr.write(f"mesh continuation: N = {', '.join(map(str, opts.mesh_continuation))}, then "
                          f"{nlp.layout.N}\n")
     workers = min(int(opts.guess_workers), len(run.guesses))
     if workers > 1 and parallel_allowed() and not callable(progress):
@@ -237,6 +241,7 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
             sys.stderr.write(f"solving {len(run.guesses)} guesses in {workers} processes\n")
         solved = solve_guesses(scenario, len(run.guesses), workers, bool(progress))
     else:
+        coarse = coarse_runs(scenario, run)
         solved = []
         for i in range(len(run.guesses)):
             solved.append(solve_guess(run, coarse, i, progress))
