@@ -148,27 +148,34 @@ def test_bad_mesh_continuation_is_a_config_error(tmp_path, capsys, value):
     assert "solver.mesh_continuation" in capsys.readouterr().err
 
 
-def test_sigint_stops_ipopt_and_writes_the_partial_result(tmp_path):
-    """Ctrl-C (SIGINT) during a solve: IPOPT stops at its next iteration, the last iterate is
-    written as a partial result with status User_Requested_Stop, and the exit code is 130."""
+def _signal_during_solve(out, sets, sig, timeout=120):
+    """Run ``predgait simulate`` on the demo with ``sets`` in a subprocess, send ``sig`` once
+    IPOPT has reached iteration 20, and return (exit code, stderr)."""
     import os
-    import signal
     import subprocess
     import sys
     import time
 
-    out = tmp_path / "stopped"
     env = {**os.environ, "PREDGAIT_MALLOC_TUNING": "0"}
-    proc = subprocess.Popen([sys.executable, "-m", "predgait.cli", "simulate", str(CONFIG), "--out", str(out),
-                             "--set", 'guess.kinds=["quasi_random"]', "--set", "solver.max_iter=100000"],
-                            stderr=subprocess.PIPE, text=True, env=env)
+    cmd = [sys.executable, "-m", "predgait.cli", "simulate", str(CONFIG), "--out", str(out)]
+    proc = subprocess.Popen(cmd + [a for x in sets for a in ("--set", x)], stderr=subprocess.PIPE, text=True, env=env)
     t0 = time.time()
     for line in proc.stderr:            # wait until IPOPT iterates
         if "iter    20" in line or time.time() - t0 > 120:
             break
-    proc.send_signal(signal.SIGINT)
-    err = proc.communicate(timeout=120)[1]
-    assert proc.returncode == 130, err[-2000:]
+    proc.send_signal(sig)
+    err = proc.communicate(timeout=timeout)[1]
+    return proc.returncode, err
+
+
+def test_sigint_stops_ipopt_and_writes_the_partial_result(tmp_path):
+    """Ctrl-C (SIGINT) during a solve: IPOPT stops at its next iteration, the last iterate is
+    written as a partial result with status User_Requested_Stop, and the exit code is 130."""
+    import signal
+
+    out = tmp_path / "stopped"
+    rc, err = _signal_during_solve(out, ['guess.kinds=["quasi_random"]', "solver.max_iter=100000"], signal.SIGINT)
+    assert rc == 130, err[-2000:]
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "User_Requested_Stop" and s["success"] is False
     assert 20 <= s["iterations"] < 100000 and (out / "trajectories.nc").is_file()
@@ -178,24 +185,12 @@ def test_sigusr1_switches_a_limited_memory_solve_to_the_exact_hessian(tmp_path):
     """SIGUSR1 during an L-BFGS solve (no exact_hessian_after set): the limited-memory phase ends
     at its next iteration and the solve continues with the exact Hessian, warm-started; the
     summary lists both phases and the iterations add up."""
-    import os
     import signal
-    import subprocess
-    import sys
-    import time
 
     out = tmp_path / "switched"
-    env = {**os.environ, "PREDGAIT_MALLOC_TUNING": "0"}
-    proc = subprocess.Popen([sys.executable, "-m", "predgait.cli", "simulate", str(CONFIG), "--out", str(out),
-                             "--set", "mesh_intervals=10", "--set", 'guess.kinds=["data"]',
-                             "--set", "solver.max_iter=3000"], stderr=subprocess.PIPE, text=True, env=env)
-    t0 = time.time()
-    for line in proc.stderr:            # wait until IPOPT iterates
-        if "iter    20" in line or time.time() - t0 > 120:
-            break
-    proc.send_signal(signal.SIGUSR1)
-    err = proc.communicate(timeout=300)[1]
-    assert proc.returncode in (0, 3), err[-2000:]
+    rc, err = _signal_during_solve(out, ["mesh_intervals=10", 'guess.kinds=["data"]', "solver.max_iter=3000"],
+                                   signal.SIGUSR1, timeout=300)
+    assert rc in (0, 3), err[-2000:]
     assert "switching to the exact Hessian" in err
     s = json.loads((out / "summary.json").read_text())
     ph = s["solver_phases"]
