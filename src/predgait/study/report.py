@@ -74,8 +74,6 @@ def write_study_report(name: str, description: str, records: list[dict], out_dir
     if failed:
         lines += ["", "## Runs without a converged solution", ""]
         lines += [f"- {r['run']}: {r.get('state')} {r.get('message', '')}".rstrip() for r in failed]
-    path = out / "report.md"
-    tmp = path.with_name(f"report.md.tmp{os.getpid()}")
-    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    from ..data.motion import atomic_write_text
+
+    return atomic_write_text(out / "report.md", "\n".join(lines) + "\n")

@@ -112,8 +112,13 @@ def study_table(records: list[dict]) -> str:
     return markdown_table(["run", "state"] + [c[0] for c in cols], rows)
 
 
+def _ordered(study: Study, records: dict[str, dict]) -> list[dict]:
+    """Every run's record in the study's order ("pending" for runs without one yet)."""
+    return [records.get(r.name, {"run": r.name, "state": "pending"}) for r in study.runs]
+
+
 def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
-    ordered = [records.get(r.name, {"run": r.name, "state": "pending"}) for r in study.runs]
+    ordered = _ordered(study, records)
     _write_json_atomic(out / "study.json", {"study": study.name, "description": study.description,
                                             "file": str(study.file), "runs": ordered})
     tmp = out / f"study.md.tmp{os.getpid()}"
@@ -183,9 +188,8 @@ def _report(study: Study, out: Path, records: dict[str, dict], log) -> None:
     never lost work: every run's results are already written."""
     from .report import write_study_report
 
-    ordered = [records.get(r.name, {"run": r.name, "state": "pending"}) for r in study.runs]
     try:
-        path = write_study_report(study.name, study.description, ordered, out)
+        path = write_study_report(study.name, study.description, _ordered(study, records), out)
         log(f"report: {path}")
     except Exception as e:   # noqa: BLE001 - reported, the runs are safe
         log(f"report not written: {type(e).__name__}: {e}")
