@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..problem.nlp import TranscribedNLP
+from .signals import handlers
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: IPOPT options of the exact-Hessian phase that continues from an L-BFGS iterate
@@ -188,7 +189,6 @@ class _StopRequest:
     def __init__(self):
         self.requested = False
         self.switch = False
-        self._saved: dict = {}
 
     def _handler(self, signum, frame):
         if self.requested:   # second signal: give up waiting for the iteration to end
@@ -202,21 +202,15 @@ class _StopRequest:
 
     def __enter__(self):
         import signal
-        import threading
 
         self.requested = self.switch = False
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._saved[sig] = signal.signal(sig, self._handler)
-            self._saved[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, self._switch_handler)
+        self._block = handlers({signal.SIGINT: self._handler, signal.SIGTERM: self._handler,
+                                signal.SIGUSR1: self._switch_handler})
+        self._block.__enter__()
         return self
 
     def __exit__(self, *exc):
-        import signal
-
-        for sig, old in self._saved.items():
-            signal.signal(sig, old)
-        self._saved.clear()
+        self._block.__exit__(*exc)
         return False
 
 

@@ -26,6 +26,7 @@ import sys
 from multiprocessing.connection import wait
 
 from ..errors import SolverError
+from ..solve.signals import handlers
 
 __all__ = ["solve_guesses", "parallel_allowed"]
 
@@ -61,7 +62,6 @@ class _Forward:
     def __init__(self, procs: dict):
         self.procs = procs
         self.requested = False
-        self._saved: dict = {}
 
     def _handler(self, signum, frame):
         if self.requested:
@@ -83,14 +83,13 @@ class _Forward:
         self._send(signal.SIGUSR1)
 
     def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._saved[sig] = signal.signal(sig, self._handler)
-        self._saved[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, self._forward_switch)
+        self._block = handlers({signal.SIGINT: self._handler, signal.SIGTERM: self._handler,
+                                signal.SIGUSR1: self._forward_switch})
+        self._block.__enter__()
         return self
 
     def __exit__(self, *exc):
-        for sig, old in self._saved.items():
-            signal.signal(sig, old)
+        self._block.__exit__(*exc)
         return False
 
 
