@@ -137,7 +137,7 @@ def test_simulate_keeps_the_converged_guess_and_exits_0(tmp_path, monkeypatch, c
 
     calls = []
 
-    def fake_solve(nlp, w0, options, progress=None, progress_every=10):
+    def fake_solve(nlp, w0, options, progress=None, progress_every=10, **warm_start):
         ok = len(calls) == 1
         calls.append(np.asarray(w0).copy())
         if progress:

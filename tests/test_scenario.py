@@ -132,6 +132,9 @@ def test_bad_value_names_field(tmp_path, text, field):
     ('name = "t"\nguesses = ["td", "td"]\n', "guesses[1]"),
     ('name = "t"\nguesses = [3]\n', "guesses[0]"),
     ('name = "t"\nguesses = [{previous = "no_such_result"}]\n', "guesses[0].previous"),
+    ('name = "t"\nguesses = [{resume = "no_such_result"}]\n', "guesses[0].resume"),
+    ('name = "t"\nguesses = [{resume = ".", guess = 3}]\n', "guesses[0].guess"),
+    ('name = "t"\nguesses = [{resume = ".", previous = "."}]\n', "guesses[0]"),
     ('name = "t"\nguesses = ["td"]\ndata_root = "no_such_folder"\n', "data_root"),
 ])
 def test_top_level_errors(tmp_path, text, field):

@@ -76,18 +76,25 @@ class ModelSpec:
 
 @dataclass(frozen=True)
 class GuessSpec:
-    """One initial guess: ``kind`` ``"td"`` (TD tracking result), ``"cp"`` (the child's mean IK) or
-    ``"previous"`` (the trajectories of an earlier result folder ``path``)."""
+    """One initial guess: ``kind`` ``"td"`` (TD tracking result), ``"cp"`` (the child's mean IK),
+    ``"previous"`` (the trajectories of an earlier result folder ``path``) or ``"resume"``
+    (continue the solve of guess ``guess`` of the result folder ``path`` from its saved iterate
+    and multipliers; ``guess`` None = the folder's selected guess)."""
 
     kind: str
     path: Path | None = None
+    guess: str | None = None
 
     @property
     def label(self) -> str:
-        return self.kind if self.path is None else f"previous:{self.path.name}"
+        if self.path is None:
+            return self.kind
+        return f"{self.kind}:{self.path.name}" + (f":{self.guess}" if self.guess else "")
 
     def to_toml_value(self):
-        return self.kind if self.path is None else {"previous": str(self.path)}
+        if self.path is None:
+            return self.kind
+        return {self.kind: str(self.path), **({"guess": self.guess} if self.guess else {})}
 
 
 @dataclass
@@ -336,6 +343,30 @@ def _solver(table, file) -> SolverOptions:
         raise _relocated(e, "solver", file) from None
 
 
+def _folder_guess(g: dict, where: str, base: Path, file) -> GuessSpec:
+    """``{previous = "folder"}`` or ``{resume = "folder", guess = "label"}`` (a result folder)."""
+    _check_keys(g, ("previous", "resume", "guess"), where, file)
+    kinds = [k for k in ("previous", "resume") if k in g]
+    if len(kinds) != 1:
+        raise ConfigError(where, "a table guess needs exactly one of 'previous = \"result folder\"' or "
+                                 "'resume = \"result folder\"'", file)
+    kind = kinds[0]
+    p = _path(g[kind], f"{where}.{kind}", base, file)
+    if kind == "previous":
+        if "guess" in g:
+            raise ConfigError(f"{where}.guess", "only a resume guess names the guess to continue", file)
+        if not (p / TRAJECTORIES_FILE).is_file():
+            raise ConfigError(f"{where}.previous", f"{p} holds no {TRAJECTORIES_FILE} (not a result folder)", file)
+        return GuessSpec("previous", p)
+    label = g.get("guess")
+    if label is not None and (not isinstance(label, str) or not label):
+        raise ConfigError(f"{where}.guess", f"expected the label of a guess of that run (e.g. 'cp'), got {label!r}",
+                          file)
+    if not p.is_dir():
+        raise ConfigError(f"{where}.resume", f"{p} is not a result folder", file)
+    return GuessSpec("resume", p, label)
+
+
 def _guesses(value, base: Path, file) -> tuple[GuessSpec, ...]:
     if not isinstance(value, list) or not value:
         raise ConfigError("guesses", f"expected a non-empty array of guesses, got {value!r}", file)
@@ -343,18 +374,12 @@ def _guesses(value, base: Path, file) -> tuple[GuessSpec, ...]:
     for i, g in enumerate(value):
         where = f"guesses[{i}]"
         if isinstance(g, dict):
-            _check_keys(g, ("previous",), where, file)
-            if "previous" not in g:
-                raise ConfigError(where, "a table guess needs 'previous = \"result folder\"'", file)
-            p = _path(g["previous"], f"{where}.previous", base, file)
-            if not (p / TRAJECTORIES_FILE).is_file():
-                raise ConfigError(f"{where}.previous", f"{p} holds no {TRAJECTORIES_FILE} (not a result folder)",
-                                  file)
-            spec = GuessSpec("previous", p)
+            spec = _folder_guess(g, where, base, file)
         elif isinstance(g, str):
             spec = GuessSpec(_choice(g, DATA_GUESSES, where, file))
         else:
-            raise ConfigError(where, f"expected 'td', 'cp' or {{previous = \"folder\"}}, got {g!r}", file)
+            raise ConfigError(where, f"expected 'td', 'cp', {{previous = \"folder\"}} or {{resume = \"folder\"}}, "
+                                     f"got {g!r}", file)
         if spec in out:
             raise ConfigError(where, f"guess {spec.label!r} is listed twice", file)
         out.append(spec)

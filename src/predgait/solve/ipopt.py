@@ -44,6 +44,10 @@ class SolverOptions:
     ``guess_workers``: how many of a scenario's initial guesses are solved at once, each in its
     own process (``predgait.study.multistart``); 1 = one after the other. With 2 on a 2-core
     machine, use ``parallelization = "serial"`` so each process keeps to its core.
+
+    ``checkpoint_every_s``: wall time (s) between saves of the running solve's iterate and
+    multipliers in the result folder (``solver_states/``), so that a run killed without
+    warning can be resumed (``{resume = folder}``); 0 = every iteration, None = only at the end.
     """
 
     tol: float = 1e-4
@@ -60,6 +64,7 @@ class SolverOptions:
     compiled: bool = False  # node functions as compiled C (problem/codegen.py); measured slower for the Jacobian
     exact_hessian_after: int | None = None
     guess_workers: int = 1
+    checkpoint_every_s: float | None = 300.0
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -79,6 +84,9 @@ class SolverOptions:
         if isinstance(self.guess_workers, bool) or not isinstance(self.guess_workers, (int, np.integer)) \
                 or self.guess_workers < 1:
             raise ConfigError("solver.guess_workers", f"must be an integer >= 1, got {self.guess_workers!r}")
+        c = self.checkpoint_every_s
+        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, float)) or not c >= 0):
+            raise ConfigError("solver.checkpoint_every_s", f"must be a number of seconds >= 0, got {c!r}")
         mc = tuple(self.mesh_continuation)
         if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 2 for m in mc) or \
                 list(mc) != sorted(set(mc)):
@@ -140,6 +148,7 @@ class _Progress(ca.Callback):
         self.history: list[dict] = []
         self.last_w: np.ndarray | None = None
         self.switchable = False   # a limited-memory phase that SIGUSR1 may end
+        self.checkpoint = None    # callable(w, lam_g, lam_x, iteration, elapsed_s, objective), e.g. state.Checkpoint
         self.construct("progress", {})
 
     def get_n_in(self):
@@ -175,6 +184,9 @@ class _Progress(ca.Callback):
         self.last_w = x
         if self.report is not None and rec["iteration"] % self.every == 0:
             self.report(rec)
+        if self.checkpoint is not None:
+            self.checkpoint(x, np.asarray(arg[4]).reshape(-1), np.asarray(arg[3]).reshape(-1), rec["iteration"],
+                            rec["elapsed_s"], f)
         stop = _STOP.requested or (self.switchable and _STOP.switch)
         return [1 if stop else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
 
@@ -226,7 +238,8 @@ def print_progress(rec: dict, stream=sys.stderr) -> None:
 
 def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None = None,
               progress: Callable[[dict], None] | None = None, progress_every: int = 10,
-              lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None) -> SolveResult:
+              lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+              checkpoint=None) -> SolveResult:
     """Run IPOPT on ``nlp`` from ``w0``; never raises on non-convergence (see ``success``).
 
     ``lam_g0``/``lam_x0``: initial multipliers (e.g. a previous result's ``lam_g``/``lam_x``),
@@ -237,17 +250,21 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
 
     SIGUSR1 during a limited-memory solve ends it at the next iteration and continues with the
     exact Hessian likewise (also without ``exact_hessian_after``): the operator's way to skip a
-    creeping L-BFGS tail."""
+    creeping L-BFGS tail.
+
+    ``checkpoint``: a :class:`predgait.solve.state.Checkpoint` that saves the current iterate
+    and multipliers every so often during the solve (for resuming a killed run)."""
     options = options or SolverOptions()
+    ck = None if checkpoint is None else checkpoint.phase(0, 0.0, options.hessian_approximation)
     if options.hessian_approximation != "limited-memory":
-        return _ipopt(nlp, w0, options, progress, progress_every, lam_g0, lam_x0)
+        return _ipopt(nlp, w0, options, progress, progress_every, lam_g0, lam_x0, checkpoint=ck)
     k = options.exact_hessian_after
     two_phase = k is not None and k < options.max_iter
     first = _ipopt(nlp, w0, replace(options, max_iter=k) if two_phase else options, progress, progress_every,
-                   lam_g0, lam_x0, switchable=True)
+                   lam_g0, lam_x0, switchable=True, checkpoint=ck)
     if not (two_phase or first.switched):
         return first
-    phases = [_phase("limited-memory", first)]
+    phases = [phase_record("limited-memory", first)]
     k = first.iterations
     if first.success or first.interrupted or not (first.switched or k >= options.exact_hessian_after):
         return replace(first, phases=phases)   # converged, or stopped otherwise
@@ -257,8 +274,9 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     shifted = None if progress is None else (lambda rec: progress({**rec, "iteration": rec["iteration"] + k}))
     exact = replace(options, hessian_approximation="exact", max_iter=options.max_iter - k, max_wall_time_s=left_s,
                     extra={**WARM_START, **options.extra})
-    second = _ipopt(nlp, first.w, exact, shifted, progress_every, first.lam_g, first.lam_x)
-    phases.append(_phase("exact", second))
+    ck = None if checkpoint is None else checkpoint.phase(first.iterations, first.wall_time_s, "exact")
+    second = _ipopt(nlp, first.w, exact, shifted, progress_every, first.lam_g, first.lam_x, checkpoint=ck)
+    phases.append(phase_record("exact", second))
     timing = {key: first.timing.get(key, 0.0) + second.timing.get(key, 0.0)
               for key in set(first.timing) | set(second.timing)}
     return replace(second, iterations=first.iterations + second.iterations,
@@ -268,13 +286,14 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
                    phases=phases)
 
 
-def _phase(hessian: str, res: "SolveResult") -> dict:
+def phase_record(hessian: str, res: "SolveResult") -> dict:
+    """One phase of a solve as a JSON-able record (``SolveResult.phases``)."""
     return {"hessian_approximation": hessian, "status": res.status, "iterations": int(res.iterations),
             "wall_time_s": float(res.wall_time_s), "objective": float(res.objective)}
 
 
 def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress, progress_every: int,
-           lam_g0, lam_x0, switchable: bool = False) -> SolveResult:
+           lam_g0, lam_x0, switchable: bool = False, checkpoint=None) -> SolveResult:
     """One IPOPT run (see :func:`solve_nlp`); ``switchable``: SIGUSR1 ends it (``switched``)."""
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     if w0.size != nlp.n_variables:
@@ -284,6 +303,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     t_build = time.perf_counter()
     cb = _Progress(nlp, progress, progress_every)
     cb.switchable = switchable
+    cb.checkpoint = checkpoint
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
     if options.hessian_approximation == "exact" and options.structured_hessian:

@@ -36,7 +36,7 @@ def parallel_allowed() -> bool:
     return not mp.current_process().daemon
 
 
-def _worker(scenario, index: int, progress: bool, conn) -> None:
+def _worker(scenario, index: int, progress: bool, out_dir, conn) -> None:
     """Child process: build the scenario's problem, solve guess ``index``, send the outcome."""
     os.setpgrp()   # the parent forwards signals (a terminal's SIGINT reaches the parent only)
     try:
@@ -45,7 +45,7 @@ def _worker(scenario, index: int, progress: bool, conn) -> None:
 
         run = prepare(scenario)
         coarse = coarse_runs(scenario, run)
-        label, res, stages = solve_guess(run, coarse, index, progress)
+        label, res, stages = solve_guess(run, coarse, index, progress, out_dir)
         conn.send(("ok", label, res, stages))
     except BaseException as e:   # noqa: BLE001 - reported to the parent, which raises it
         import traceback
@@ -93,7 +93,7 @@ class _Forward:
         return False
 
 
-def solve_guesses(scenario, n_guesses: int, workers: int, progress: bool) -> list[tuple[str, object, list]]:
+def solve_guesses(scenario, n_guesses: int, workers: int, progress: bool, out_dir=None) -> list[tuple[str, object, list]]:
     """Solve guesses ``0 .. n_guesses-1`` of ``scenario`` in up to ``workers`` processes at once.
 
     Returns (label, SolveResult, mesh-continuation stages) per solved guess, in guess order.
@@ -111,7 +111,7 @@ def solve_guesses(scenario, n_guesses: int, workers: int, progress: bool) -> lis
             while pending and len(procs) < workers and not fwd.requested:
                 i = pending.pop(0)
                 recv, send = ctx.Pipe(duplex=False)
-                p = ctx.Process(target=_worker, args=(scenario, i, bool(progress), send), name=f"guess-{i}")
+                p = ctx.Process(target=_worker, args=(scenario, i, bool(progress), out_dir, send), name=f"guess-{i}")
                 p.start()
                 send.close()
                 procs[i], conns[recv] = p, i

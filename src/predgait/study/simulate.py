@@ -28,10 +28,13 @@ from ..problem.nlp import TranscribedNLP
 from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..problem.ocp import PARAMETER, STATE
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
-from ..solve.ipopt import SolveResult, print_progress, solve_nlp
+from ..solve.ipopt import SolveResult, phase_record, print_progress, solve_nlp
+from ..solve.state import STATE_DIR, Checkpoint, WarmStart, load_state, nlp_fingerprint, resume_options, \
+    save_state, state_file
 from .multistart import parallel_allowed, solve_guesses
 
-__all__ = ["run_scenario", "build_guess", "previous_guess", "guess_outcome", "coarse_runs", "solve_guess"]
+__all__ = ["run_scenario", "build_guess", "previous_guess", "resume_file", "guess_outcome", "coarse_runs",
+           "solve_guess"]
 
 PROGRESS_EVERY = 10  # IPOPT iterations between progress lines
 
@@ -92,13 +95,41 @@ def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], 
     return out, float(traj.tf)
 
 
-def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict, float | None]:
-    """(block overrides, tf or None) for one guess of the scenario."""
+def resume_file(spec: GuessSpec) -> Path:
+    """The solver-state file a ``{resume = folder, guess = label}`` guess continues: that
+    guess's state in the folder; without ``guess``, the folder's selected guess (its
+    ``summary.json``), else its only state. Raises DataError naming the folder otherwise."""
+    import json
+
+    folder = Path(spec.path)
+    if spec.guess:
+        return state_file(folder, spec.guess)
+    summary = folder / "summary.json"
+    if summary.is_file():
+        try:
+            label = json.loads(summary.read_text(encoding="utf-8")).get("scenario", {}).get("selected_guess")
+        except (OSError, ValueError) as e:
+            raise DataError(summary, f"cannot read it: {e}") from None
+        if label:
+            return state_file(folder, label)
+    found = sorted(f for f in (folder / STATE_DIR).glob("*.npz") if ".tmp." not in f.name)
+    if len(found) == 1:
+        return found[0]
+    raise DataError(folder / STATE_DIR, f"name the guess to resume (guess = \"label\"); states found: "
+                                        f"{[f.stem for f in found]}")
+
+
+def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict | WarmStart,
+                                                                                         float | None]:
+    """(block overrides, tf or None) for one guess of the scenario; for a resume guess
+    (:class:`~predgait.solve.state.WarmStart`, None)."""
     N = nlp.layout.N
     if spec.kind in ("td", "cp"):
         return data_guess(files, gp.system, spec.kind, N), None
     if spec.kind == "previous":
         return previous_guess(spec.path, nlp)
+    if spec.kind == "resume":
+        return load_state(resume_file(spec), nlp), None
     raise ConfigError("guesses", f"unknown guess kind {spec.kind!r}")
 
 
@@ -136,10 +167,27 @@ def _write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[SolveResult, list[dict]]:
+def _resume(label, nlp, ws: WarmStart, opts, progress, checkpoint) -> SolveResult:
+    """Continue the solve that left ``ws``; iterations, wall time and phases are the totals
+    over the earlier run(s) and this one."""
+    ropts = resume_options(opts, ws)
+    if progress:
+        sys.stderr.write(f"[{label}] resuming {ws.source} after {ws.iterations} iterations ({ws.status}), "
+                         f"{ropts.hessian_approximation} Hessian, warm start\n")
+    ck = None if checkpoint is None else checkpoint.phase(ws.iterations, ws.wall_time_s, ropts.hessian_approximation)
+    res = _solve_logged(label, nlp, ws.w, ropts, progress, ws.lam_g, ws.lam_x, ck, offset=ws.iterations)
+    phases = [ws.phase()] + (res.phases or [phase_record(ropts.hessian_approximation, res)])
+    return replace(res, iterations=ws.iterations + res.iterations, wall_time_s=ws.wall_time_s + res.wall_time_s,
+                   phases=phases)
+
+
+def _solve_from(label, nlp, overrides, tf, opts, coarse, progress, checkpoint=None) -> tuple[SolveResult, list[dict]]:
     """Solve ``nlp`` from one guess, first through the ``coarse`` stages ((N, nlp, (label,
     overrides, tf)) per coarser mesh, increasing). Returns the final SolveResult, its iterations
-    and wall time the totals over the stages, and the per-stage outcomes (empty without stages)."""
+    and wall time the totals over the stages, and the per-stage outcomes (empty without stages).
+    A :class:`~predgait.solve.state.WarmStart` guess continues on the problem's mesh (no stages)."""
+    if isinstance(overrides, WarmStart):
+        return _resume(label, nlp, overrides, opts, progress, checkpoint), []
     stages: list[dict] = []
     prev = None
     for m, cnlp, (_, c_over, c_tf) in coarse:
@@ -157,7 +205,7 @@ def _solve_from(label, nlp, overrides, tf, opts, coarse, progress) -> tuple[Solv
             return _totals(replace(prev[1], w=w, lam_g=None, lam_x=None,
                                    max_infeasibility=_infeasibility(nlp, w)), stages), stages
     res = _solve_logged(label if not stages else f"{label}@N{nlp.layout.N}", nlp,
-                        nlp.initial_guess(overrides, tf=tf), opts, progress)
+                        nlp.initial_guess(overrides, tf=tf), opts, progress, checkpoint=checkpoint)
     if not stages:
         return res, stages
     stages.append({"mesh_intervals": nlp.layout.N, **guess_outcome(label, res)})
@@ -175,8 +223,14 @@ def _infeasibility(nlp, w) -> float:
     return max(v.values()) if v else 0.0
 
 
-def _solve_logged(label: str, nlp, w0, opts, progress) -> SolveResult:
-    res = solve_nlp(nlp, w0, opts, progress=_progress_fn(label, progress), progress_every=PROGRESS_EVERY)
+def _solve_logged(label: str, nlp, w0, opts, progress, lam_g0=None, lam_x0=None, checkpoint=None,
+                  offset: int = 0) -> SolveResult:
+    show = _progress_fn(label, progress)
+    if show is not None and offset:
+        inner = show
+        show = lambda rec: inner({**rec, "iteration": rec["iteration"] + offset})   # noqa: E731
+    res = solve_nlp(nlp, w0, opts, progress=show, progress_every=PROGRESS_EVERY, lam_g0=lam_g0, lam_x0=lam_x0,
+                    checkpoint=checkpoint)
     if progress:
         sys.stderr.write(f"[{label}] {res.status} after {res.iterations} iterations, objective "
                          f"{res.objective:.6g}, infeasibility {res.max_infeasibility:.2e}, "
@@ -200,12 +254,17 @@ def _check_continuation(scenario, run) -> None:
                           f"{N} intervals, got {list(run.solver.mesh_continuation)}", scenario.file)
 
 
-def solve_guess(run, coarse: list, index: int, progress) -> tuple[str, SolveResult, list[dict]]:
+def solve_guess(run, coarse: list, index: int, progress, out_dir=None) -> tuple[str, SolveResult, list[dict]]:
     """Solve guess ``index`` of the prepared ``run`` (through the ``coarse`` stages of
-    :func:`coarse_runs`): (label, result, per-stage outcomes)."""
+    :func:`coarse_runs`): (label, result, per-stage outcomes). With ``out_dir`` the solver
+    state is checkpointed there every ``solver.checkpoint_every_s`` s of the final mesh's solve
+    (``solver_states/<label>.npz``, resumable with ``{resume = out_dir, guess = label}``)."""
     label, overrides, tf = run.guesses[index]
+    every = run.solver.checkpoint_every_s
+    ck = None if out_dir is None or every is None else Checkpoint(state_file(out_dir, label),
+                                                                  nlp_fingerprint(run.nlp), float(every))
     res, st = _solve_from(label, run.nlp, overrides, tf, run.solver,
-                          [(m, r.nlp, r.guesses[index]) for m, r in coarse], progress)
+                          [(m, r.nlp, r.guesses[index]) for m, r in coarse], progress, ck)
     return label, res, st
 
 
@@ -239,15 +298,18 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     if workers > 1 and parallel_allowed() and not callable(progress):
         if progress:
             sys.stderr.write(f"solving {len(run.guesses)} guesses in {workers} processes\n")
-        solved = solve_guesses(scenario, len(run.guesses), workers, bool(progress))
+        solved = solve_guesses(scenario, len(run.guesses), workers, bool(progress), out_dir)
     else:
         coarse = coarse_runs(scenario, run)
         solved = []
         for i in range(len(run.guesses)):
-            solved.append(solve_guess(run, coarse, i, progress))
+            solved.append(solve_guess(run, coarse, i, progress, out_dir))
             if solved[-1][1].interrupted:   # SIGINT/SIGTERM: write what there is, try no further guess
                 break
     results = [(label, res) for label, res, _ in solved]
+    for label, res in results:   # first, so that a failure below loses no solve
+        if len(res.w) == nlp.n_variables:
+            save_state(state_file(out_dir, label), nlp, res, opts.hessian_approximation)
     stages = [st for _, _, st in solved]
     outcomes = [guess_outcome(lab, r) for lab, r in results]
     for o, st in zip(outcomes, stages):

@@ -56,7 +56,7 @@ class StudyRun:
 
 #: fields of a scenario that do not change its solution (left out of the fingerprint)
 COSMETIC = ("description", "solver.print_level", "solver.n_threads", "solver.parallelization",
-            "solver.guess_workers")
+            "solver.guess_workers", "solver.checkpoint_every_s")
 
 
 def fingerprint(scenario) -> str:

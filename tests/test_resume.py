@@ -1,0 +1,104 @@
+"""Saved solver states: a stopped or killed CP-child solve resumes where it was (iterate and
+multipliers), and a state of another problem is refused with a message naming the file."""
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from predgait.cli import EXIT_ERROR, EXIT_SOLVER
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+SMALL = ["--set", "mesh_intervals=10", "--set", "solver.guess_workers=1"]
+
+
+def _cmd(config, out, *sets):
+    return [sys.executable, "-m", "predgait.cli", "simulate", str(config), "--out", str(out), *SMALL,
+            *[a for s in sets for a in ("--set", s)]]
+
+
+def _run(config, out, *sets):
+    return subprocess.run(_cmd(config, out, *sets), capture_output=True, text=True, timeout=300)
+
+
+def _logged_objective(stderr: str, label: str, iteration: int) -> float:
+    m = re.search(rf"\[{re.escape(label)}\]\s+iter\s+{iteration}\s+objective\s+(\S+)", stderr)
+    assert m, stderr[-3000:]
+    return float(m.group(1))
+
+
+@pytest.fixture(scope="module")
+def stopped(tmp_path_factory):
+    """Both guesses, 3 iterations each (cannot converge): a result folder with two states."""
+    out = tmp_path_factory.mktemp("resume") / "first"
+    r = _run(CONFIG, out, "solver.max_iter=3")
+    assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
+    return out
+
+
+def test_every_guess_leaves_its_state(stopped):
+    for label in ("td", "cp"):
+        with np.load(stopped / "solver_states" / f"{label}.npz") as z:
+            assert int(z["iterations"]) == 3 and str(z["status"]) == "Maximum_Iterations_Exceeded"
+            assert z["w"].size == z["lam_x"].size and np.all(np.isfinite(z["lam_g"])) and np.any(z["lam_g"] != 0)
+
+
+def test_resume_starts_at_the_saved_iterate_and_counts_on(stopped, tmp_path):
+    """The resumed solve's first iterate is the saved one (same objective), and iterations and
+    phases add up over both runs."""
+    with np.load(stopped / "solver_states" / "cp.npz") as z:
+        saved = float(z["objective"])
+    out = tmp_path / "resumed"
+    r = _run(stopped / "scenario.toml", out, f'guesses=[{{resume = "{stopped}", guess = "cp"}}]', "solver.max_iter=5")
+    assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
+    assert "resuming" in r.stderr and "Traceback" not in r.stderr
+    label = f"resume:{stopped.name}:cp"
+    assert _logged_objective(r.stderr, label, 3) == pytest.approx(saved, rel=1e-5)
+    s = json.loads((out / "summary.json").read_text())
+    (g,) = s["guesses"]
+    assert g["guess"] == label and g["iterations"] == 5
+    assert g["phases"][0]["resumed_from"].endswith("cp.npz") and g["phases"][0]["iterations"] == 3
+    assert sum(p["iterations"] for p in g["phases"]) == 5
+
+
+def test_resume_of_another_problem_is_refused(stopped, tmp_path):
+    r = _run(stopped / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "cp"}}]',
+             "mesh_intervals=12")
+    assert r.returncode == EXIT_ERROR and "Traceback" not in r.stderr
+    assert "cp.npz" in r.stderr and "another problem" in r.stderr
+
+
+def test_resume_needs_a_known_guess(stopped, tmp_path):
+    r = _run(stopped / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "nope"}}]')
+    assert r.returncode == EXIT_ERROR and "nope.npz" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_killed_solve_resumes_from_its_checkpoint(tmp_path):
+    """SIGKILL (no chance to write anything at the end) mid-solve: the periodic checkpoint holds
+    an iterate with its multipliers, and a resumed run continues from it."""
+    out = tmp_path / "killed"
+    env = {**os.environ, "PREDGAIT_MALLOC_TUNING": "0"}
+    proc = subprocess.Popen(_cmd(CONFIG, out, 'guesses=["td"]', "solver.max_iter=100000",
+                                 "solver.checkpoint_every_s=0"), stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    t0 = time.time()
+    for line in proc.stderr:
+        if "iter    20" in line or time.time() - t0 > 120:
+            break
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert not (out / "summary.json").exists()
+    with np.load(out / "solver_states" / "td.npz") as z:
+        assert str(z["status"]) == "checkpoint"
+        n, saved = int(z["iterations"]), float(z["objective"])
+    assert n >= 10
+    r = _run(CONFIG, tmp_path / "again", f'guesses=[{{resume = "{out}"}}]', f"solver.max_iter={n + 2}")
+    assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
+    assert _logged_objective(r.stderr, f"resume:{out.name}", n) == pytest.approx(saved, rel=1e-5)
+    assert json.loads((tmp_path / "again" / "summary.json").read_text())["iterations"] == n + 2
