@@ -101,6 +101,8 @@ def main(argv=None) -> int:
     ap.add_argument("--case", default="personalized")
     ap.add_argument("--guess", default="td")
     ap.add_argument("--variant", action="append", default=[], help="LABEL:KEY=VALUE,... IPOPT options")
+    ap.add_argument("--output", help="results file name in benchmarks/results/ (default ipopt_variants_N<N>.json "
+                                     "with variants, else ipopt_split_N<N>.json)")
     ap.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
@@ -120,9 +122,10 @@ def main(argv=None) -> int:
     command = " ".join(["python benchmarks/ipopt_split.py", *(argv if argv is not None else sys.argv[1:])])
     rec = {"command": command,
            "mesh_intervals": a.mesh, "iterations": a.iterations, "case": a.case, "guess": a.guess,
+           "environment": {k: v for k, v in os.environ.items() if k.startswith(("OMP_", "OPENBLAS_"))},
            "load_average_at_end": os.getloadavg(), "cpus": os.cpu_count(), "runs": runs}
     RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / (f"ipopt_variants_N{a.mesh}.json" if variants else f"ipopt_split_N{a.mesh}.json")
+    path = RESULTS / (a.output or (f"ipopt_variants_N{a.mesh}.json" if variants else f"ipopt_split_N{a.mesh}.json"))
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(rec, indent=2))
     os.replace(tmp, path)

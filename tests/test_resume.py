@@ -98,7 +98,29 @@ def test_a_killed_solve_resumes_from_its_checkpoint(tmp_path):
         assert str(z["status"]) == "checkpoint"
         n, saved = int(z["iterations"]), float(z["objective"])
     assert n >= 10
-    r = _run(CONFIG, tmp_path / "again", f'guesses=[{{resume = "{out}"}}]', f"solver.max_iter={n + 2}")
+    r = subprocess.run(_cmd(CONFIG, out, 'guesses=["td"]', f"solver.max_iter={n + 2}") + ["--resume"],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
-    assert _logged_objective(r.stderr, f"resume:{out.name}", n) == pytest.approx(saved, rel=1e-5)
-    assert json.loads((tmp_path / "again" / "summary.json").read_text())["iterations"] == n + 2
+    assert "resuming" in r.stderr
+    assert _logged_objective(r.stderr, "td", n) == pytest.approx(saved, rel=1e-5)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["iterations"] == n + 2 and s["guesses"][0]["guess"] == "td"
+
+
+def test_only_interrupted_solves_are_continued(stopped):
+    """An IPOPT failure (here the iteration limit) starts over on --resume; a checkpoint or a
+    signal stop is continued."""
+    from predgait.scenario import load_scenario
+    from predgait.study.simulate import continue_saved
+
+    sc = load_scenario(stopped / "scenario.toml")
+    assert all(g.state is None for g in continue_saved(sc, stopped).guesses)
+    import shutil
+
+    other = stopped.parent / "stopped_by_signal"
+    shutil.copytree(stopped, other)
+    f = other / "solver_states" / "cp.npz"
+    with np.load(f) as z:
+        data = {k: z[k] for k in z.files}
+    np.savez(f, **{**data, "status": np.array("User_Requested_Stop")})
+    assert [g.state for g in continue_saved(sc, other).guesses] == [None, f]

@@ -109,9 +109,14 @@ def _cmd_check_model(args) -> int:
 
 def _cmd_simulate(args) -> int:
     from .scenario import load_scenario
-    from .study.simulate import run_scenario
+    from .study.simulate import continue_saved, run_scenario
 
     sc = load_scenario(args.config, args.set or ())
+    if args.resume:
+        sc = continue_saved(sc, args.out)
+        if not any(getattr(g, "state", None) for g in sc.guesses):
+            sys.stderr.write(f"--resume: no interrupted solve of this scenario's guesses in {args.out}; "
+                             "solving from the guesses\n")
     summary = run_scenario(sc, args.out, progress=not args.quiet)
     sel = next((g for g in summary.get("guesses", []) if g.get("selected")), None) if isinstance(summary, dict) else None
     msg = f"converged; result written to {args.out}"
@@ -209,6 +214,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); repeatable")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.add_argument("--resume", action="store_true",
+                   help="continue the solves an earlier, interrupted run left in DIR (DIR/solver_states/: "
+                        "checkpoints, signal stops, converged guesses) from their iterates and multipliers; "
+                        "the other guesses start over")
     s.set_defaults(func=_cmd_simulate)
     st = sub.add_parser("study", help="run a grid of scenarios in parallel on Dask (resumable)",
                         description="Run a study file's scenario variants on Dask; a rerun skips finished runs.")

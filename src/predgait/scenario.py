@@ -79,11 +79,17 @@ class GuessSpec:
     """One initial guess: ``kind`` ``"td"`` (TD tracking result), ``"cp"`` (the child's mean IK),
     ``"previous"`` (the trajectories of an earlier result folder ``path``) or ``"resume"``
     (continue the solve of guess ``guess`` of the result folder ``path`` from its saved iterate
-    and multipliers; ``guess`` None = the folder's selected guess)."""
+    and multipliers; ``guess`` None = the folder's selected guess).
+
+    ``state``: set by :func:`predgait.study.simulate.continue_saved` (never read from TOML), the
+    solver state of an interrupted solve of this very guess, continued instead of starting over
+    when it belongs to the same problem."""
 
     kind: str
     path: Path | None = None
     guess: str | None = None
+    state: Path | None = None   # a saved solver state of this guess to continue, if it is of the same problem
+
 
     @property
     def label(self) -> str:

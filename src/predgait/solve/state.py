@@ -12,7 +12,8 @@ state of another problem with a message naming the file.
 
 File layout (``numpy.savez``, written to a temporary name and renamed): ``w``, ``lam_g``,
 ``lam_x`` (float64), ``fingerprint`` (str), ``iterations`` (int, the solve's total so far),
-``hessian`` (str, the Hessian of the phase it stopped in), ``status`` (str).
+``hessian`` (str, the Hessian of the phase it stopped in), ``status`` (str), ``wall_time_s``,
+``objective``, ``format`` (int, :data:`FORMAT`).
 """
 from __future__ import annotations
 
@@ -23,15 +24,17 @@ import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from ..errors import DataError
-from .ipopt import WARM_START, SolverOptions
+from .ipopt import SUCCESS_STATUSES, WARM_START, SolverOptions
 
-__all__ = ["WarmStart", "Checkpoint", "nlp_fingerprint", "save_state", "load_state", "resume_options", "state_file",
+__all__ = ["WarmStart", "Checkpoint", "interrupted_state", "nlp_fingerprint", "save_state", "load_state", "resume_options", "state_file",
            "STATE_DIR"]
 
 STATE_DIR = "solver_states"   # in a result folder: one <guess label>.npz per guess solved
+FORMAT = 2   # 1: the fingerprint covered the NLP's structure and bounds only; 2: also its values
 
 
 @dataclass(frozen=True)
@@ -58,10 +61,12 @@ class WarmStart:
                 "wall_time_s": self.wall_time_s, "objective": self.objective, "resumed_from": self.source}
 
 
-def nlp_fingerprint(nlp) -> str:
+def nlp_fingerprint(nlp, values: bool = True) -> str:
     """SHA-256 (hex) of what makes two transcribed NLPs interchangeable for a warm start: the
-    mesh, the variable blocks (names, labels, scales), the constraint blocks, the cost terms and
-    every bound."""
+    mesh, the variable blocks (names, labels, scales), the constraint blocks, the cost terms,
+    every bound, and the cost terms and constraint values at a fixed point inside the bounds (10
+    significant digits), which differ when a weight, a muscle parameter or the model does.
+    ``values=False``: without the values (what states of format 1 carry)."""
     lay = nlp.layout
     desc = {"N": lay.N, "d": lay.d,
             "blocks": [[n, v.kind, list(v.labels), np.asarray(v.scale, dtype=float).round(12).tolist()]
@@ -71,6 +76,14 @@ def nlp_fingerprint(nlp) -> str:
     h = hashlib.sha256(json.dumps(desc, sort_keys=True).encode())
     for a in (nlp.lbw, nlp.ubw, nlp.lbg, nlp.ubg):
         h.update(np.ascontiguousarray(np.asarray(a, dtype=np.float64)).tobytes())
+    if not values:
+        return h.hexdigest()
+    lo, hi = np.asarray(nlp.lbw, dtype=float), np.asarray(nlp.ubw, dtype=float)
+    probe = lo + (hi - lo) * (0.25 + 0.5 * ((np.arange(lo.size) * 0.6180339887498949) % 1.0))
+    terms = nlp.cost_function(probe)   # per cost term: a weight shows even beside a huge term
+    g = ca.Function("fingerprint", [nlp.w], [nlp.g])(probe)
+    for v in (np.asarray(terms, dtype=float).reshape(-1), np.asarray(g, dtype=float).reshape(-1)):
+        h.update(np.char.mod("%.9e", v).tobytes())
     return h.hexdigest()
 
 
@@ -87,7 +100,7 @@ def _write(path: Path, *, fingerprint: str, w, lam_g, lam_x, iterations: int, st
              lam_x=np.asarray(lam_x, dtype=float), fingerprint=np.array(fingerprint),
              iterations=np.array(int(iterations)), status=np.array(str(status)),
              wall_time_s=np.array(float(wall_time_s)), objective=np.array(float(objective)),
-             hessian=np.array(str(hessian)))
+             hessian=np.array(str(hessian)), format=np.array(FORMAT))
     os.replace(tmp, path)
     return path
 
@@ -134,6 +147,22 @@ def save_state(path: str | os.PathLike, nlp, result, hessian: str) -> Path | Non
                   objective=result.objective, hessian=last)
 
 
+#: statuses of a saved state that mark a solve cut short (continued by a rerun); IPOPT's own
+#: failures (iteration limit, restoration failure, ...) are not among them: a rerun starts over
+INTERRUPTED = ("checkpoint", "User_Requested_Stop")
+
+
+def interrupted_state(path: str | os.PathLike) -> bool:
+    """True when ``path`` is a readable state of a solve that was interrupted (a checkpoint of a
+    killed run, or stopped by a signal) or that converged (continuing it costs an iteration)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            status = str(z["status"])
+    except (OSError, ValueError, KeyError):
+        return False
+    return status in INTERRUPTED or status in SUCCESS_STATUSES
+
+
 def load_state(path: str | os.PathLike, nlp) -> WarmStart:
     """Read a state written by :func:`save_state` for ``nlp``. Raises DataError (naming the
     file) when it is missing, unreadable, of another NLP, or not finite."""
@@ -149,7 +178,7 @@ def load_state(path: str | os.PathLike, nlp) -> WarmStart:
     missing = [k for k in ("w", "lam_g", "lam_x", "fingerprint") if k not in data]
     if missing:
         raise DataError(path, f"solver state lacks {missing}")
-    if str(data["fingerprint"]) != nlp_fingerprint(nlp):
+    if str(data["fingerprint"]) != nlp_fingerprint(nlp, values=int(data.get("format", 1)) >= 2):
         raise DataError(path, "the solver state is of another problem (mesh, variables, scaling, bounds or "
                               "constraints differ); resume only the same scenario, or use "
                               "{previous = ...} to start from its trajectories", field="fingerprint")

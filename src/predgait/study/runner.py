@@ -12,7 +12,8 @@ Layout of a study folder ``OUT``::
 
 A rerun skips every run whose ``run.json`` exists with the same scenario fingerprint
 (converged, or not converged unless ``retry_failed``); a run interrupted before its record
-was written runs again. Each run is one Dask task in a worker process (one thread per worker);
+was written runs again, each of its guesses continuing from the solver state its solve left
+(``OUT/runs/<run>/solver_states/``, checkpointed during the solve) rather than starting over. Each run is one Dask task in a worker process (one thread per worker);
 without a scheduler address a :class:`distributed.LocalCluster` is started and closed.
 """
 from __future__ import annotations
@@ -60,7 +61,7 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None) -> dic
     Runs in a Dask worker: a solver failure or any error becomes the record's state.
     ``scenario``: the validated scenario the fingerprint was computed from (loaded again from
     ``run`` when None)."""
-    from .simulate import run_scenario
+    from .simulate import continue_saved, run_scenario
 
     import traceback
 
@@ -72,7 +73,8 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None) -> dic
            "fingerprint": fingerprint, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
     t0 = time.perf_counter()
     try:
-        run_scenario(scenario if scenario is not None else run.load(), out, progress=_worker_progress(run.name))
+        sc = continue_saved(scenario if scenario is not None else run.load(), out)   # an interrupted attempt's solves
+        run_scenario(sc, out, progress=_worker_progress(run.name))
         rec["state"] = "converged"
     except SolverError as e:
         rec.update(state="not_converged", message=str(e))

@@ -29,12 +29,12 @@ from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..problem.ocp import PARAMETER, STATE
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
 from ..solve.ipopt import SolveResult, phase_record, print_progress, solve_nlp
-from ..solve.state import STATE_DIR, Checkpoint, WarmStart, load_state, nlp_fingerprint, resume_options, \
-    save_state, state_file
+from ..solve.state import STATE_DIR, Checkpoint, WarmStart, interrupted_state, load_state, nlp_fingerprint, \
+    resume_options, save_state, state_file
 from .multistart import parallel_allowed, solve_guesses
 
-__all__ = ["run_scenario", "build_guess", "previous_guess", "resume_file", "guess_outcome", "coarse_runs",
-           "solve_guess"]
+__all__ = ["run_scenario", "build_guess", "previous_guess", "resume_file", "continue_saved", "guess_outcome",
+           "coarse_runs", "solve_guess"]
 
 PROGRESS_EVERY = 10  # IPOPT iterations between progress lines
 
@@ -119,11 +119,31 @@ def resume_file(spec: GuessSpec) -> Path:
                                         f"{[f.stem for f in found]}")
 
 
+def continue_saved(scenario, folder):
+    """``scenario`` with each guess whose interrupted solve left a state in the result folder
+    ``folder`` (``solver_states/<label>.npz``: a checkpoint, a signal stop, or converged) set
+    to continue from it (:attr:`GuessSpec.state`); the others start over. What a rerun of an
+    interrupted study run, or ``predgait simulate --resume``, does. A gait2d scenario (whose
+    guesses are generated, not :class:`GuessSpec`) is returned as it is: its solves are short."""
+    if not all(isinstance(g, GuessSpec) for g in scenario.guesses):
+        return scenario
+    guesses = []
+    for g in scenario.guesses:
+        f = state_file(folder, g.label)
+        guesses.append(replace(g, state=f) if g.kind != "resume" and interrupted_state(f) else g)
+    return replace(scenario, guesses=tuple(guesses))
+
+
 def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict | WarmStart,
                                                                                          float | None]:
     """(block overrides, tf or None) for one guess of the scenario; for a resume guess
     (:class:`~predgait.solve.state.WarmStart`, None)."""
     N = nlp.layout.N
+    if spec.state is not None:
+        try:
+            return load_state(spec.state, nlp), None
+        except DataError as e:
+            sys.stderr.write(f"[{spec.label}] not continuing the saved solve ({e}); starting over\n")
     if spec.kind in ("td", "cp"):
         return data_guess(files, gp.system, spec.kind, N), None
     if spec.kind == "previous":
