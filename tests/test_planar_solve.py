@@ -69,6 +69,29 @@ def test_two_phase_solve_records_both_phases():
     assert res.lam_g.shape == (nlp.n_constraints,) and res.lam_x.shape == (nlp.n_variables,)
 
 
+def test_lbfgs_restarts_continue_from_the_iterate():
+    """lbfgs_restart_every=25 with exact_hessian_after=60: L-BFGS runs of 25, 25 and 10
+    iterations, each warm-started where the previous one stopped, then the exact Hessian."""
+    from dataclasses import replace
+
+    from predgait.planar_config import gait2d_from_scenario
+
+    sc = tomllib.loads(CONFIG.read_text())
+    setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
+    nlp = transcribe(setup.problem.ocp, 10)
+    opts = replace(setup.solver, lbfgs_restart_every=25, exact_hessian_after=60, max_iter=400, max_wall_time_s=120.0)
+    res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), opts)
+    assert [(p["hessian_approximation"], p["iterations"]) for p in res.phases[:3]] == \
+        [("limited-memory", 25), ("limited-memory", 25), ("limited-memory", 10)]
+    assert res.phases[-1]["hessian_approximation"] == "exact" and res.status == res.phases[-1]["status"]
+    assert res.iterations == sum(p["iterations"] for p in res.phases)
+    its = [h["iteration"] for h in res.history]
+    assert its == sorted(its) and len(set(its)) == len(its)
+    # a restart starts at the iterate it was given: no jump in the objective across it
+    f = {h["iteration"]: h["objective"] for h in res.history}
+    assert f[25] == pytest.approx(f[24], rel=0.2)
+
+
 def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypatch):
     """Mesh continuation stopped (SIGINT) in its coarse stage: no fine solve is started, and the
     partial result is the coarse iterate carried onto the fine mesh (so it can be written)."""

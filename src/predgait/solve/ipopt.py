@@ -41,6 +41,11 @@ class SolverOptions:
     warm-started from its iterate and multipliers (:data:`WARM_START`); ``max_iter`` and
     ``max_wall_time_s`` bound both phases together. None = L-BFGS only.
 
+    ``lbfgs_restart_every``: with the limited-memory Hessian, restart IPOPT every this many
+    iterations, warm-started from its iterate and multipliers: a fresh L-BFGS memory and fresh
+    linear-solver state. Measured on the CP guess of the child (``benchmarks/README.md``): a
+    late L-BFGS iteration cost 5–30 s, the same iterate restarted 2.6 s. None = one run.
+
     ``guess_workers``: how many of a scenario's initial guesses are solved at once, each in its
     own process (``predgait.study.multistart``); 1 = one after the other. With 2 on a 2-core
     machine, use ``parallelization = "serial"`` so each process keeps to its core.
@@ -63,6 +68,7 @@ class SolverOptions:
     mesh_continuation: tuple[int, ...] = ()
     compiled: bool = False  # node functions as compiled C (problem/codegen.py); measured slower for the Jacobian
     exact_hessian_after: int | None = None
+    lbfgs_restart_every: int | None = None
     guess_workers: int = 1
     checkpoint_every_s: float | None = 300.0
     extra: dict = field(default_factory=dict)
@@ -77,6 +83,9 @@ class SolverOptions:
         if self.exact_hessian_after is not None and not (isinstance(self.exact_hessian_after, (int, np.integer))
                                                          and self.exact_hessian_after >= 1):
             raise ConfigError("solver.exact_hessian_after", f"must be an integer >= 1, got {self.exact_hessian_after}")
+        r = self.lbfgs_restart_every
+        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 1):
+            raise ConfigError("solver.lbfgs_restart_every", f"must be an integer >= 1, got {r!r}")
         if self.compiled and not self.structured_hessian and (self.hessian_approximation == "exact" or
                                                               self.exact_hessian_after is not None):
             raise ConfigError("solver.compiled", "compiled node functions carry first derivatives only: an exact "
@@ -243,10 +252,15 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     """Run IPOPT on ``nlp`` from ``w0``; never raises on non-convergence (see ``success``).
 
     ``lam_g0``/``lam_x0``: initial multipliers (e.g. a previous result's ``lam_g``/``lam_x``),
-    used by IPOPT with ``warm_start_init_point = "yes"`` in ``options.extra``. With
-    ``options.exact_hessian_after`` the solve has two phases (L-BFGS, then the exact Hessian
-    from its iterate); the result's iterations, wall time and timing are the totals and
-    ``phases`` lists each phase's status, iterations and wall time.
+    used by IPOPT with ``warm_start_init_point = "yes"`` in ``options.extra``.
+
+    A limited-memory solve may run in phases, each a new IPOPT run warm-started from the
+    previous one's iterate and multipliers (:data:`WARM_START`):
+    ``options.lbfgs_restart_every`` restarts L-BFGS every that many iterations (fresh
+    quasi-Newton memory and linear-solver state); ``options.exact_hessian_after`` ends the
+    L-BFGS phases after that many iterations in all and continues with the exact Hessian. The
+    result's iterations, wall time, timing and history are the totals, and ``phases`` lists
+    each phase's Hessian, status, iterations and wall time.
 
     SIGUSR1 during a limited-memory solve ends it at the next iteration and continues with the
     exact Hessian likewise (also without ``exact_hessian_after``): the operator's way to skip a
@@ -255,35 +269,58 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     ``checkpoint``: a :class:`predgait.solve.state.Checkpoint` that saves the current iterate
     and multipliers every so often during the solve (for resuming a killed run)."""
     options = options or SolverOptions()
-    ck = None if checkpoint is None else checkpoint.phase(0, 0.0, options.hessian_approximation)
     if options.hessian_approximation != "limited-memory":
+        ck = None if checkpoint is None else checkpoint.phase(0, 0.0, options.hessian_approximation)
         return _ipopt(nlp, w0, options, progress, progress_every, lam_g0, lam_x0, checkpoint=ck)
-    k = options.exact_hessian_after
-    two_phase = k is not None and k < options.max_iter
-    first = _ipopt(nlp, w0, replace(options, max_iter=k) if two_phase else options, progress, progress_every,
-                   lam_g0, lam_x0, switchable=True, checkpoint=ck)
-    if not (two_phase or first.switched):
-        return first
-    phases = [phase_record("limited-memory", first)]
-    k = first.iterations
-    if first.success or first.interrupted or not (first.switched or k >= options.exact_hessian_after):
-        return replace(first, phases=phases)   # converged, or stopped otherwise
-    left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - first.wall_time_s
-    if left_s is not None and left_s <= 0:
-        return replace(first, phases=phases)
-    shifted = None if progress is None else (lambda rec: progress({**rec, "iteration": rec["iteration"] + k}))
-    exact = replace(options, hessian_approximation="exact", max_iter=options.max_iter - k, max_wall_time_s=left_s,
-                    extra={**WARM_START, **options.extra})
-    ck = None if checkpoint is None else checkpoint.phase(first.iterations, first.wall_time_s, "exact")
-    second = _ipopt(nlp, first.w, exact, shifted, progress_every, first.lam_g, first.lam_x, checkpoint=ck)
-    phases.append(phase_record("exact", second))
-    timing = {key: first.timing.get(key, 0.0) + second.timing.get(key, 0.0)
-              for key in set(first.timing) | set(second.timing)}
-    return replace(second, iterations=first.iterations + second.iterations,
-                   wall_time_s=first.wall_time_s + second.wall_time_s,
-                   build_time_s=first.build_time_s + second.build_time_s, timing=timing,
-                   history=first.history + [{**h, "iteration": h["iteration"] + k} for h in second.history],
-                   phases=phases)
+    k, every = options.exact_hessian_after, options.lbfgs_restart_every
+    runs: list[tuple[str, SolveResult]] = []
+    w, lam_g, lam_x, done, wall = w0, lam_g0, lam_x0, 0, 0.0
+    while True:   # the L-BFGS phases
+        stop_at = min(x for x in (options.max_iter, k, None if every is None else done + every) if x is not None)
+        left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
+        opts = replace(options, max_iter=max(stop_at - done, 0), max_wall_time_s=left_s,
+                       extra={**WARM_START, **options.extra} if runs else options.extra)
+        res = _ipopt(nlp, w, opts, _shifted(progress, done), progress_every, lam_g, lam_x, switchable=True,
+                     checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"))
+        runs.append(("limited-memory", res))
+        done, wall = done + res.iterations, wall + res.wall_time_s
+        w, lam_g, lam_x = res.w, res.lam_g, res.lam_x
+        limit_hit = res.status == "Maximum_Iterations_Exceeded" and done >= stop_at
+        if res.success or res.interrupted or res.switched or not limit_hit or \
+                stop_at in (options.max_iter, k):
+            break
+    exact = res.switched or (k is not None and done >= k and limit_hit and k < options.max_iter)
+    left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
+    if exact and not res.success and not res.interrupted and (left_s is None or left_s > 0):
+        opts = replace(options, hessian_approximation="exact", max_iter=options.max_iter - done, max_wall_time_s=left_s,
+                       extra={**WARM_START, **options.extra})
+        res = _ipopt(nlp, w, opts, _shifted(progress, done), progress_every, lam_g, lam_x,
+                     checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "exact"))
+        runs.append(("exact", res))
+    return _combined(runs)
+
+
+def _shifted(progress, offset: int):
+    """``progress`` with the iteration numbers of a later phase counted on from ``offset``."""
+    if progress is None or offset == 0:
+        return progress
+    return lambda rec: progress({**rec, "iteration": rec["iteration"] + offset})
+
+
+def _combined(runs: list[tuple[str, "SolveResult"]]) -> "SolveResult":
+    """One result for consecutive IPOPT runs: the last one's outcome with summed counts."""
+    if len(runs) == 1:
+        return runs[0][1]
+    last = runs[-1][1]
+    history, offset = [], 0
+    for _, r in runs:   # a later run's iteration 0 is the iterate its predecessor ended at
+        history += [{**h, "iteration": h["iteration"] + offset} for h in r.history if not (offset and
+                                                                                          h["iteration"] == 0)]
+        offset += r.iterations
+    timing = {key: sum(r.timing.get(key, 0.0) for _, r in runs) for _, r in runs for key in r.timing}
+    return replace(last, iterations=offset, wall_time_s=sum(r.wall_time_s for _, r in runs),
+                   build_time_s=sum(r.build_time_s for _, r in runs), timing=timing, history=history,
+                   phases=[phase_record(h, r) for h, r in runs])
 
 
 def phase_record(hessian: str, res: "SolveResult") -> dict:
