@@ -280,7 +280,7 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
         left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
         opts = replace(options, max_iter=max(stop_at - done, 0), max_wall_time_s=left_s,
                        extra={**WARM_START, **options.extra} if runs else options.extra)
-        res = _ipopt(nlp, w, opts, _shifted(progress, done), progress_every, lam_g, lam_x, switchable=True,
+        res = _ipopt(nlp, w, opts, shifted_progress(progress, done), progress_every, lam_g, lam_x, switchable=True,
                      checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"))
         runs.append(("limited-memory", res))
         done, wall = done + res.iterations, wall + res.wall_time_s
@@ -294,13 +294,13 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     if exact and not res.success and not res.interrupted and (left_s is None or left_s > 0):
         opts = replace(options, hessian_approximation="exact", max_iter=options.max_iter - done, max_wall_time_s=left_s,
                        extra={**WARM_START, **options.extra})
-        res = _ipopt(nlp, w, opts, _shifted(progress, done), progress_every, lam_g, lam_x,
+        res = _ipopt(nlp, w, opts, shifted_progress(progress, done), progress_every, lam_g, lam_x,
                      checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "exact"))
         runs.append(("exact", res))
     return _combined(runs)
 
 
-def _shifted(progress, offset: int):
+def shifted_progress(progress, offset: int):
     """``progress`` with the iteration numbers of a later phase counted on from ``offset``."""
     if progress is None or offset == 0:
         return progress

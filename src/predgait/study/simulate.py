@@ -28,7 +28,7 @@ from ..problem.nlp import TranscribedNLP
 from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..problem.ocp import PARAMETER, STATE
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
-from ..solve.ipopt import SolveResult, phase_record, print_progress, solve_nlp
+from ..solve.ipopt import SolveResult, phase_record, print_progress, shifted_progress, solve_nlp
 from ..solve.state import STATE_DIR, Checkpoint, WarmStart, interrupted_state, load_state, nlp_fingerprint, \
     resume_options, save_state, state_file
 from .multistart import parallel_allowed, solve_guesses
@@ -245,10 +245,7 @@ def _infeasibility(nlp, w) -> float:
 
 def _solve_logged(label: str, nlp, w0, opts, progress, lam_g0=None, lam_x0=None, checkpoint=None,
                   offset: int = 0) -> SolveResult:
-    show = _progress_fn(label, progress)
-    if show is not None and offset:
-        inner = show
-        show = lambda rec: inner({**rec, "iteration": rec["iteration"] + offset})   # noqa: E731
+    show = shifted_progress(_progress_fn(label, progress), offset)
     res = solve_nlp(nlp, w0, opts, progress=show, progress_every=PROGRESS_EVERY, lam_g0=lam_g0, lam_x0=lam_x0,
                     checkpoint=checkpoint)
     if progress:
