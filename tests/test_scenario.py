@@ -50,7 +50,8 @@ def test_round_trip_through_toml(tmp_path):
     again = load_scenario(_write(tmp_path, s2.to_toml()))
     assert again.to_dict() == s2.to_dict()
     assert again.solver.exact_hessian_after == 500 and again.solver.mesh_continuation == (30, 60)
-    assert again.solver.compiled is True and (s.solver.exact_hessian_after, s.solver.lbfgs_restart_every) == (900, 300)   # the shipped config
+    shipped = (s.solver.exact_hessian_after, s.solver.lbfgs_restart_every)
+    assert again.solver.compiled is True and shipped == (900, 300)
 
 
 def test_defaults_of_a_minimal_file(tmp_path):
