@@ -324,9 +324,10 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
             if solved[-1][1].interrupted:   # SIGINT/SIGTERM: write what there is, try no further guess
                 break
     results = [(label, res) for label, res, _ in solved]
+    fp = nlp_fingerprint(nlp)   # once: it evaluates the NLP (0.6 s at N = 150)
     for label, res in results:   # first, so that a failure below loses no solve
         if len(res.w) == nlp.n_variables:
-            save_state(state_file(out_dir, label), nlp, res, opts.hessian_approximation)
+            save_state(state_file(out_dir, label), nlp, res, opts.hessian_approximation, fp)
     stages = [st for _, _, st in solved]
     outcomes = [guess_outcome(lab, r) for lab, r in results]
     for o, st in zip(outcomes, stages):
