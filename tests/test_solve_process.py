@@ -2,6 +2,7 @@
 import os
 import subprocess
 import sys
+import pytest
 
 from predgait.solve import process
 
@@ -44,3 +45,41 @@ def test_reexec_restarts_once_with_tunables(tmp_path):
     env["PREDGAIT_MALLOC_TUNING"] = "0"
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=60).stdout
     assert out.strip() == "not restarted"
+
+
+_BLAS_PROBE = """
+import os, sys
+import casadi as ca
+from predgait.solve import process
+def threads():
+    return len(os.listdir('/proc/self/task'))
+before = threads()
+x = ca.MX.sym('x', 2)
+nlp = {'x': x, 'f': (x[0] - 1) ** 2 + (x[1] - 2) ** 2}
+process.limit_blas_threads()
+sol = ca.nlpsol('s', 'ipopt', nlp, {'print_time': False, 'ipopt': {'print_level': 0, 'sb': 'yes'}})(x0=[0, 0])
+print(process.blas_threads(), threads() - before, os.environ['OPENBLAS_NUM_THREADS'])
+"""
+
+
+def test_blas_limited_to_one_thread_before_mumps_loads():
+    """IPOPT's MUMPS runs on a one-thread OpenBLAS: no spinning BLAS worker thread is started
+    (a fresh process, as in every solve; OPENBLAS_NUM_THREADS unset)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "PREDGAIT_BLAS_THREADS")}
+    out = subprocess.run([sys.executable, "-c", _BLAS_PROBE], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    n, extra, var = out.stdout.split()
+    if n == "None":
+        pytest.skip("this CasADi ships no OpenBLAS")
+    assert (int(n), int(extra), var) == (1, 0, "1")
+
+
+def test_blas_threads_setting_checked():
+    with pytest.raises(ValueError, match="PREDGAIT_BLAS_THREADS"):
+        os.environ["PREDGAIT_BLAS_THREADS"] = "two"
+        try:
+            process.limit_blas_threads()
+        finally:
+            del os.environ["PREDGAIT_BLAS_THREADS"]
+    with pytest.raises(ValueError, match=">= 1"):
+        process.limit_blas_threads(0)

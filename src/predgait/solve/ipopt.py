@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..problem.nlp import TranscribedNLP
+from .process import limit_blas_threads
 from .signals import handlers
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -347,6 +348,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
         hess = nlp.hessian_function()
         if hess is not None:
             opts["hess_lag"] = hess
+    limit_blas_threads()
     solver = ca.nlpsol("solver", "ipopt", nlp.solver_problem(), opts)
     build = time.perf_counter() - t_build
     w0c = np.clip(w0, nlp.lbw, nlp.ubw)

@@ -1,4 +1,5 @@
-"""Process settings that make IPOPT's linear algebra faster: glibc's malloc thresholds.
+"""Process settings that make IPOPT's linear algebra faster: glibc's malloc thresholds and a
+single-threaded BLAS under MUMPS.
 
 MUMPS allocates and frees its large work arrays on every factorization. With glibc's default
 thresholds each such array is a fresh ``mmap`` that the kernel must zero page by page and that
@@ -11,14 +12,24 @@ time per iteration on the CP child at N = 50 (``benchmarks/ipopt_split.py``, see
 glibc reads these settings only when a process starts, so :func:`reexec_tuned` restarts the
 running command once with them (``GLIBC_TUNABLES``). Set ``PREDGAIT_MALLOC_TUNING=0`` to turn
 it off. It is a no-op off glibc (macOS, Windows, musl).
+
+The OpenBLAS that CasADi ships under MUMPS starts one worker thread per core. MUMPS's fronts
+on these problems are too small for threaded BLAS to pay: with two threads the N = 150 child
+solve ran no faster alone on the machine, and its worker thread spun in ``sched_yield``
+(12 s of ``sys`` time in 15 iterations), taking the core from whatever else ran. Two
+solves side by side (the multi-start main job) were 1.5x slower per iteration for it.
+:func:`limit_blas_threads` sets OpenBLAS to one thread (``PREDGAIT_BLAS_THREADS`` to change).
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import platform
 import sys
+from pathlib import Path
 
-__all__ = ["MALLOC_TUNABLES", "tuned_environment", "is_tuned", "reexec_tuned"]
+__all__ = ["MALLOC_TUNABLES", "tuned_environment", "is_tuned", "reexec_tuned", "limit_blas_threads",
+           "blas_threads"]
 
 #: glibc tunables: keep allocations up to 4 GiB in the heap and never trim it back.
 MALLOC_TUNABLES = {"glibc.malloc.mmap_threshold": "4294967296", "glibc.malloc.trim_threshold": "4294967296"}
@@ -61,3 +72,48 @@ def reexec_tuned(module: str, argv: list[str]) -> None:
         os.execve(sys.executable, [sys.executable, "-m", module, *argv], env)
     except OSError:
         return
+
+
+_BLAS_ENV = "PREDGAIT_BLAS_THREADS"
+
+
+def _openblas():
+    """CasADi's bundled OpenBLAS (``libcasadi-tp-openblas``), loaded, or None when absent."""
+    import casadi
+
+    for lib in sorted(Path(casadi.__file__).parent.glob("libcasadi-tp-openblas.so*")):
+        try:
+            blas = ctypes.CDLL(str(lib))
+            blas.openblas_set_num_threads.argtypes = [ctypes.c_int]
+            blas.openblas_get_num_threads.restype = ctypes.c_int
+            return blas
+        except (OSError, AttributeError):
+            continue
+    return None
+
+
+def blas_threads() -> int | None:
+    """Number of threads of CasADi's bundled OpenBLAS, or None when CasADi has none."""
+    blas = _openblas()
+    return None if blas is None else int(blas.openblas_get_num_threads())
+
+
+def limit_blas_threads(n: int | None = None) -> int | None:
+    """Set the thread count of the OpenBLAS that MUMPS uses to ``n`` (default
+    ``$PREDGAIT_BLAS_THREADS``, else 1) for this process; returns the count now in force, or None
+    when CasADi ships no OpenBLAS (nothing to do). Also sets ``OPENBLAS_NUM_THREADS`` (unless
+    already set) so that processes started from this one inherit the setting."""
+    if n is None:
+        text = os.environ.get(_BLAS_ENV, "1")
+        try:
+            n = int(text)
+        except ValueError:
+            raise ValueError(f"{_BLAS_ENV}={text!r}: expected a positive whole number of threads") from None
+    if n < 1:
+        raise ValueError(f"BLAS threads must be >= 1, got {n}")
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", str(n))
+    blas = _openblas()
+    if blas is None:
+        return None
+    blas.openblas_set_num_threads(int(n))
+    return int(blas.openblas_get_num_threads())
