@@ -6,10 +6,11 @@ wall time, peak memory (RSS) and IPOPT's split between function evaluations and 
 
 Usage (each run in its own process so peak memory is per run)::
 
-    python benchmarks/cp_child.py --cases personalized generic --guesses td cp \
-        --mesh 150 --hessian limited-memory --parallelization thread
+    python benchmarks/cp_child.py --cases personalized generic --guesses td cp --mesh 150
 
-``--max-iter`` / ``--max-wall`` cap a run; a capped run is recorded with its status.
+The solver settings are those of the shipped scenario ``configs/cp_child_<case>.toml`` (so the
+benchmark measures what ``predgait simulate`` does); ``--hessian``, ``--parallelization``,
+``--max-iter`` and ``--max-wall`` override them, and a capped run is recorded with its status.
 """
 from __future__ import annotations
 
@@ -21,9 +22,11 @@ import resource
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
 def run_one(case: str, guess: str, mesh: int, hessian: str, parallelization: str, max_iter: int,
@@ -32,16 +35,21 @@ def run_one(case: str, guess: str, mesh: int, hessian: str, parallelization: str
     from predgait.problem.cp_child import cp_child_problem, data_guess
     from predgait.problem.nlp import transcribe
     from predgait.problem.settings import ProblemSettings
-    from predgait.solve.ipopt import SolverOptions, print_progress, solve_nlp
+    from predgait.scenario import load_scenario
+    from predgait.solve.ipopt import print_progress, solve_nlp
+    from predgait.solve.process import blas_threads
 
+    opts = load_scenario(CONFIGS / f"cp_child_{case}.toml").solver
+    changes = {"hessian_approximation": hessian, "parallelization": parallelization, "max_iter": max_iter,
+               "max_wall_time_s": max_wall}
+    opts = replace(opts, **{k: v for k, v in changes.items() if v is not None})
+    hessian, parallelization = opts.hessian_approximation, opts.parallelization
     files = SubjectFiles.locate()
     t0 = time.perf_counter()
     gp = cp_child_problem(files, ProblemSettings(mesh_intervals=mesh), mt_variant=case)
     nlp = transcribe(gp.ocp, mesh, parallelization=parallelization)
     t_build = time.perf_counter() - t0
     w0 = nlp.initial_guess(data_guess(files, gp.system, guess, mesh))
-    opts = SolverOptions(max_iter=max_iter, hessian_approximation=hessian, parallelization=parallelization,
-                         max_wall_time_s=max_wall)
     res = solve_nlp(nlp, w0, opts, progress=print_progress, progress_every=100)
     out = nlp.unpack(res.w)
     return {
@@ -54,7 +62,10 @@ def run_one(case: str, guess: str, mesh: int, hessian: str, parallelization: str
         "timing": res.timing, "final_time_s": out["tf"],
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "cost_terms": nlp.cost_contributions(res.w),
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+        "solver_options": {k: v for k, v in vars(opts).items() if isinstance(v, (int, float, str, bool, dict))},
+        "solver_phases": getattr(res, "phases", None),
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "blas_threads": blas_threads(),
+                    "load_average_at_end": os.getloadavg()},
     }
 
 
@@ -63,16 +74,17 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", nargs="+", default=["personalized", "generic"])
     ap.add_argument("--guesses", nargs="+", default=["td", "cp"])
     ap.add_argument("--mesh", type=int, default=150)
-    ap.add_argument("--hessian", default="limited-memory", choices=["limited-memory", "exact"])
-    ap.add_argument("--parallelization", default="thread", choices=["serial", "thread"])
-    ap.add_argument("--max-iter", type=int, default=20000)
+    ap.add_argument("--hessian", default=None, choices=["limited-memory", "exact"], help="default: the config's")
+    ap.add_argument("--parallelization", default=None, choices=["serial", "thread"], help="default: the config's")
+    ap.add_argument("--max-iter", type=int, default=None, help="default: the config's")
     ap.add_argument("--max-wall", type=float, default=None, help="seconds")
     ap.add_argument("--one", nargs=2, metavar=("CASE", "GUESS"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     RESULTS.mkdir(parents=True, exist_ok=True)
     if a.one:
         rec = run_one(a.one[0], a.one[1], a.mesh, a.hessian, a.parallelization, a.max_iter, a.max_wall)
-        name = f"cp_child_{rec['case']}_{rec['guess']}_N{a.mesh}_{a.hessian}_{a.parallelization}.json"
+        name = (f"cp_child_{rec['case']}_{rec['guess']}_N{a.mesh}_{rec['hessian_approximation']}_"
+                f"{rec['parallelization']}.json")
         tmp = RESULTS / (name + ".tmp")
         tmp.write_text(json.dumps(rec, indent=2))
         os.replace(tmp, RESULTS / name)
@@ -81,10 +93,11 @@ def main(argv=None) -> int:
     rc = 0
     for case in a.cases:
         for guess in a.guesses:
-            cmd = [sys.executable, __file__, "--one", case, guess, "--mesh", str(a.mesh), "--hessian", a.hessian,
-                   "--parallelization", a.parallelization, "--max-iter", str(a.max_iter)]
-            if a.max_wall:
-                cmd += ["--max-wall", str(a.max_wall)]
+            cmd = [sys.executable, __file__, "--one", case, guess, "--mesh", str(a.mesh)]
+            for flag, value in (("--hessian", a.hessian), ("--parallelization", a.parallelization),
+                                ("--max-iter", a.max_iter), ("--max-wall", a.max_wall)):
+                if value is not None:
+                    cmd += [flag, str(value)]
             rc |= subprocess.call(cmd)
     return rc
 
