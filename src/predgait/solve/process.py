@@ -23,6 +23,7 @@ solves side by side (the multi-start main job) were 1.5x slower per iteration fo
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import platform
 import sys
@@ -77,8 +78,9 @@ def reexec_tuned(module: str, argv: list[str]) -> None:
 _BLAS_ENV = "PREDGAIT_BLAS_THREADS"
 
 
+@functools.lru_cache(maxsize=1)
 def _openblas():
-    """CasADi's bundled OpenBLAS (``libcasadi-tp-openblas``), loaded, or None when absent."""
+    """CasADi's bundled OpenBLAS (``libcasadi-tp-openblas``), loaded once, or None when absent."""
     import casadi
 
     for lib in sorted(Path(casadi.__file__).parent.glob("libcasadi-tp-openblas.so*")):
@@ -101,8 +103,9 @@ def blas_threads() -> int | None:
 def limit_blas_threads(n: int | None = None) -> int | None:
     """Set the thread count of the OpenBLAS that MUMPS uses to ``n`` (default
     ``$PREDGAIT_BLAS_THREADS``, else 1) for this process; returns the count now in force, or None
-    when CasADi ships no OpenBLAS (nothing to do). Also sets ``OPENBLAS_NUM_THREADS`` (unless
-    already set) so that processes started from this one inherit the setting."""
+    when CasADi ships no OpenBLAS (nothing to do). ``PREDGAIT_BLAS_THREADS`` takes precedence over
+    ``OPENBLAS_NUM_THREADS``; the latter is set too (unless already set) so that processes started
+    from this one inherit the setting."""
     if n is None:
         text = os.environ.get(_BLAS_ENV, "1")
         try:
