@@ -22,7 +22,7 @@ import resource
 import subprocess
 import sys
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -62,8 +62,7 @@ def run_one(case: str, guess: str, mesh: int, hessian: str, parallelization: str
         "timing": res.timing, "final_time_s": out["tf"],
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "cost_terms": nlp.cost_contributions(res.w),
-        "solver_options": {k: v for k, v in vars(opts).items() if isinstance(v, (int, float, str, bool, dict))},
-        "solver_phases": getattr(res, "phases", None),
+        "solver_options": asdict(opts), "solver_phases": res.phases,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "blas_threads": blas_threads(),
                     "load_average_at_end": os.getloadavg()},
     }

@@ -74,12 +74,9 @@ def test_blas_limited_to_one_thread_before_mumps_loads():
     assert (int(n), int(extra), var) == (1, 0, "1")
 
 
-def test_blas_threads_setting_checked():
+def test_blas_threads_setting_checked(monkeypatch):
+    monkeypatch.setenv("PREDGAIT_BLAS_THREADS", "two")
     with pytest.raises(ValueError, match="PREDGAIT_BLAS_THREADS"):
-        os.environ["PREDGAIT_BLAS_THREADS"] = "two"
-        try:
-            process.limit_blas_threads()
-        finally:
-            del os.environ["PREDGAIT_BLAS_THREADS"]
+        process.limit_blas_threads()
     with pytest.raises(ValueError, match=">= 1"):
         process.limit_blas_threads(0)

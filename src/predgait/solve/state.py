@@ -138,13 +138,13 @@ class Checkpoint:
 def save_state(path: str | os.PathLike, nlp, result, hessian: str, fingerprint: str | None = None) -> Path | None:
     """Write ``result``'s iterate and multipliers (a :class:`~predgait.solve.ipopt.SolveResult`)
     to ``path`` atomically; returns the path, or None when the result carries no multipliers.
-    ``hessian``: the Hessian of a single-phase solve; a two-phase one's is that of its last phase."""
+    ``hessian``: the Hessian of a single-phase solve; a two-phase one's is that of its last phase.
+    ``fingerprint``: ``nlp_fingerprint(nlp)`` when the caller already has it (it evaluates the NLP)."""
     if result.lam_g is None or result.lam_x is None:
         return None
     last = str(result.phases[-1]["hessian_approximation"]) if result.phases else hessian
-    return _write(Path(path), fingerprint=fingerprint or nlp_fingerprint(nlp), w=result.w, lam_g=result.lam_g,
-                  lam_x=result.lam_x,
-                  iterations=result.iterations, status=result.status, wall_time_s=result.wall_time_s,
+    return _write(Path(path), fingerprint=fingerprint or nlp_fingerprint(nlp), w=result.w,
+                  lam_g=result.lam_g, lam_x=result.lam_x, iterations=result.iterations, status=result.status, wall_time_s=result.wall_time_s,
                   objective=result.objective, hessian=last)
 
 
