@@ -65,7 +65,8 @@ def child(mesh: int, iterations: int, case: str, guess: str, extra: dict) -> Non
     t = time.perf_counter()
     res = solve_nlp(nlp, w0, opts)
     last = res.history[-1] if res.history else {}
-    print(f"RESULT {json.dumps({'wall_s': time.perf_counter() - t, 'iterations': res.iterations, 'final': last})}")
+    elapsed = [round(h["elapsed_s"], 3) for h in res.history]
+    print(f"RESULT {json.dumps({'wall_s': time.perf_counter() - t, 'iterations': res.iterations, 'final': last, 'elapsed_s': elapsed})}")
 
 
 def parse(text: str) -> dict:

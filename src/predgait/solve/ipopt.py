@@ -23,6 +23,12 @@ SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: IPOPT options of the exact-Hessian phase that continues from an L-BFGS iterate
 WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
+#: ``lbfgs_restart_slowdown``: iterations of a run whose mean CPU time is the reference
+#: (the first ones of a run are cheaper than the rest), the window compared with it, and the
+#: first iteration at which the comparison is made
+SLOWDOWN_REFERENCE = (10, 30)
+SLOWDOWN_WINDOW = 10
+SLOWDOWN_MIN_ITERATIONS = 40
 
 
 @dataclass
@@ -47,6 +53,12 @@ class SolverOptions:
     linear-solver state. Measured on the CP guess of the child (``benchmarks/README.md``): a
     late L-BFGS iteration cost 5–30 s, the same iterate restarted 2.6 s. None = one run.
 
+    ``lbfgs_restart_slowdown``: with the limited-memory Hessian, also restart IPOPT (as above)
+    when its iterations have become this many times slower than they were at the start of the
+    run: when the mean CPU time of the last :data:`SLOWDOWN_WINDOW` iterations exceeds the
+    factor times the mean over the run's iterations :data:`SLOWDOWN_REFERENCE`. Checked from
+    iteration :data:`SLOWDOWN_MIN_ITERATIONS` of each run. None = no such restart.
+
     ``guess_workers``: how many of a scenario's initial guesses are solved at once, each in its
     own process (``predgait.study.multistart``); 1 = one after the other. With 2 on a 2-core
     machine, use ``parallelization = "serial"`` so each process keeps to its core.
@@ -70,6 +82,7 @@ class SolverOptions:
     compiled: bool = False  # node functions as compiled C (problem/codegen.py); measured slower for the Jacobian
     exact_hessian_after: int | None = None
     lbfgs_restart_every: int | None = None
+    lbfgs_restart_slowdown: float | None = None
     guess_workers: int = 1
     checkpoint_every_s: float | None = 300.0
     extra: dict = field(default_factory=dict)
@@ -87,6 +100,9 @@ class SolverOptions:
         r = self.lbfgs_restart_every
         if r is not None and (isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 1):
             raise ConfigError("solver.lbfgs_restart_every", f"must be an integer >= 1, got {r!r}")
+        f = self.lbfgs_restart_slowdown
+        if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not f > 1):
+            raise ConfigError("solver.lbfgs_restart_slowdown", f"must be a factor > 1, got {f!r}")
         if self.compiled and not self.structured_hessian and (self.hessian_approximation == "exact" or
                                                               self.exact_hessian_after is not None):
             raise ConfigError("solver.compiled", "compiled node functions carry first derivatives only: an exact "
@@ -136,6 +152,7 @@ class SolveResult:
     phases: list = field(default_factory=list)   # two-phase solves: one record per phase
     interrupted: bool = False   # stopped by SIGINT/SIGTERM (status User_Requested_Stop)
     switched: bool = False      # limited-memory phase ended by SIGUSR1 (continue with the exact Hessian)
+    slowed: float = 0.0         # limited-memory phase ended by lbfgs_restart_slowdown: the slowdown measured
 
     def summary(self) -> dict:
         d = asdict(self)
@@ -155,10 +172,13 @@ class _Progress(ca.Callback):
         self.report = report
         self.every = max(1, every)
         self.t0 = time.perf_counter()
+        self.cpu0 = time.process_time()
         self.history: list[dict] = []
         self.last_w: np.ndarray | None = None
         self.switchable = False   # a limited-memory phase that SIGUSR1 may end
         self.checkpoint = None    # callable(w, lam_g, lam_x, iteration, elapsed_s, objective), e.g. state.Checkpoint
+        self.slowdown = None      # lbfgs_restart_slowdown factor of this run
+        self.slowed = 0.0         # the slowdown measured when it ended the run (0 = it did not)
         self.construct("progress", {})
 
     def get_n_in(self):
@@ -189,7 +209,7 @@ class _Progress(ca.Callback):
         g = np.asarray(arg[2]).reshape(-1)
         inf = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0))) if g.size else 0.0
         rec = {"iteration": len(self.history), "objective": f, "infeasibility": inf,
-               "elapsed_s": time.perf_counter() - self.t0}
+               "elapsed_s": time.perf_counter() - self.t0, "cpu_s": time.process_time() - self.cpu0}
         self.history.append(rec)
         self.last_w = x
         if self.report is not None and rec["iteration"] % self.every == 0:
@@ -197,8 +217,29 @@ class _Progress(ca.Callback):
         if self.checkpoint is not None:
             self.checkpoint(x, np.asarray(arg[4]).reshape(-1), np.asarray(arg[3]).reshape(-1), rec["iteration"],
                             rec["elapsed_s"], f)
-        stop = _STOP.requested or (self.switchable and _STOP.switch)
+        if self.slowdown is not None and not self.slowed:
+            ratio = iteration_slowdown([h["cpu_s"] for h in self.history])
+            if ratio is not None and ratio > self.slowdown:
+                self.slowed = ratio
+        stop = _STOP.requested or (self.switchable and _STOP.switch) or self.slowed
         return [1 if stop else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
+
+
+def iteration_slowdown(times_s) -> float | None:
+    """How many times slower a run's latest iterations are than its early ones.
+
+    ``times_s[i]``: time (s) from the start of the run to the callback of iteration i; the
+    solve passes the process's CPU time, so that other work on the machine does not count.
+    Returns the mean time per iteration over the last :data:`SLOWDOWN_WINDOW` iterations
+    divided by the mean over iterations :data:`SLOWDOWN_REFERENCE`, or None before
+    :data:`SLOWDOWN_MIN_ITERATIONS` iterations."""
+    n = len(times_s) - 1
+    if n < max(SLOWDOWN_MIN_ITERATIONS, SLOWDOWN_REFERENCE[1] + SLOWDOWN_WINDOW):
+        return None
+    i0, i1 = SLOWDOWN_REFERENCE
+    reference = (times_s[i1] - times_s[i0]) / (i1 - i0)
+    recent = (times_s[n] - times_s[n - SLOWDOWN_WINDOW]) / SLOWDOWN_WINDOW
+    return recent / reference if reference > 0 else None
 
 
 class _StopRequest:
@@ -282,14 +323,19 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
         opts = replace(options, max_iter=max(stop_at - done, 0), max_wall_time_s=left_s,
                        extra={**WARM_START, **options.extra} if runs else options.extra)
         res = _ipopt(nlp, w, opts, shifted_progress(progress, done), progress_every, lam_g, lam_x, switchable=True,
-                     checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"))
+                     checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"),
+                     slowdown=options.lbfgs_restart_slowdown)
         runs.append(("limited-memory", res))
         done, wall = done + res.iterations, wall + res.wall_time_s
         w, lam_g, lam_x = res.w, res.lam_g, res.lam_x
         limit_hit = res.status == "Maximum_Iterations_Exceeded" and done >= stop_at
-        if res.success or res.interrupted or res.switched or not limit_hit or \
-                stop_at in (options.max_iter, k):
+        if res.success or res.interrupted or res.switched:
             break
+        if not res.slowed and (not limit_hit or stop_at in (options.max_iter, k)):
+            break
+        if res.slowed:
+            sys.stderr.write(f"  L-BFGS iterations {res.slowed:.1f}x slower (CPU time) than at the start of this "
+                             f"run: restarting IPOPT from iteration {done}\n")
     exact = res.switched or (k is not None and done >= k and limit_hit and k < options.max_iter)
     left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
     if exact and not res.success and not res.interrupted and (left_s is None or left_s > 0):
@@ -327,12 +373,15 @@ def _combined(runs: list[tuple[str, "SolveResult"]]) -> "SolveResult":
 def phase_record(hessian: str, res: "SolveResult") -> dict:
     """One phase of a solve as a JSON-able record (``SolveResult.phases``)."""
     return {"hessian_approximation": hessian, "status": res.status, "iterations": int(res.iterations),
-            "wall_time_s": float(res.wall_time_s), "objective": float(res.objective)}
+            "wall_time_s": float(res.wall_time_s), "objective": float(res.objective),
+            "slowdown": float(res.slowed) or None}
 
 
 def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress, progress_every: int,
-           lam_g0, lam_x0, switchable: bool = False, checkpoint=None) -> SolveResult:
-    """One IPOPT run (see :func:`solve_nlp`); ``switchable``: SIGUSR1 ends it (``switched``)."""
+           lam_g0, lam_x0, switchable: bool = False, checkpoint=None, slowdown: float | None = None) -> SolveResult:
+    """One IPOPT run (see :func:`solve_nlp`); ``switchable``: SIGUSR1 ends it (``switched``);
+    ``slowdown``: the run ends when its iterations slow down that much (``slowed``, see
+    :func:`iteration_slowdown`)."""
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     if w0.size != nlp.n_variables:
         raise ValueError(f"initial guess has {w0.size} entries, the NLP {nlp.n_variables}")
@@ -342,6 +391,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     cb = _Progress(nlp, progress, progress_every)
     cb.switchable = switchable
     cb.checkpoint = checkpoint
+    cb.slowdown = slowdown
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
     if options.hessian_approximation == "exact" and options.structured_hessian:
@@ -353,7 +403,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     build = time.perf_counter() - t_build
     w0c = np.clip(w0, nlp.lbw, nlp.ubw)
     t0 = time.perf_counter()
-    cb.t0 = t0
+    cb.t0, cb.cpu0 = t0, time.process_time()
     warm = {k: np.asarray(v, dtype=float).reshape(-1) for k, v in (("lam_g0", lam_g0), ("lam_x0", lam_x0))
             if v is not None}
     with _STOP:
@@ -375,4 +425,4 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
                        iterations=iters, objective=float(sol["f"]), w=w, wall_time_s=wall,
                        build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history,
                        lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1),
-                       interrupted=interrupted, switched=bool(switched))
+                       interrupted=interrupted, switched=bool(switched), slowed=0.0 if interrupted else float(cb.slowed))
