@@ -49,7 +49,7 @@ class SolverOptions:
     ``max_wall_time_s`` bound both phases together. None = L-BFGS only.
 
     ``lbfgs_restart_every``: with the limited-memory Hessian, restart IPOPT every this many
-    iterations, warm-started from its iterate and multipliers: a fresh L-BFGS memory and fresh
+    iterations (counted from the previous restart, whatever caused it), warm-started from its iterate and multipliers: a fresh L-BFGS memory and fresh
     linear-solver state. Measured on the CP guess of the child (``benchmarks/README.md``): a
     late L-BFGS iteration cost 5–30 s, the same iterate restarted 2.6 s. None = one run.
 
