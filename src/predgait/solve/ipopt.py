@@ -49,7 +49,8 @@ class SolverOptions:
     ``max_wall_time_s`` bound both phases together. None = L-BFGS only.
 
     ``lbfgs_restart_every``: with the limited-memory Hessian, restart IPOPT every this many
-    iterations (counted from the previous restart, whatever caused it), warm-started from its iterate and multipliers: a fresh L-BFGS memory and fresh
+    iterations (counted from the previous restart, whatever caused it), warm-started from its
+    iterate and multipliers: a fresh L-BFGS memory and fresh
     linear-solver state. Measured on the CP guess of the child (``benchmarks/README.md``): a
     late L-BFGS iteration cost 5–30 s, the same iterate restarted 2.6 s. None = one run.
 
@@ -179,6 +180,7 @@ class _Progress(ca.Callback):
         self.checkpoint = None    # callable(w, lam_g, lam_x, iteration, elapsed_s, objective), e.g. state.Checkpoint
         self.slowdown = None      # lbfgs_restart_slowdown factor of this run
         self.slowed = 0.0         # the slowdown measured when it ended the run (0 = it did not)
+        self.cpu_times: list[float] = []   # CPU time (s) at each iteration's callback
         self.construct("progress", {})
 
     def get_n_in(self):
@@ -211,6 +213,7 @@ class _Progress(ca.Callback):
         rec = {"iteration": len(self.history), "objective": f, "infeasibility": inf,
                "elapsed_s": time.perf_counter() - self.t0, "cpu_s": time.process_time() - self.cpu0}
         self.history.append(rec)
+        self.cpu_times.append(rec["cpu_s"])
         self.last_w = x
         if self.report is not None and rec["iteration"] % self.every == 0:
             self.report(rec)
@@ -218,7 +221,7 @@ class _Progress(ca.Callback):
             self.checkpoint(x, np.asarray(arg[4]).reshape(-1), np.asarray(arg[3]).reshape(-1), rec["iteration"],
                             rec["elapsed_s"], f)
         if self.slowdown is not None and not self.slowed:
-            ratio = iteration_slowdown([h["cpu_s"] for h in self.history])
+            ratio = iteration_slowdown(self.cpu_times)
             if ratio is not None and ratio > self.slowdown:
                 self.slowed = ratio
         stop = _STOP.requested or (self.switchable and _STOP.switch) or self.slowed
