@@ -66,7 +66,8 @@ def child(mesh: int, iterations: int, case: str, guess: str, extra: dict) -> Non
     res = solve_nlp(nlp, w0, opts)
     last = res.history[-1] if res.history else {}
     elapsed = [round(h["elapsed_s"], 3) for h in res.history]
-    print(f"RESULT {json.dumps({'wall_s': time.perf_counter() - t, 'iterations': res.iterations, 'final': last, 'elapsed_s': elapsed})}")
+    rec = {"wall_s": time.perf_counter() - t, "iterations": res.iterations, "final": last, "elapsed_s": elapsed}
+    print(f"RESULT {json.dumps(rec)}")
 
 
 def parse(text: str) -> dict:

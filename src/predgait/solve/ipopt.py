@@ -211,9 +211,9 @@ class _Progress(ca.Callback):
         g = np.asarray(arg[2]).reshape(-1)
         inf = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0))) if g.size else 0.0
         rec = {"iteration": len(self.history), "objective": f, "infeasibility": inf,
-               "elapsed_s": time.perf_counter() - self.t0, "cpu_s": time.process_time() - self.cpu0}
+               "elapsed_s": time.perf_counter() - self.t0}
         self.history.append(rec)
-        self.cpu_times.append(rec["cpu_s"])
+        self.cpu_times.append(time.process_time() - self.cpu0)
         self.last_w = x
         if self.report is not None and rec["iteration"] % self.every == 0:
             self.report(rec)
@@ -332,9 +332,8 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
         done, wall = done + res.iterations, wall + res.wall_time_s
         w, lam_g, lam_x = res.w, res.lam_g, res.lam_x
         limit_hit = res.status == "Maximum_Iterations_Exceeded" and done >= stop_at
-        if res.success or res.interrupted or res.switched:
-            break
-        if not res.slowed and (not limit_hit or stop_at in (options.max_iter, k)):
+        restart = res.slowed or (limit_hit and stop_at not in (options.max_iter, k))
+        if res.success or res.interrupted or res.switched or not restart:
             break
         if res.slowed:
             sys.stderr.write(f"  L-BFGS iterations {res.slowed:.1f}x slower (CPU time) than at the start of this "
@@ -428,4 +427,5 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
                        iterations=iters, objective=float(sol["f"]), w=w, wall_time_s=wall,
                        build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history,
                        lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1),
-                       interrupted=interrupted, switched=bool(switched), slowed=0.0 if interrupted else float(cb.slowed))
+                       interrupted=interrupted, switched=bool(switched),
+                       slowed=0.0 if interrupted else float(cb.slowed))

@@ -144,8 +144,8 @@ def save_state(path: str | os.PathLike, nlp, result, hessian: str, fingerprint: 
         return None
     last = str(result.phases[-1]["hessian_approximation"]) if result.phases else hessian
     return _write(Path(path), fingerprint=fingerprint or nlp_fingerprint(nlp), w=result.w,
-                  lam_g=result.lam_g, lam_x=result.lam_x, iterations=result.iterations, status=result.status, wall_time_s=result.wall_time_s,
-                  objective=result.objective, hessian=last)
+                  lam_g=result.lam_g, lam_x=result.lam_x, iterations=result.iterations, status=result.status,
+                  wall_time_s=result.wall_time_s, objective=result.objective, hessian=last)
 
 
 #: statuses of a saved state that mark a solve cut short (continued by a rerun); IPOPT's own
