@@ -134,6 +134,61 @@ def test_slowdown_factor_is_validated():
             SolverOptions(lbfgs_restart_slowdown=bad)
 
 
+def test_lbfgs_stall_measures_the_objective_decrease_over_the_window():
+    from predgait.solve.ipopt import STALL_MIN_ITERATIONS, STALL_WINDOW, lbfgs_stall
+
+    n = STALL_MIN_ITERATIONS + 20
+    creeping = [(1.0 + 1e-4 * (n - i), 1e-3) for i in range(n + 1)]   # 0.5 % over the window
+    assert lbfgs_stall(creeping, 0.01, 0.02) == pytest.approx(1e-4 * STALL_WINDOW, rel=1e-9)
+    assert lbfgs_stall(creeping, 0.001, 0.02) is None            # still decreasing fast enough
+    infeasible = creeping[:-1] + [(1.0, 0.5)]
+    assert lbfgs_stall(infeasible, 0.01, 0.02) is None           # not near feasibility yet
+    rising = creeping[:-1] + [(1.2, 1e-3)]                         # an increase is a stall too
+    assert lbfgs_stall(rising, 0.01, 0.02) < 0
+    assert lbfgs_stall(creeping[:STALL_MIN_ITERATIONS], 0.01, 0.02) is None   # too early to judge
+
+
+def test_stall_switches_to_the_exact_hessian_across_restarts(monkeypatch):
+    """exact_hessian_on_stall: the stall test sees the L-BFGS iterations of all runs (here it
+    reports a stall at the solve's iteration 30, inside the second run of 20), and the solve
+    continues with the exact Hessian from that iterate."""
+    from dataclasses import replace
+
+    from predgait.planar_config import gait2d_from_scenario
+    from predgait.solve import ipopt
+
+    seen = []
+
+    def fake_stall(trace, fraction, infeasibility):
+        seen.append((len(trace), fraction, infeasibility))
+        return 0.001 if len(trace) > 30 else None
+
+    monkeypatch.setattr(ipopt, "lbfgs_stall", fake_stall)
+    sc = tomllib.loads(CONFIG.read_text())
+    setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
+    nlp = transcribe(setup.problem.ocp, 10)
+    opts = replace(setup.solver, lbfgs_restart_every=20, exact_hessian_on_stall=0.01, stall_infeasibility=0.5,
+                   max_iter=60, max_wall_time_s=120.0)
+    res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), opts)
+    assert [(p["hessian_approximation"], p["iterations"], p["stall"]) for p in res.phases[:2]] == \
+        [("limited-memory", 20, None), ("limited-memory", 10, 0.001)]
+    assert res.phases[2]["hessian_approximation"] == "exact" and len(res.phases) == 3
+    assert [n for n, _, _ in seen] == list(range(1, 32))   # one entry per L-BFGS iterate, none twice
+    assert seen[0][1:] == (0.01, 0.5)
+
+
+def test_stall_settings_are_validated():
+    from predgait.errors import ConfigError
+    from predgait.solve.ipopt import SolverOptions
+
+    for bad in (0.0, 1.0, -0.1, True, "0.01"):
+        with pytest.raises(ConfigError, match="exact_hessian_on_stall"):
+            SolverOptions(exact_hessian_on_stall=bad)
+    for bad in (0.0, -1.0, False):
+        with pytest.raises(ConfigError, match="stall_infeasibility"):
+            SolverOptions(stall_infeasibility=bad)
+
+
 def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypatch):
     """Mesh continuation stopped (SIGINT) in its coarse stage: no fine solve is started, and the
     partial result is the coarse iterate carried onto the fine mesh (so it can be written)."""

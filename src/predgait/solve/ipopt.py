@@ -29,6 +29,10 @@ WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound
 SLOWDOWN_REFERENCE = (10, 30)
 SLOWDOWN_WINDOW = 10
 SLOWDOWN_MIN_ITERATIONS = 40
+#: ``exact_hessian_on_stall``: the L-BFGS iterations over which the objective's relative
+#: decrease is measured, and the first iteration (of the whole solve) at which it is
+STALL_WINDOW = 50
+STALL_MIN_ITERATIONS = 100
 
 
 @dataclass
@@ -60,6 +64,14 @@ class SolverOptions:
     factor times the mean over the run's iterations :data:`SLOWDOWN_REFERENCE`. Checked from
     iteration :data:`SLOWDOWN_MIN_ITERATIONS` of each run. None = no such restart.
 
+    ``exact_hessian_on_stall``: with the limited-memory Hessian, also switch to the exact
+    Hessian (as ``exact_hessian_after`` does) as soon as L-BFGS creeps: when the objective has
+    decreased by less than this fraction of its value over the last :data:`STALL_WINDOW`
+    L-BFGS iterations (counted across restarts) while the constraint violation (max over
+    the constraints, in the NLP's scaled constraint units) is below ``stall_infeasibility``.
+    Checked from iteration :data:`STALL_MIN_ITERATIONS` on; see :func:`lbfgs_stall`.
+    None = no such switch.
+
     ``guess_workers``: how many of a scenario's initial guesses are solved at once, each in its
     own process (``predgait.study.multistart``); 1 = one after the other. With 2 on a 2-core
     machine, use ``parallelization = "serial"`` so each process keeps to its core.
@@ -84,6 +96,8 @@ class SolverOptions:
     exact_hessian_after: int | None = None
     lbfgs_restart_every: int | None = None
     lbfgs_restart_slowdown: float | None = None
+    exact_hessian_on_stall: float | None = None
+    stall_infeasibility: float = 0.02
     guess_workers: int = 1
     checkpoint_every_s: float | None = 300.0
     extra: dict = field(default_factory=dict)
@@ -104,8 +118,16 @@ class SolverOptions:
         f = self.lbfgs_restart_slowdown
         if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not f > 1):
             raise ConfigError("solver.lbfgs_restart_slowdown", f"must be a factor > 1, got {f!r}")
+        f = self.exact_hessian_on_stall
+        if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not 0 < f < 1):
+            raise ConfigError("solver.exact_hessian_on_stall",
+                              f"must be a fraction between 0 and 1 (relative objective decrease), got {f!r}")
+        f = self.stall_infeasibility
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not f > 0:
+            raise ConfigError("solver.stall_infeasibility", f"must be a positive constraint violation, got {f!r}")
         if self.compiled and not self.structured_hessian and (self.hessian_approximation == "exact" or
-                                                              self.exact_hessian_after is not None):
+                                                              self.exact_hessian_after is not None or
+                                                              self.exact_hessian_on_stall is not None):
             raise ConfigError("solver.compiled", "compiled node functions carry first derivatives only: an exact "
                               "Hessian needs structured_hessian = true")
         if isinstance(self.guess_workers, bool) or not isinstance(self.guess_workers, (int, np.integer)) \
@@ -154,6 +176,7 @@ class SolveResult:
     interrupted: bool = False   # stopped by SIGINT/SIGTERM (status User_Requested_Stop)
     switched: bool = False      # limited-memory phase ended by SIGUSR1 (continue with the exact Hessian)
     slowed: float = 0.0         # limited-memory phase ended by lbfgs_restart_slowdown: the slowdown measured
+    stalled: float | None = None   # limited-memory phase ended by exact_hessian_on_stall: the relative decrease
 
     def summary(self) -> dict:
         d = asdict(self)
@@ -181,6 +204,9 @@ class _Progress(ca.Callback):
         self.slowdown = None      # lbfgs_restart_slowdown factor of this run
         self.slowed = 0.0         # the slowdown measured when it ended the run (0 = it did not)
         self.cpu_times: list[float] = []   # CPU time (s) at each iteration's callback
+        self.stall = None         # (fraction, infeasibility) of exact_hessian_on_stall for this run
+        self.stalled = None       # the relative decrease measured when it ended the run
+        self.trace: list[tuple[float, float]] = []   # (objective, infeasibility) of the solve's L-BFGS iterations
         self.construct("progress", {})
 
     def get_n_in(self):
@@ -224,7 +250,12 @@ class _Progress(ca.Callback):
             ratio = iteration_slowdown(self.cpu_times)
             if ratio is not None and ratio > self.slowdown:
                 self.slowed = ratio
-        stop = _STOP.requested or (self.switchable and _STOP.switch) or self.slowed
+        if self.stall is not None:
+            if rec["iteration"] > 0 or not self.trace:   # a later run's iteration 0 is already there
+                self.trace.append((f, inf))
+                if self.stalled is None:
+                    self.stalled = lbfgs_stall(self.trace, *self.stall)
+        stop = _STOP.requested or (self.switchable and _STOP.switch) or self.slowed or self.stalled is not None
         return [1 if stop else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
 
 
@@ -243,6 +274,20 @@ def iteration_slowdown(times_s) -> float | None:
     reference = (times_s[i1] - times_s[i0]) / (i1 - i0)
     recent = (times_s[n] - times_s[n - SLOWDOWN_WINDOW]) / SLOWDOWN_WINDOW
     return recent / reference if reference > 0 else None
+
+
+def lbfgs_stall(trace, fraction: float, infeasibility: float) -> float | None:
+    """Whether L-BFGS creeps: ``trace[i]`` = (objective, constraint violation) at the solve's
+    L-BFGS iteration i. Returns the objective's relative decrease over the last
+    :data:`STALL_WINDOW` iterations, ``(f[n − W] − f[n]) / |f[n]|``, when it is below
+    ``fraction`` and the current violation is below ``infeasibility``; None otherwise, and
+    before iteration :data:`STALL_MIN_ITERATIONS`."""
+    n = len(trace) - 1
+    if n < max(STALL_MIN_ITERATIONS, STALL_WINDOW):
+        return None
+    f, inf = trace[n]
+    decrease = (trace[n - STALL_WINDOW][0] - f) / abs(f) if f != 0 else np.inf
+    return float(decrease) if decrease < fraction and inf < infeasibility else None
 
 
 class _StopRequest:
@@ -320,6 +365,9 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     k, every = options.exact_hessian_after, options.lbfgs_restart_every
     runs: list[tuple[str, SolveResult]] = []
     w, lam_g, lam_x, done, wall = w0, lam_g0, lam_x0, 0, 0.0
+    stall = None if options.exact_hessian_on_stall is None else (options.exact_hessian_on_stall,
+                                                                 options.stall_infeasibility)
+    trace: list[tuple[float, float]] = []   # the L-BFGS phases' (objective, infeasibility), for the stall test
     while True:   # the L-BFGS phases
         stop_at = min(x for x in (options.max_iter, k, None if every is None else done + every) if x is not None)
         left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
@@ -327,18 +375,22 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
                        extra={**WARM_START, **options.extra} if runs else options.extra)
         res = _ipopt(nlp, w, opts, shifted_progress(progress, done), progress_every, lam_g, lam_x, switchable=True,
                      checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"),
-                     slowdown=options.lbfgs_restart_slowdown)
+                     slowdown=options.lbfgs_restart_slowdown, stall=stall, trace=trace)
         runs.append(("limited-memory", res))
         done, wall = done + res.iterations, wall + res.wall_time_s
         w, lam_g, lam_x = res.w, res.lam_g, res.lam_x
         limit_hit = res.status == "Maximum_Iterations_Exceeded" and done >= stop_at
         restart = res.slowed or (limit_hit and stop_at not in (options.max_iter, k))
-        if res.success or res.interrupted or res.switched or not restart:
+        if res.success or res.interrupted or res.switched or res.stalled is not None or not restart:
             break
         if res.slowed:
             sys.stderr.write(f"  L-BFGS iterations {res.slowed:.1f}x slower (CPU time) than at the start of this "
                              f"run: restarting IPOPT from iteration {done}\n")
-    exact = res.switched or (k is not None and done >= k and limit_hit and k < options.max_iter)
+    if res.stalled is not None and not res.interrupted:
+        sys.stderr.write(f"  L-BFGS objective down only {100 * res.stalled:.2f} % over the last {STALL_WINDOW} "
+                         f"iterations: switching to the exact Hessian at iteration {done}\n")
+    exact = res.switched or res.stalled is not None or (k is not None and done >= k and limit_hit
+                                                       and k < options.max_iter)
     left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
     if exact and not res.success and not res.interrupted and (left_s is None or left_s > 0):
         opts = replace(options, hessian_approximation="exact", max_iter=options.max_iter - done, max_wall_time_s=left_s,
@@ -376,14 +428,17 @@ def phase_record(hessian: str, res: "SolveResult") -> dict:
     """One phase of a solve as a JSON-able record (``SolveResult.phases``)."""
     return {"hessian_approximation": hessian, "status": res.status, "iterations": int(res.iterations),
             "wall_time_s": float(res.wall_time_s), "objective": float(res.objective),
-            "slowdown": float(res.slowed) or None}
+            "slowdown": float(res.slowed) or None, "stall": res.stalled}
 
 
 def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress, progress_every: int,
-           lam_g0, lam_x0, switchable: bool = False, checkpoint=None, slowdown: float | None = None) -> SolveResult:
+           lam_g0, lam_x0, switchable: bool = False, checkpoint=None, slowdown: float | None = None,
+           stall: tuple[float, float] | None = None, trace: list | None = None) -> SolveResult:
     """One IPOPT run (see :func:`solve_nlp`); ``switchable``: SIGUSR1 ends it (``switched``);
     ``slowdown``: the run ends when its iterations slow down that much (``slowed``, see
-    :func:`iteration_slowdown`)."""
+    :func:`iteration_slowdown`); ``stall`` = (fraction, infeasibility): the run ends when
+    :func:`lbfgs_stall` says so on ``trace``, the solve's (objective, infeasibility) so far,
+    which this run extends (``stalled``)."""
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     if w0.size != nlp.n_variables:
         raise ValueError(f"initial guess has {w0.size} entries, the NLP {nlp.n_variables}")
@@ -394,6 +449,8 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     cb.switchable = switchable
     cb.checkpoint = checkpoint
     cb.slowdown = slowdown
+    if stall is not None:
+        cb.stall, cb.trace = stall, (trace if trace is not None else [])
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
     if options.hessian_approximation == "exact" and options.structured_hessian:
@@ -428,4 +485,5 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
                        build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history,
                        lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1),
                        interrupted=interrupted, switched=bool(switched),
-                       slowed=0.0 if interrupted else float(cb.slowed))
+                       slowed=0.0 if interrupted else float(cb.slowed),
+                       stalled=None if interrupted else cb.stalled)
