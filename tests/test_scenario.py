@@ -50,10 +50,13 @@ def test_round_trip_through_toml(tmp_path):
     again = load_scenario(_write(tmp_path, s2.to_toml()))
     assert again.to_dict() == s2.to_dict()
     assert again.solver.exact_hessian_after == 500 and again.solver.mesh_continuation == (30, 60)
-    shipped = (s.solver.exact_hessian_after, s.solver.lbfgs_restart_every, s.solver.lbfgs_restart_slowdown)
-    assert again.solver.compiled is True and shipped == (900, None, 1.5)
+    def phases(o):
+        return (o.exact_hessian_after, o.lbfgs_restart_every, o.lbfgs_restart_slowdown, o.exact_hessian_on_stall,
+                o.stall_infeasibility)
+
+    assert again.solver.compiled is True and phases(s.solver) == (900, None, 1.5, 0.015, 0.02)
     generic = load_scenario(PERSONALIZED.with_name("cp_child_generic.toml")).solver
-    assert (generic.exact_hessian_after, generic.lbfgs_restart_every, generic.lbfgs_restart_slowdown) == (900, 300, 1.5)
+    assert phases(generic) == (900, 300, 1.5, 0.015, 0.02)
 
 
 def test_defaults_of_a_minimal_file(tmp_path):
