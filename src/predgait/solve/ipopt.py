@@ -30,7 +30,7 @@ SLOWDOWN_REFERENCE = (10, 30)
 SLOWDOWN_WINDOW = 10
 SLOWDOWN_MIN_ITERATIONS = 40
 #: ``exact_hessian_on_stall``: the L-BFGS iterations over which the objective's relative
-#: decrease is measured, and the first iteration (of the whole solve) at which it is
+#: decrease is measured, and the first iteration (of the whole solve) at which it is checked
 STALL_WINDOW = 50
 STALL_MIN_ITERATIONS = 100
 
@@ -348,7 +348,8 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     previous one's iterate and multipliers (:data:`WARM_START`):
     ``options.lbfgs_restart_every`` restarts L-BFGS every that many iterations (fresh
     quasi-Newton memory and linear-solver state); ``options.exact_hessian_after`` ends the
-    L-BFGS phases after that many iterations in all and continues with the exact Hessian. The
+    L-BFGS phases after that many iterations in all and continues with the exact Hessian, and
+    ``options.exact_hessian_on_stall`` does so sooner when L-BFGS creeps (:func:`lbfgs_stall`). The
     result's iterations, wall time, timing and history are the totals, and ``phases`` lists
     each phase's Hessian, status, iterations and wall time.
 
