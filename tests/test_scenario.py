@@ -57,6 +57,9 @@ def test_round_trip_through_toml(tmp_path):
     assert again.solver.compiled is True and phases(s.solver) == (900, None, 1.5, 0.015, 0.02)
     generic = load_scenario(PERSONALIZED.with_name("cp_child_generic.toml")).solver
     assert phases(generic) == (900, 300, 1.5, 0.015, 0.02)
+    # key=none removes a setting: the dataclass default, as if the file left it out
+    off = load_scenario(PERSONALIZED, ["solver.exact_hessian_on_stall=none", "solver.lbfgs_restart_slowdown=None"])
+    assert phases(off.solver) == (900, None, None, None, 0.02)
 
 
 def test_defaults_of_a_minimal_file(tmp_path):

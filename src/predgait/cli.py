@@ -212,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("config", metavar="CONFIG.toml")
     s.add_argument("--out", required=True, metavar="DIR", help="result folder")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); repeatable")
+                   help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); KEY=none removes the field, as if CONFIG left it out; repeatable")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--resume", action="store_true",
                    help="continue the solves an earlier, interrupted run left in DIR (DIR/solver_states/: "

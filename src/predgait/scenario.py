@@ -456,7 +456,8 @@ def _resolve_key(key: str, file, known: list[str] | None = None) -> list[str]:
 
 
 def apply_overrides(raw: dict, overrides, file=None, known: list[str] | None = None) -> dict:
-    """A copy of ``raw`` with each ``key=value`` of ``overrides`` set (tables created as needed).
+    """A copy of ``raw`` with each ``key=value`` of ``overrides`` set (tables created as needed);
+    ``key=none`` removes the key, as if the file left it out (e.g. an optional solver setting).
     ``known``: the settable dotted paths (default: those of the cp_child :class:`Scenario`)."""
     import copy
 
@@ -470,7 +471,10 @@ def apply_overrides(raw: dict, overrides, file=None, known: list[str] | None = N
             if not isinstance(nxt, dict):
                 raise ConfigError(".".join(parts[:i + 1]), f"is not a table, cannot set {key}", file)
             node = nxt
-        node[parts[-1]] = val
+        if isinstance(val, str) and val.lower() == "none":
+            node.pop(parts[-1], None)
+        else:
+            node[parts[-1]] = val
     return out
 
 
