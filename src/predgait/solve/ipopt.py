@@ -35,6 +35,16 @@ STALL_WINDOW = 50
 STALL_MIN_ITERATIONS = 100
 
 
+def _is_int(x) -> bool:
+    """An integer setting (Python or NumPy), not a bool."""
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+
+
+def _is_real(x) -> bool:
+    """A real-number setting (int or float, Python or NumPy), not a bool."""
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
 @dataclass
 class SolverOptions:
     """IPOPT settings (the reference: limited-memory Hessian, adaptive μ, tol 1e−4, 20 000 iterations).
@@ -109,35 +119,34 @@ class SolverOptions:
             raise ConfigError("solver.max_iter", f"must be >= 0, got {self.max_iter}")
         if self.hessian_approximation not in ("limited-memory", "exact"):
             raise ConfigError("solver.hessian_approximation", "must be 'limited-memory' or 'exact'")
-        if self.exact_hessian_after is not None and not (isinstance(self.exact_hessian_after, (int, np.integer))
+        if self.exact_hessian_after is not None and not (_is_int(self.exact_hessian_after)
                                                          and self.exact_hessian_after >= 1):
             raise ConfigError("solver.exact_hessian_after", f"must be an integer >= 1, got {self.exact_hessian_after}")
         r = self.lbfgs_restart_every
-        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 1):
+        if r is not None and not (_is_int(r) and r >= 1):
             raise ConfigError("solver.lbfgs_restart_every", f"must be an integer >= 1, got {r!r}")
         f = self.lbfgs_restart_slowdown
-        if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not f > 1):
+        if f is not None and not (_is_real(f) and f > 1):
             raise ConfigError("solver.lbfgs_restart_slowdown", f"must be a factor > 1, got {f!r}")
         f = self.exact_hessian_on_stall
-        if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not 0 < f < 1):
+        if f is not None and not (_is_real(f) and 0 < f < 1):
             raise ConfigError("solver.exact_hessian_on_stall",
                               f"must be a fraction between 0 and 1 (relative objective decrease), got {f!r}")
         f = self.stall_infeasibility
-        if isinstance(f, bool) or not isinstance(f, (int, float)) or not f > 0:
+        if not (_is_real(f) and f > 0):
             raise ConfigError("solver.stall_infeasibility", f"must be a positive constraint violation, got {f!r}")
         if self.compiled and not self.structured_hessian and (self.hessian_approximation == "exact" or
                                                               self.exact_hessian_after is not None or
                                                               self.exact_hessian_on_stall is not None):
             raise ConfigError("solver.compiled", "compiled node functions carry first derivatives only: an exact "
                               "Hessian needs structured_hessian = true")
-        if isinstance(self.guess_workers, bool) or not isinstance(self.guess_workers, (int, np.integer)) \
-                or self.guess_workers < 1:
+        if not (_is_int(self.guess_workers) and self.guess_workers >= 1):
             raise ConfigError("solver.guess_workers", f"must be an integer >= 1, got {self.guess_workers!r}")
         c = self.checkpoint_every_s
-        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, float)) or not c >= 0):
+        if c is not None and not (_is_real(c) and c >= 0):
             raise ConfigError("solver.checkpoint_every_s", f"must be a number of seconds >= 0, got {c!r}")
         mc = tuple(self.mesh_continuation)
-        if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 2 for m in mc) or \
+        if not all(_is_int(m) and m >= 2 for m in mc) or \
                 list(mc) != sorted(set(mc)):
             raise ConfigError("solver.mesh_continuation",
                               f"must be increasing integers >= 2 (coarse numbers of mesh intervals), got {list(mc)}")
