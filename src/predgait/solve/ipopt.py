@@ -213,9 +213,8 @@ class _Progress(ca.Callback):
         self.slowdown = None      # lbfgs_restart_slowdown factor of this run
         self.slowed = 0.0         # the slowdown measured when it ended the run (0 = it did not)
         self.cpu_times: list[float] = []   # CPU time (s) at each iteration's callback
-        self.stall = None         # (fraction, infeasibility) of exact_hessian_on_stall for this run
+        self.stall: StallWatch | None = None   # exact_hessian_on_stall's test, shared by the solve's L-BFGS runs
         self.stalled = None       # the relative decrease measured when it ended the run
-        self.trace: list[tuple[float, float]] = []   # (objective, infeasibility) of the solve's L-BFGS iterations
         self.construct("progress", {})
 
     def get_n_in(self):
@@ -259,11 +258,8 @@ class _Progress(ca.Callback):
             ratio = iteration_slowdown(self.cpu_times)
             if ratio is not None and ratio > self.slowdown:
                 self.slowed = ratio
-        if self.stall is not None:
-            if rec["iteration"] > 0 or not self.trace:   # a later run's iteration 0 is already there
-                self.trace.append((f, inf))
-                if self.stalled is None:
-                    self.stalled = lbfgs_stall(self.trace, *self.stall)
+        if self.stall is not None and self.stalled is None:
+            self.stalled = self.stall.update(rec["iteration"], f, inf)
         stop = _STOP.requested or (self.switchable and _STOP.switch) or self.slowed or self.stalled is not None
         return [1 if stop else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
 
@@ -299,6 +295,24 @@ def lbfgs_stall(trace, fraction: float, infeasibility: float) -> float | None:
     f, inf = trace[n]
     decrease = (trace[n - STALL_WINDOW][0] - f) / abs(f) if f != 0 else np.inf
     return float(decrease) if decrease < fraction and inf < infeasibility else None
+
+
+@dataclass
+class StallWatch:
+    """:func:`lbfgs_stall` over the L-BFGS iterations of one solve, across its restarts:
+    ``trace`` holds each iterate's (objective, violation) once."""
+
+    fraction: float
+    infeasibility: float
+    trace: list = field(default_factory=list)
+
+    def update(self, run_iteration: int, objective: float, infeasibility: float) -> float | None:
+        """Record an iterate (``run_iteration`` counts within the IPOPT run: a later run's
+        iteration 0 is its predecessor's last iterate, already recorded) and test for a stall."""
+        if run_iteration == 0 and self.trace:
+            return None
+        self.trace.append((objective, infeasibility))
+        return lbfgs_stall(self.trace, self.fraction, self.infeasibility)
 
 
 class _StopRequest:
@@ -377,9 +391,8 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
     k, every = options.exact_hessian_after, options.lbfgs_restart_every
     runs: list[tuple[str, SolveResult]] = []
     w, lam_g, lam_x, done, wall = w0, lam_g0, lam_x0, 0, 0.0
-    stall = None if options.exact_hessian_on_stall is None else (options.exact_hessian_on_stall,
-                                                                 options.stall_infeasibility)
-    trace: list[tuple[float, float]] = []   # the L-BFGS phases' (objective, infeasibility), for the stall test
+    stall = None if options.exact_hessian_on_stall is None else StallWatch(options.exact_hessian_on_stall,
+                                                                           options.stall_infeasibility)
     while True:   # the L-BFGS phases
         stop_at = min(x for x in (options.max_iter, k, None if every is None else done + every) if x is not None)
         left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
@@ -387,7 +400,7 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
                        extra={**WARM_START, **options.extra} if runs else options.extra)
         res = _ipopt(nlp, w, opts, shifted_progress(progress, done), progress_every, lam_g, lam_x, switchable=True,
                      checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"),
-                     slowdown=options.lbfgs_restart_slowdown, stall=stall, trace=trace)
+                     slowdown=options.lbfgs_restart_slowdown, stall=stall)
         runs.append(("limited-memory", res))
         done, wall = done + res.iterations, wall + res.wall_time_s
         w, lam_g, lam_x = res.w, res.lam_g, res.lam_x
@@ -445,12 +458,11 @@ def phase_record(hessian: str, res: "SolveResult") -> dict:
 
 def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress, progress_every: int,
            lam_g0, lam_x0, switchable: bool = False, checkpoint=None, slowdown: float | None = None,
-           stall: tuple[float, float] | None = None, trace: list | None = None) -> SolveResult:
+           stall: StallWatch | None = None) -> SolveResult:
     """One IPOPT run (see :func:`solve_nlp`); ``switchable``: SIGUSR1 ends it (``switched``);
     ``slowdown``: the run ends when its iterations slow down that much (``slowed``, see
-    :func:`iteration_slowdown`); ``stall`` = (fraction, infeasibility): the run ends when
-    :func:`lbfgs_stall` says so on ``trace``, the solve's (objective, infeasibility) so far,
-    which this run extends (``stalled``)."""
+    :func:`iteration_slowdown`); ``stall``: the run ends when that watch, which the solve's
+    L-BFGS runs share, reports a stall (``stalled``)."""
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     if w0.size != nlp.n_variables:
         raise ValueError(f"initial guess has {w0.size} entries, the NLP {nlp.n_variables}")
@@ -461,8 +473,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     cb.switchable = switchable
     cb.checkpoint = checkpoint
     cb.slowdown = slowdown
-    if stall is not None:
-        cb.stall, cb.trace = stall, (trace if trace is not None else [])
+    cb.stall = stall
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
     if options.hessian_approximation == "exact" and options.structured_hessian:
