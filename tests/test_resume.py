@@ -108,13 +108,15 @@ def test_a_killed_solve_resumes_from_its_checkpoint(tmp_path):
 
 
 def test_only_interrupted_solves_are_continued(stopped):
-    """An IPOPT failure (here the iteration limit) starts over on --resume; a checkpoint or a
-    signal stop is continued."""
+    """An IPOPT failure (here the iteration limit) starts over on a study rerun, and is continued
+    only when asked to (``limits``, what --resume passes); a checkpoint or a signal stop is
+    always continued."""
     from predgait.scenario import load_scenario
     from predgait.study.simulate import continue_saved
 
     sc = load_scenario(stopped / "scenario.toml")
     assert all(g.state is None for g in continue_saved(sc, stopped).guesses)
+    assert [g.state.name for g in continue_saved(sc, stopped, limits=True).guesses] == ["td.npz", "cp.npz"]
     import shutil
 
     other = stopped.parent / "stopped_by_signal"
@@ -124,3 +126,20 @@ def test_only_interrupted_solves_are_continued(stopped):
         data = {k: z[k] for k in z.files}
     np.savez(f, **{**data, "status": np.array("User_Requested_Stop")})
     assert [g.state for g in continue_saved(sc, other).guesses] == [None, f]
+
+
+def test_resume_continues_a_solve_stopped_by_its_iteration_limit(stopped, tmp_path):
+    """--resume on a folder whose solves hit max_iter continues them from their saved iterates
+    (it once started over from the guesses and overwrote the states with early iterates)."""
+    import shutil
+
+    out = tmp_path / "limit"
+    shutil.copytree(stopped, out)
+    with np.load(out / "solver_states" / "td.npz") as z:
+        saved = float(z["objective"])
+    r = subprocess.run(_cmd(out / "scenario.toml", out, 'guesses=["td"]', "solver.max_iter=5") + ["--resume"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
+    assert "resuming" in r.stderr and "no interrupted solve" not in r.stderr
+    assert _logged_objective(r.stderr, "td", 3) == pytest.approx(saved, rel=1e-5)
+    assert json.loads((out / "summary.json").read_text())["iterations"] == 5

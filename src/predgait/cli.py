@@ -113,7 +113,7 @@ def _cmd_simulate(args) -> int:
 
     sc = load_scenario(args.config, args.set or ())
     if args.resume:
-        sc = continue_saved(sc, args.out)
+        sc = continue_saved(sc, args.out, limits=True)
         if not any(getattr(g, "state", None) for g in sc.guesses):
             sys.stderr.write(f"--resume: no interrupted solve of this scenario's guesses in {args.out}; "
                              "solving from the guesses\n")
@@ -216,7 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--resume", action="store_true",
                    help="continue the solves an earlier, interrupted run left in DIR (DIR/solver_states/: "
-                        "checkpoints, signal stops, converged guesses) from their iterates and multipliers; "
+                        "checkpoints, signal stops, converged guesses, solves stopped by their iteration or time limit) "
+                        "from their iterates and multipliers; "
                         "the other guesses start over")
     s.set_defaults(func=_cmd_simulate)
     st = sub.add_parser("study", help="run a grid of scenarios in parallel on Dask (resumable)",

@@ -151,17 +151,21 @@ def save_state(path: str | os.PathLike, nlp, result, hessian: str, fingerprint: 
 #: statuses of a saved state that mark a solve cut short (continued by a rerun); IPOPT's own
 #: failures (iteration limit, restoration failure, ...) are not among them: a rerun starts over
 INTERRUPTED = ("checkpoint", "User_Requested_Stop")
+#: statuses of a solve stopped by one of its limits (iterations, wall or CPU time): continued
+#: only when asked to (``predgait simulate --resume``), since a plain rerun would hit them again
+LIMIT_STOPS = ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
 
 
-def interrupted_state(path: str | os.PathLike) -> bool:
+def interrupted_state(path: str | os.PathLike, limits: bool = False) -> bool:
     """True when ``path`` is a readable state of a solve that was interrupted (a checkpoint of a
-    killed run, or stopped by a signal) or that converged (continuing it costs an iteration)."""
+    killed run, or stopped by a signal) or that converged (continuing it costs an iteration);
+    with ``limits``, also of one stopped by its iteration or time limit (:data:`LIMIT_STOPS`)."""
     try:
         with np.load(path, allow_pickle=False) as z:
             status = str(z["status"])
     except (OSError, ValueError, KeyError):
         return False
-    return status in INTERRUPTED or status in SUCCESS_STATUSES
+    return status in INTERRUPTED or status in SUCCESS_STATUSES or (limits and status in LIMIT_STOPS)
 
 
 def load_state(path: str | os.PathLike, nlp) -> WarmStart:

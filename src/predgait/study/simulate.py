@@ -119,18 +119,20 @@ def resume_file(spec: GuessSpec) -> Path:
                                         f"{[f.stem for f in found]}")
 
 
-def continue_saved(scenario, folder):
+def continue_saved(scenario, folder, limits: bool = False):
     """``scenario`` with each guess whose interrupted solve left a state in the result folder
     ``folder`` (``solver_states/<label>.npz``: a checkpoint, a signal stop, or converged) set
     to continue from it (:attr:`GuessSpec.state`); the others start over. What a rerun of an
-    interrupted study run, or ``predgait simulate --resume``, does. A gait2d scenario (whose
-    guesses are generated, not :class:`GuessSpec`) is returned as it is: its solves are short."""
+    interrupted study run, or ``predgait simulate --resume``, does; the latter passes
+    ``limits`` to continue solves stopped by their iteration or time limit as well. A gait2d
+    scenario (whose guesses are generated, not :class:`GuessSpec`) is returned as it is: its
+    solves are short."""
     if not all(isinstance(g, GuessSpec) for g in scenario.guesses):
         return scenario
     guesses = []
     for g in scenario.guesses:
         f = state_file(folder, g.label)
-        guesses.append(replace(g, state=f) if g.kind != "resume" and interrupted_state(f) else g)
+        guesses.append(replace(g, state=f) if g.kind != "resume" and interrupted_state(f, limits) else g)
     return replace(scenario, guesses=tuple(guesses))
 
 
