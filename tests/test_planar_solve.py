@@ -151,7 +151,8 @@ def test_lbfgs_stall_measures_the_objective_decrease_over_the_window():
 def test_stall_switches_to_the_exact_hessian_across_restarts(monkeypatch):
     """exact_hessian_on_stall: the stall test sees the L-BFGS iterations of all runs (here it
     reports a stall at the solve's iteration 30, inside the second run of 20), and the solve
-    continues with the exact Hessian from that iterate."""
+    continues with the exact Hessian from that iterate. lbfgs_mu_globalization reaches IPOPT in
+    the L-BFGS runs only."""
     from dataclasses import replace
 
     from predgait.planar_config import gait2d_from_scenario
@@ -164,17 +165,26 @@ def test_stall_switches_to_the_exact_hessian_across_restarts(monkeypatch):
         return 0.001 if len(trace) > 30 else None
 
     monkeypatch.setattr(ipopt, "lbfgs_stall", fake_stall)
+    real_ipopt, globalization = ipopt._ipopt, []
+
+    def spy(nlp, w0, options, *args, **kwargs):
+        globalization.append(options.ipopt_dict().get("adaptive_mu_globalization"))
+        return real_ipopt(nlp, w0, options, *args, **kwargs)
+
+    monkeypatch.setattr(ipopt, "_ipopt", spy)
     sc = tomllib.loads(CONFIG.read_text())
     setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
     nlp = transcribe(setup.problem.ocp, 10)
     opts = replace(setup.solver, lbfgs_restart_every=20, exact_hessian_on_stall=0.01, stall_infeasibility=0.5,
-                   max_iter=60, max_wall_time_s=120.0)
+                   max_iter=60, max_wall_time_s=120.0, mu_strategy="adaptive",
+                   lbfgs_mu_globalization="never-monotone-mode")
     res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), opts)
     assert [(p["hessian_approximation"], p["iterations"], p["stall"]) for p in res.phases[:2]] == \
         [("limited-memory", 20, None), ("limited-memory", 10, 0.001)]
     assert res.phases[2]["hessian_approximation"] == "exact" and len(res.phases) == 3
     assert [n for n, _, _ in seen] == list(range(1, 32))   # one entry per L-BFGS iterate, none twice
     assert seen[0][1:] == (0.01, 0.5)
+    assert globalization == ["never-monotone-mode", "never-monotone-mode", None]
 
 
 def test_stall_settings_are_validated():
@@ -187,6 +197,22 @@ def test_stall_settings_are_validated():
     for bad in (0.0, -1.0, False):
         with pytest.raises(ConfigError, match="stall_infeasibility"):
             SolverOptions(stall_infeasibility=bad)
+
+
+def test_lbfgs_mu_globalization_is_validated_and_kept_to_the_lbfgs_runs():
+    from predgait.errors import ConfigError
+    from predgait.solve.ipopt import WARM_START, SolverOptions
+
+    with pytest.raises(ConfigError, match="lbfgs_mu_globalization.*one of"):
+        SolverOptions(lbfgs_mu_globalization="never")
+    with pytest.raises(ConfigError, match="lbfgs_mu_globalization.*adaptive"):
+        SolverOptions(lbfgs_mu_globalization="never-monotone-mode", mu_strategy="monotone")
+    o = SolverOptions(lbfgs_mu_globalization="never-monotone-mode", extra={"mu_init": 0.01})
+    assert o.lbfgs_extra(warm=False) == {"adaptive_mu_globalization": "never-monotone-mode", "mu_init": 0.01}
+    assert o.lbfgs_extra(warm=True) == {**WARM_START, "adaptive_mu_globalization": "never-monotone-mode",
+                                        "mu_init": 0.01}
+    assert "adaptive_mu_globalization" not in o.ipopt_dict()
+    assert SolverOptions().lbfgs_extra(warm=False) == {}
 
 
 def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypatch):

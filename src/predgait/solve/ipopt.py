@@ -20,6 +20,8 @@ from .process import limit_blas_threads
 from .signals import handlers
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: values of IPOPT's adaptive_mu_globalization (``SolverOptions.lbfgs_mu_globalization``)
+MU_GLOBALIZATIONS = ("kkt-error", "obj-constr-filter", "never-monotone-mode")
 #: IPOPT options of the exact-Hessian phase that continues from an L-BFGS iterate
 WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
@@ -82,6 +84,13 @@ class SolverOptions:
     Checked from iteration :data:`STALL_MIN_ITERATIONS` on; see :func:`lbfgs_stall`.
     None = no such switch.
 
+    ``lbfgs_mu_globalization``: IPOPT's ``adaptive_mu_globalization`` in the limited-memory
+    runs only, with ``mu_strategy = "adaptive"``: ``"kkt-error"`` (IPOPT's default, the
+    reference's), ``"obj-constr-filter"`` or ``"never-monotone-mode"`` (the μ oracle picks μ at
+    every iteration and never falls back to the monotone mode, where the child's L-BFGS solve
+    from the TD guess sat at μ = 1e-3 for a hundred iterations). The exact-Hessian phase keeps
+    IPOPT's default. None = IPOPT's default throughout.
+
     ``guess_workers``: how many of a scenario's initial guesses are solved at once, each in its
     own process (``predgait.study.multistart``); 1 = one after the other. With 2 on a 2-core
     machine, use ``parallelization = "serial"`` so each process keeps to its core.
@@ -108,6 +117,7 @@ class SolverOptions:
     lbfgs_restart_slowdown: float | None = None
     exact_hessian_on_stall: float | None = None
     stall_infeasibility: float = 0.02
+    lbfgs_mu_globalization: str | None = None
     guess_workers: int = 1
     checkpoint_every_s: float | None = 300.0
     extra: dict = field(default_factory=dict)
@@ -135,6 +145,12 @@ class SolverOptions:
         f = self.stall_infeasibility
         if not (_is_real(f) and f > 0):
             raise ConfigError("solver.stall_infeasibility", f"must be a positive constraint violation, got {f!r}")
+        g = self.lbfgs_mu_globalization
+        if g is not None and g not in MU_GLOBALIZATIONS:
+            raise ConfigError("solver.lbfgs_mu_globalization", f"must be one of {list(MU_GLOBALIZATIONS)}, got {g!r}")
+        if g is not None and self.mu_strategy != "adaptive":
+            raise ConfigError("solver.lbfgs_mu_globalization", "applies to mu_strategy = 'adaptive' only, "
+                              f"not {self.mu_strategy!r}")
         if self.compiled and not self.structured_hessian and (self.hessian_approximation == "exact" or
                                                               self.exact_hessian_after is not None or
                                                               self.exact_hessian_on_stall is not None):
@@ -163,6 +179,12 @@ class SolverOptions:
             opts["max_wall_time"] = float(self.max_wall_time_s)
         opts.update(self.extra)
         return opts
+
+    def lbfgs_extra(self, warm: bool) -> dict:
+        """``extra`` of one limited-memory run of :func:`solve_nlp`: :data:`WARM_START` when it
+        continues an earlier run (``warm``), ``lbfgs_mu_globalization``, then ``extra``."""
+        phase = {"adaptive_mu_globalization": self.lbfgs_mu_globalization} if self.lbfgs_mu_globalization else {}
+        return {**(WARM_START if warm else {}), **phase, **self.extra}
 
 
 @dataclass
@@ -397,7 +419,7 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
         stop_at = min(x for x in (options.max_iter, k, None if every is None else done + every) if x is not None)
         left_s = None if options.max_wall_time_s is None else options.max_wall_time_s - wall
         opts = replace(options, max_iter=max(stop_at - done, 0), max_wall_time_s=left_s,
-                       extra={**WARM_START, **options.extra} if runs else options.extra)
+                       extra=options.lbfgs_extra(warm=bool(runs)))
         res = _ipopt(nlp, w, opts, shifted_progress(progress, done), progress_every, lam_g, lam_x, switchable=True,
                      checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"),
                      slowdown=options.lbfgs_restart_slowdown, stall=stall)
