@@ -22,6 +22,8 @@ from .signals import handlers
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: values of IPOPT's adaptive_mu_globalization (``SolverOptions.lbfgs_mu_globalization``)
 MU_GLOBALIZATIONS = ("kkt-error", "obj-constr-filter", "never-monotone-mode")
+#: values of IPOPT's mu_oracle (``SolverOptions.lbfgs_mu_oracle``)
+MU_ORACLES = ("quality-function", "probing", "loqo")
 #: IPOPT options of the exact-Hessian phase that continues from an L-BFGS iterate
 WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
@@ -89,7 +91,10 @@ class SolverOptions:
     reference's), ``"obj-constr-filter"`` or ``"never-monotone-mode"`` (the μ oracle picks μ at
     every iteration and never falls back to the monotone mode, where the child's L-BFGS solve
     from the TD guess sat at μ = 1e-3 for a hundred iterations). The exact-Hessian phase keeps
-    IPOPT's default. None = IPOPT's default throughout.
+    IPOPT's default. None = IPOPT's default throughout. ``lbfgs_mu_oracle`` likewise sets
+    IPOPT's ``mu_oracle`` of the limited-memory runs: ``"quality-function"`` (IPOPT's
+    default), ``"probing"`` or ``"loqo"`` (μ from the complementarity alone, no extra linear
+    solve per iteration).
 
     ``guess_workers``: how many of a scenario's initial guesses are solved at once, each in its
     own process (``predgait.study.multistart``); 1 = one after the other. With 2 on a 2-core
@@ -118,6 +123,7 @@ class SolverOptions:
     exact_hessian_on_stall: float | None = None
     stall_infeasibility: float = 0.02
     lbfgs_mu_globalization: str | None = None
+    lbfgs_mu_oracle: str | None = None
     guess_workers: int = 1
     checkpoint_every_s: float | None = 300.0
     extra: dict = field(default_factory=dict)
@@ -145,12 +151,12 @@ class SolverOptions:
         f = self.stall_infeasibility
         if not (_is_real(f) and f > 0):
             raise ConfigError("solver.stall_infeasibility", f"must be a positive constraint violation, got {f!r}")
-        g = self.lbfgs_mu_globalization
-        if g is not None and g not in MU_GLOBALIZATIONS:
-            raise ConfigError("solver.lbfgs_mu_globalization", f"must be one of {list(MU_GLOBALIZATIONS)}, got {g!r}")
-        if g is not None and self.mu_strategy != "adaptive":
-            raise ConfigError("solver.lbfgs_mu_globalization", "applies to mu_strategy = 'adaptive' only, "
-                              f"not {self.mu_strategy!r}")
+        for name, allowed in (("lbfgs_mu_globalization", MU_GLOBALIZATIONS), ("lbfgs_mu_oracle", MU_ORACLES)):
+            g = getattr(self, name)
+            if g is not None and g not in allowed:
+                raise ConfigError(f"solver.{name}", f"must be one of {list(allowed)}, got {g!r}")
+            if g is not None and self.mu_strategy != "adaptive":
+                raise ConfigError(f"solver.{name}", f"applies to mu_strategy = 'adaptive' only, not {self.mu_strategy!r}")
         if self.compiled and not self.structured_hessian and (self.hessian_approximation == "exact" or
                                                               self.exact_hessian_after is not None or
                                                               self.exact_hessian_on_stall is not None):
@@ -182,8 +188,10 @@ class SolverOptions:
 
     def lbfgs_extra(self, warm: bool) -> dict:
         """``extra`` of one limited-memory run of :func:`solve_nlp`: :data:`WARM_START` when it
-        continues an earlier run (``warm``), ``lbfgs_mu_globalization``, then ``extra``."""
-        phase = {"adaptive_mu_globalization": self.lbfgs_mu_globalization} if self.lbfgs_mu_globalization else {}
+        continues an earlier run (``warm``), ``lbfgs_mu_globalization`` and ``lbfgs_mu_oracle``,
+        then ``extra``."""
+        phase = {key: value for key, value in (("adaptive_mu_globalization", self.lbfgs_mu_globalization),
+                                               ("mu_oracle", self.lbfgs_mu_oracle)) if value is not None}
         return {**(WARM_START if warm else {}), **phase, **self.extra}
 
 
