@@ -55,6 +55,7 @@ def test_round_trip_through_toml(tmp_path):
                 o.stall_infeasibility)
 
     assert again.solver.compiled is True and phases(s.solver) == (900, None, 1.5, 0.015, 0.02)
+    assert (s.solver.lbfgs_mu_globalization, s.solver.lbfgs_mu_oracle) == ("never-monotone-mode", "loqo")
     generic = load_scenario(PERSONALIZED.with_name("cp_child_generic.toml")).solver
     assert phases(generic) == (900, 300, 1.5, 0.015, 0.02)
     # key=none removes a setting: the dataclass default, as if the file left it out
