@@ -149,7 +149,7 @@ def save_state(path: str | os.PathLike, nlp, result, hessian: str, fingerprint: 
 
 
 #: statuses of a saved state that mark a solve cut short (continued by a rerun); IPOPT's own
-#: failures (iteration limit, restoration failure, ...) are not among them: a rerun starts over
+#: failures (restoration failure, ...) are not among them: a rerun starts over
 INTERRUPTED = ("checkpoint", "User_Requested_Stop")
 #: statuses of a solve stopped by one of its limits (iterations, wall or CPU time): continued
 #: only when asked to (``predgait simulate --resume``), since a plain rerun would hit them again
