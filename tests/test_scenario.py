@@ -58,6 +58,7 @@ def test_round_trip_through_toml(tmp_path):
     assert (s.solver.lbfgs_mu_globalization, s.solver.lbfgs_mu_oracle) == ("never-monotone-mode", "loqo")
     generic = load_scenario(PERSONALIZED.with_name("cp_child_generic.toml")).solver
     assert phases(generic) == (900, 300, 1.5, 0.015, 0.02)
+    assert (generic.lbfgs_mu_globalization, generic.lbfgs_mu_oracle) == ("never-monotone-mode", "loqo")
     # key=none removes a setting: the dataclass default, as if the file left it out
     off = load_scenario(PERSONALIZED, ["solver.exact_hessian_on_stall=none", "solver.lbfgs_restart_slowdown=None"])
     assert phases(off.solver) == (900, None, None, None, 0.02)
