@@ -59,11 +59,19 @@ COSMETIC = ("description", "solver.print_level", "solver.n_threads", "solver.par
             "solver.guess_workers", "solver.checkpoint_every_s")
 
 
+def _without_unset(d):
+    """``d`` without the fields that are unset (None): an optional setting added to the schema
+    later leaves the fingerprints of existing records unchanged."""
+    if isinstance(d, dict):
+        return {k: _without_unset(v) for k, v in d.items() if v is not None}
+    return d
+
+
 def fingerprint(scenario) -> str:
     """SHA-256 of the scenario's effective values (sorted JSON of ``to_dict()`` without
-    :data:`COSMETIC` fields): the same for any spelling or order of the same overrides, and
+    :data:`COSMETIC` fields and unset ones): the same for any spelling or order of the same overrides, and
     different whenever a value that shapes the solution changes."""
-    d = json.loads(json.dumps(scenario.to_dict(), default=str))
+    d = _without_unset(json.loads(json.dumps(scenario.to_dict(), default=str)))
     for key in COSMETIC:
         *head, leaf = key.split(".")
         t = d
