@@ -14,6 +14,8 @@ Subcommands:
 * ``predgait study STUDY.toml --out DIR [--scheduler ADDRESS] [--workers N] [--retry-failed]``
   runs a study's scenario variants (:mod:`predgait.study.spec`) in parallel on Dask, skipping
   finished runs (:mod:`predgait.study.runner`); exit 3 unless every run converged.
+* ``predgait report DIR`` rebuilds a study folder's ``report.md`` and ``conditions.json`` from its
+  ``study.json`` and the runs' result folders.
 * ``predgait compare DIR [DIR ...] [--figures OUT]`` prints a markdown table of the results folders'
   summaries and, with ``--figures``, draws them side by side.
 
@@ -111,7 +113,12 @@ def _cmd_simulate(args) -> int:
     from .scenario import load_scenario
     from .study.simulate import continue_saved, run_scenario
 
-    sc = load_scenario(args.config, args.set or ())
+    sets = tuple(args.set or ())
+    if args.profile:
+        from .solve.profiles import profile_overrides
+
+        sets = profile_overrides(args.profile, "--profile") + sets
+    sc = load_scenario(args.config, sets)
     if args.resume:
         sc = continue_saved(sc, args.out, limits=True)
         if not any(getattr(g, "state", None) for g in sc.guesses):
@@ -137,6 +144,13 @@ def _cmd_study(args) -> int:
     print(f"{study.name}: {states.count('converged')} of {len(states)} run(s) converged; "
           f"table in {Path(args.out) / 'study.md'}")
     return EXIT_OK if all(s == "converged" for s in states) else EXIT_SOLVER
+
+
+def _cmd_report(args) -> int:
+    from .study.runner import report_from_index
+
+    print(f"report written to {report_from_index(args.dir)}")
+    return EXIT_OK
 
 
 def _cmd_compare(args) -> int:
@@ -213,6 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR", help="result folder")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); KEY=none removes the field, as if CONFIG left it out; repeatable")
+    s.add_argument("--profile", metavar="NAME", help="solver profile applied before --set: 'reference' or 'fast' "
+                                                     "(docs/solver-profiles.md)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--resume", action="store_true",
                    help="continue the solves an earlier, interrupted run left in DIR (DIR/solver_states/: "
@@ -229,6 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--retry-failed", action="store_true", help="rerun runs that finished without converging")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=_cmd_study)
+    rp = sub.add_parser("report", help="rebuild a study folder's report from its records",
+                        description="Rebuild DIR/report.md, DIR/conditions.json and the figures of a study "
+                                    "folder from its study.json and the runs' result folders.")
+    rp.add_argument("dir", metavar="DIR", help="study folder (holding study.json)")
+    rp.set_defaults(func=_cmd_report)
     cm = sub.add_parser("compare", help="tabulate the summaries of several results folders",
                         description="One markdown row per results folder: convergence, COT, stride, cycle, "
                                     "knee RMSE and stance knee flexion per leg.")

@@ -52,6 +52,11 @@ GAIT2D_KINDS = ("gait2d", "planar")
 MUSCLE_PARAMETER_SETS = ("personalized", "generic")
 FRICTION_LAWS = ("reference", "smooth")
 DATA_GUESSES = ("td", "cp")
+#: what an earlier solution gives a new solve (``warm`` of a previous/run guess; docs/formulation.md,
+#: "Initial guesses"): "kinematics" = the seed's warm start (its right-heel-strike kinematics
+#: file, re-filtered and re-differentiated; every other variable at its default guess, tf 1 s);
+#: "full" = every state, control and static parameter the result holds, and its tf (no multipliers)
+WARM_KINDS = ("kinematics", "full")
 MU_STRATEGIES = ("adaptive", "monotone")
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
 #: ProblemSettings fields a scenario does not expose: the child's contact-body separations are
@@ -89,18 +94,28 @@ class GuessSpec:
     path: Path | None = None
     guess: str | None = None
     state: Path | None = None   # a saved solver state of this guess to continue, if it is of the same problem
-
+    warm: str = "full"          # "previous"/"run": which variables the earlier solution gives (WARM_KINDS)
+    run: str | None = None      # "run": the name of the study run whose solution is the guess
 
     @property
     def label(self) -> str:
+        if self.kind == "run":
+            return f"run:{self.run}"
         if self.path is None:
             return self.kind
         return f"{self.kind}:{self.path.name}" + (f":{self.guess}" if self.guess else "")
 
     def to_toml_value(self):
+        if self.kind == "run":
+            return {"run": self.run, "warm": self.warm}
         if self.path is None:
             return self.kind
-        return {self.kind: str(self.path), **({"guess": self.guess} if self.guess else {})}
+        warm = {"warm": self.warm} if self.warm != "full" else {}
+        return {self.kind: str(self.path), **({"guess": self.guess} if self.guess else {}), **warm}
+
+    def resolved(self, folder: Path) -> "GuessSpec":
+        """A ``run`` guess as the ``previous`` guess of that run's result ``folder``."""
+        return replace(self, kind="previous", path=Path(folder), run=None) if self.kind == "run" else self
 
 
 @dataclass
@@ -350,20 +365,30 @@ def _solver(table, file) -> SolverOptions:
 
 
 def _folder_guess(g: dict, where: str, base: Path, file) -> GuessSpec:
-    """``{previous = "folder"}`` or ``{resume = "folder", guess = "label"}`` (a result folder)."""
-    _check_keys(g, ("previous", "resume", "guess"), where, file)
-    kinds = [k for k in ("previous", "resume") if k in g]
+    """``{previous = "folder", warm = ...}``, ``{run = "study run", warm = ...}`` or
+    ``{resume = "folder", guess = "label"}`` (see :class:`GuessSpec` and :data:`WARM_KINDS`)."""
+    _check_keys(g, ("previous", "resume", "run", "guess", "warm"), where, file)
+    kinds = [k for k in ("previous", "resume", "run") if k in g]
     if len(kinds) != 1:
-        raise ConfigError(where, "a table guess needs exactly one of 'previous = \"result folder\"' or "
-                                 "'resume = \"result folder\"'", file)
+        raise ConfigError(where, "a table guess needs exactly one of 'previous = \"result folder\"', "
+                                 "'run = \"study run\"' or 'resume = \"result folder\"'", file)
     kind = kinds[0]
+    warm = g.get("warm", "full")
+    if kind == "resume" and "warm" in g:
+        raise ConfigError(f"{where}.warm", "a resume guess continues the solve itself; 'warm' is for previous/run", file)
+    warm = _choice(warm, WARM_KINDS, f"{where}.warm", file)
+    if "guess" in g and kind != "resume":
+        raise ConfigError(f"{where}.guess", "only a resume guess names the guess to continue", file)
+    if kind == "run":
+        name = g["run"]
+        if not isinstance(name, str) or not _NAME_RE.match(name):
+            raise ConfigError(f"{where}.run", f"expected the name of a run of the same study, got {name!r}", file)
+        return GuessSpec("run", warm=warm, run=name)
     p = _path(g[kind], f"{where}.{kind}", base, file)
     if kind == "previous":
-        if "guess" in g:
-            raise ConfigError(f"{where}.guess", "only a resume guess names the guess to continue", file)
         if not (p / TRAJECTORIES_FILE).is_file():
             raise ConfigError(f"{where}.previous", f"{p} holds no {TRAJECTORIES_FILE} (not a result folder)", file)
-        return GuessSpec("previous", p)
+        return GuessSpec("previous", p, warm=warm)
     label = g.get("guess")
     if label is not None and (not isinstance(label, str) or not label):
         raise ConfigError(f"{where}.guess", f"expected the label of a guess of that run (e.g. 'cp'), got {label!r}",
@@ -384,7 +409,8 @@ def _guesses(value, base: Path, file) -> tuple[GuessSpec, ...]:
         elif isinstance(g, str):
             spec = GuessSpec(_choice(g, DATA_GUESSES, where, file))
         else:
-            raise ConfigError(where, f"expected 'td', 'cp', {{previous = \"folder\"}} or {{resume = \"folder\"}}, "
+            raise ConfigError(where, f"expected 'td', 'cp', {{previous = \"folder\"}}, {{run = \"name\"}} or "
+                                     f"{{resume = \"folder\"}}, "
                                      f"got {g!r}", file)
         if spec in out:
             raise ConfigError(where, f"guess {spec.label!r} is listed twice", file)

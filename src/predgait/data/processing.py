@@ -78,11 +78,18 @@ class Kinematics:
     qddot: np.ndarray
 
 
+def _lowpass_below_nyquist(x, fs: float, cutoff: float, order: int) -> np.ndarray:
+    """:func:`lowpass`, or ``x`` unchanged when ``cutoff`` (Hz) is at or above the Nyquist
+    frequency fs/2: such a filter passes every frequency the samples can hold (coarse meshes)."""
+    return lowpass(x, fs, cutoff, order) if cutoff < fs / 2 else np.asarray(x, dtype=float)
+
+
 def preprocess_kinematics(time, q, names: Sequence[str], cutoff: float, n_points: int = 150,
                           qddot_cutoff: float = 10.0, order: int = 2) -> Kinematics:
     """The §1.10/§1.11 pipeline: filter q, resample, spline q̇ and q̈, filter q̈.
 
-    1. ``lowpass`` each column at ``cutoff`` Hz with fs from the mean sample interval of ``time``;
+    1. ``lowpass`` each column at ``cutoff`` Hz with fs from the mean sample interval of ``time``
+       (no filtering where ``cutoff`` is at or above fs/2);
     2. linear resampling to ``n_points`` equally spaced times between the first and last sample;
     3. not-a-knot spline q, q̇, q̈ on that grid;
     4. ``lowpass`` q̈ at ``qddot_cutoff`` Hz with fs of the resampled grid.
@@ -94,10 +101,10 @@ def preprocess_kinematics(time, q, names: Sequence[str], cutoff: float, n_points
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape != (t.size, len(names)):
         raise ValueError(f"q has shape {q.shape}, expected ({t.size}, {len(names)})")
-    qf = lowpass(q, 1.0 / np.mean(np.diff(t)), cutoff, order)
+    qf = _lowpass_below_nyquist(q, 1.0 / np.mean(np.diff(t)), cutoff, order)
     grid, qi = resample_linear(t, qf, n_points)
     qs, qd, qdd = spline_derivatives(grid, qi)
-    qdd = lowpass(qdd, 1.0 / np.mean(np.diff(grid)), qddot_cutoff, order)
+    qdd = _lowpass_below_nyquist(qdd, 1.0 / np.mean(np.diff(grid)), qddot_cutoff, order)
     return Kinematics(time=grid, names=tuple(names), q=qs, qdot=qd, qddot=qdd)
 
 

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from ..data.names import DOF_NAMES, MUSCLE_NAMES, TRUNK_DOFS
-from ..data.predictcpgait import load_gait_bounds, load_mt_parameters, reference_kinematics
+from ..data.motion import read_motion
+from ..data.predictcpgait import load_gait_bounds, load_mt_parameters, motion_kinematics, reference_kinematics
 from ..data.subject import SubjectFiles
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
 from ..osim.edit import reference_skeleton_model
 from ..osim.reader import read_osim
 from ..physics.contact import ContactParameters
@@ -146,6 +147,27 @@ def kinematic_guess(system: GaitSystem, kin, N: int) -> dict[str, np.ndarray]:
 def data_guess(files: SubjectFiles, system: GaitSystem, which: str, N: int) -> dict[str, np.ndarray]:
     """Data-informed guess: 'cp' (the child's mean IK) or 'td' (the TD tracking result)."""
     return kinematic_guess(system, mesh_kinematics(files, which, N), N)
+
+
+#: Cut-off frequency (Hz) of the filter applied to an earlier solution's kinematics (seed IG = 3)
+SOLUTION_CUTOFF_HZ = 6.0
+
+
+def solution_guess(system: GaitSystem, kinematics_mot, N: int) -> dict[str, np.ndarray]:
+    """The seed's warm start from an earlier solution (docs/formulation.md, "Initial guesses"):
+    its kinematics file (from right heel strike, pelvis forward translation re-zeroed; rotations
+    deg, translations m) filtered at :data:`SOLUTION_CUTOFF_HZ`, resampled to N samples and
+    differentiated by splines like the CP guess; trunk zero. Every other variable keeps its
+    default guess (the caller's tf too)."""
+    path = Path(kinematics_mot)
+    if not path.is_file():
+        raise DataError(path, "earlier solution has no kinematics file")
+    motion = read_motion(path, in_degrees=True)
+    names = tuple(c for c in system.coordinates if c in motion.labels)
+    missing = [c for c in system.coordinates if c not in motion.labels and c not in TRUNK_DOFS]
+    if missing:
+        raise DataError(path, f"lacks coordinates {missing[:5]} of the problem", field=missing[0])
+    return kinematic_guess(system, motion_kinematics(motion, SOLUTION_CUTOFF_HZ, N, names=names), N)
 
 
 def tracking_reference(files: SubjectFiles, system: GaitSystem, N: int) -> TrackingSpec:

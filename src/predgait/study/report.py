@@ -54,19 +54,83 @@ def _cost_table(records: list[dict]) -> str:
     return markdown_table(["run"] + [t.replace("_", " ") for t in terms], rows)
 
 
-def write_study_report(name: str, description: str, records: list[dict], out_dir) -> Path:
-    """``out_dir/report.md``: the runs table, the cost-term contributions of each run, the
-    comparison figures of the runs with a solution (``out_dir/figures/``) and each run's
-    status. Written atomically; returns its path."""
+def _has_solution(out: Path, run: str) -> bool:
+    return (out / "runs" / run / "trajectories.nc").is_file() and (out / "runs" / run / "summary.json").is_file()
+
+
+def _cell(v, fmt: str) -> str:
+    import math
+
+    return fmt.format(v) if isinstance(v, (int, float)) and math.isfinite(v) else "–"
+
+
+def _conditions_table(conds: list[dict]) -> str:
+    from ..analysis.compare import markdown_table
+
+    rows = []
+    for c in conds:
+        k, r = c.get("stance_knee_flexion_deg") or {}, c.get("knee_rmse_deg") or {}
+        cand = ", ".join(f"{x['case']}: {x['state']}" + (f" {x['objective']:.5g}" if x.get("objective") is not None
+                                                         and x["state"] == "converged" else "")
+                         for x in c["candidates"])
+        rows.append([c["condition"], str(c["case"] or "–"), cand, c.get("status") or "–",
+                     _cell(c.get("objective"), "{:.5g}"), _cell(c.get("cot_j_per_kg_m"), "{:.2f}"),
+                     _cell(c.get("stride_length_m"), "{:.3f}"), _cell(c.get("gait_cycle_s"), "{:.3f}"),
+                     _cell((c.get("step_width_m") or {}).get("mean"), "{:.3f}"),
+                     f"{_cell(r.get('right'), '{:.1f}')} / {_cell(r.get('left'), '{:.1f}')}",
+                     f"{_cell(k.get('right'), '{:.1f}')} / {_cell(k.get('left'), '{:.1f}')}",
+                     _cell(c.get("iterations"), "{}"), _cell(c.get("wall_time_s"), "{:.0f}")])
+    return markdown_table(["condition", "case", "candidates (case: state objective)", "status", "objective",
+                           "COT (J/kg/m)", "stride (m)", "cycle (s)", "step width (m)", "knee RMSE R / L (°)",
+                           "stance knee flexion R / L (°)", "iterations", "wall time (s)"], rows)
+
+
+def _conditions_section(conditions, comparisons, records: list[dict], out: Path) -> list[str]:
+    """The report's conditions table, cost terms, findings and one figure set per comparison."""
+    import re
+
+    from .conditions import select_conditions, write_conditions
+    from .findings import comparison_findings
+
+    by_run = {r["run"]: r for r in records}
+    conds = select_conditions(conditions, by_run)
+    write_conditions(conditions, by_run, out)
+    lines = ["## Conditions", "",
+             "Each condition is its converged candidate case with the lowest optimal cost. Knee RMSE and "
+             "stance knee flexion are against the child's measured mean cycle.", "", _conditions_table(conds),
+             "Objective contributions of the cost terms of the selected cases (–):", "",
+             _cost_table([{"run": c["condition"], "summary": {"cost_terms": c.get("cost_terms") or {}}}
+                          for c in conds]), "## Findings", ""]
+    lines += comparison_findings(comparisons, conds)
+    by_cond = {c["condition"]: c for c in conds}
+    for comp in comparisons:
+        folders = {n: out / "runs" / by_cond[n]["run"] for n in (comp.baseline, *comp.variants)
+                   if by_cond.get(n, {}).get("run") and _has_solution(out, by_cond[n]["run"])}
+        if len(folders) < 2:
+            continue
+        slug = re.sub(r"[^a-z0-9]+", "_", comp.title.lower()).strip("_")
+        figs = comparison_figures(folders, out / "figures" / slug)
+        lines += [f"#### Figures: {comp.title}", ""] + [f"![{p.stem}](figures/{slug}/{p.name})" for p in figs] + [""]
+    return lines
+
+
+def write_study_report(name: str, description: str, records: list[dict], out_dir, conditions=(),
+                       comparisons=()) -> Path:
+    """``out_dir/report.md``: with ``conditions`` (:class:`~predgait.study.spec.Condition`), the
+    selected conditions (also ``conditions.json``), the findings of the ``comparisons`` and their
+    figures; then the runs table, the cost-term contributions of each run, the comparison figures
+    of the runs with a solution (``out_dir/figures/``) and each run's status. Written atomically;
+    returns its path."""
     from .runner import study_table
 
     out = Path(out_dir)
-    with_solution = {r["run"]: out / "runs" / r["run"] for r in records
-                     if (out / "runs" / r["run"] / "trajectories.nc").is_file()
-                     and (out / "runs" / r["run"] / "summary.json").is_file()}
-    lines = [f"# {name}: study report", "", description, "", "## Runs", "", study_table(records),
-             "Objective contributions of the cost terms (–):", "", _cost_table(records)]
-    if with_solution:
+    with_solution = {r["run"]: out / "runs" / r["run"] for r in records if _has_solution(out, r["run"])}
+    lines = [f"# {name}: study report", "", description, ""]
+    if conditions:
+        lines += _conditions_section(conditions, comparisons, records, out)
+    lines += ["## Runs", "", study_table(records),
+              "Objective contributions of the cost terms (–):", "", _cost_table(records)]
+    if with_solution and not conditions:
         figs = comparison_figures(with_solution, out / "figures")
         lines += ["## Figures", "", "Each run's own figures are in `runs/<run>/figures/`; the runs side by side:", ""]
         lines += [f"![{p.stem}](figures/{p.name})" for p in figs]

@@ -22,11 +22,12 @@ import json
 import os
 import sys
 import time
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Callable
 
 from ..errors import PredgaitError, SolverError
-from .spec import Study, StudyRun, fingerprint
+from .spec import Study, StudyRun, dependency_order, fingerprint
 
 __all__ = ["RUN_RECORD", "run_study", "run_one", "study_table"]
 
@@ -56,24 +57,45 @@ def _worker_progress(name: str):
     return show
 
 
-def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None) -> dict:
+def skipped_record(run: StudyRun, fingerprint: str, dependencies: dict[str, dict]) -> dict | None:
+    """The record of a run that cannot start because a run it starts from did not converge
+    (state "skipped", the reason in ``message``); None when every dependency converged."""
+    failed = {n: r.get("state", "pending") for n, r in dependencies.items() if r.get("state") != "converged"}
+    if not failed:
+        return None
+    why = ", ".join(f"{n} is {st}" for n, st in failed.items())
+    return {"run": run.name, "fingerprint": fingerprint, "state": "skipped",
+            "message": f"not started: it starts from a run that did not converge ({why})"}
+
+
+def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
+            dependencies: dict[str, dict] | None = None) -> dict:
     """Solve one study run into ``out_dir`` and write its ``run.json``; returns the record.
     Runs in a Dask worker: a solver failure or any error becomes the record's state.
     ``scenario``: the validated scenario the fingerprint was computed from (loaded again from
-    ``run`` when None)."""
+    ``run`` when None). ``dependencies``: the records of the runs its ``{run = ...}`` guesses
+    start from (their result folders are ``out_dir``'s siblings); when one did not converge
+    the run is skipped (:func:`skipped_record`, nothing written)."""
     from .simulate import continue_saved, run_scenario
 
     import traceback
 
     out = Path(out_dir)
+    skipped = skipped_record(run, fingerprint, dependencies or {})
+    if skipped is not None:
+        return skipped
     out.mkdir(parents=True, exist_ok=True)
     for stale in (RUN_RECORD, "summary.json"):   # a rerun must not mix in an earlier attempt's files
         (out / stale).unlink(missing_ok=True)
     rec = {"run": run.name, "scenario_file": str(run.scenario_file), "overrides": list(run.overrides),
            "fingerprint": fingerprint, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    if run.after:
+        rec["after"] = list(run.after)
     t0 = time.perf_counter()
     try:
-        sc = continue_saved(scenario if scenario is not None else run.load(), out)   # an interrupted attempt's solves
+        sc = scenario if scenario is not None else run.load()
+        sc = replace(sc, guesses=tuple(g.resolved(out.parent / g.run) if g.kind == "run" else g for g in sc.guesses))
+        sc = continue_saved(sc, out)   # an interrupted attempt's solves
         run_scenario(sc, out, progress=_worker_progress(run.name))
         rec["state"] = "converged"
     except SolverError as e:
@@ -122,7 +144,9 @@ def _ordered(study: Study, records: dict[str, dict]) -> list[dict]:
 def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
     ordered = _ordered(study, records)
     _write_json_atomic(out / "study.json", {"study": study.name, "description": study.description,
-                                            "file": str(study.file), "runs": ordered})
+                                            "file": str(study.file), "runs": ordered,
+                                            "conditions": [asdict(c) for c in study.conditions],
+                                            "comparisons": [asdict(c) for c in study.comparisons]})
     tmp = out / f"study.md.tmp{os.getpid()}"
     tmp.write_text(f"# {study.name}\n\n{study.description}\n\n" + study_table(ordered), encoding="utf-8")
     os.replace(tmp, out / "study.md")
@@ -140,7 +164,7 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
     (out / "runs").mkdir(parents=True, exist_ok=True)
     records: dict[str, dict] = {}
     todo: list[tuple[StudyRun, str, object]] = []
-    for r in study.runs:
+    for r in dependency_order(study.runs, study.file):
         sc = r.load()
         fp = fingerprint(sc)
         done = _finished(out / "runs" / r.name, fp, retry_failed)
@@ -163,18 +187,28 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
         client = Client(scheduler)
     log(f"{len(todo)} run(s) to do on {scheduler or f'a local cluster of {len(cluster.workers)} worker(s)'}")
     try:
-        futures = {client.submit(run_one, r, str(out / "runs" / r.name), fp, sc, key=f"predgait-{study.name}-{r.name}",
-                                 pure=False): r.name for r, fp, sc in todo}
+        submitted: dict[str, object] = {}
+        futures = {}
+        for r, fp, sc in todo:   # dependencies first: a run's task waits for theirs (Dask resolves the futures)
+            deps = {a: submitted[a] if a in submitted else records.get(a, {"state": "pending"}) for a in r.after}
+            fut = client.submit(run_one, r, str(out / "runs" / r.name), fp, sc, deps,
+                                key=f"predgait-{study.name}-{r.name}", pure=False)
+            submitted[r.name] = fut
+            futures[fut] = r
         for i, fut in enumerate(as_completed(futures), start=1):
-            name = futures[fut]
+            r = futures[fut]
             try:
                 rec = fut.result()
-            except Exception as e:   # a crash of the worker itself, not a solver failure
-                rec = {"run": name, "state": "error", "message": f"{type(e).__name__}: {e}"}
-            records[name] = rec
+            except Exception as e:   # a crash of the worker itself (or of a dependency's), not a solver failure
+                rec = {"run": r.name, "state": "error", "message": f"{type(e).__name__}: {e}"}
+                failed_deps = [a for a in r.after if records.get(a, {}).get("state") != "converged"]
+                if failed_deps:
+                    rec = skipped_record(r, fingerprint(r.load()), {a: records.get(a, {"state": "error"})
+                                                                     for a in failed_deps})
+            records[r.name] = rec
             _write_index(study, out, records)
             s = rec.get("summary") or {}
-            log(f"[{i}/{len(todo)}] {name}: {rec['state']}" +
+            log(f"[{i}/{len(todo)}] {r.name}: {rec['state']}" +
                 (f", objective {s['objective']:.6g}, {s['iterations']} iterations, {s['wall_time_s']:.1f} s"
                  if s.get("objective") is not None else f" ({rec.get('message', '')})"))
     finally:
@@ -191,7 +225,8 @@ def _report(study: Study, out: Path, records: dict[str, dict], log) -> None:
     from .report import write_study_report
 
     try:
-        path = write_study_report(study.name, study.description, _ordered(study, records), out)
+        path = write_study_report(study.name, study.description, _ordered(study, records), out,
+                                  study.conditions, study.comparisons)
         log(f"report: {path}")
     except Exception as e:   # noqa: BLE001 - reported, the runs are safe
         log(f"report not written: {type(e).__name__}: {e}")
@@ -200,3 +235,29 @@ def _report(study: Study, out: Path, records: dict[str, dict], log) -> None:
 def print_log(msg: str) -> None:
     sys.stderr.write(msg + "\n")
     sys.stderr.flush()
+
+
+def report_from_index(out_dir, log: Callable[[str], None] | None = None) -> Path:
+    """Rebuild ``out_dir/report.md`` (and ``conditions.json``, figures) from the study folder
+    alone: its ``study.json`` index (runs' records, conditions, comparisons) and the runs' result
+    folders. Raises DataError naming the index when it is missing or unreadable."""
+    from ..errors import DataError
+    from .report import write_study_report
+    from .spec import Comparison, Condition
+
+    out = Path(out_dir)
+    index = out / "study.json"
+    try:
+        data = json.loads(index.read_text(encoding="utf-8"))
+        conds = tuple(Condition(c["name"], tuple(c["candidates"]), c.get("description", ""))
+                      for c in data.get("conditions", []))
+        comps = tuple(Comparison(c["title"], c["baseline"], tuple(c["variants"])) for c in data.get("comparisons", []))
+        records = list(data["runs"])
+    except FileNotFoundError:
+        raise DataError(index, "not a study folder (no study.json)") from None
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise DataError(index, f"cannot read the study index: {type(e).__name__}: {e}") from None
+    path = write_study_report(data.get("study", out.name), data.get("description", ""), records, out, conds, comps)
+    if log:
+        log(f"report: {path}")
+    return path

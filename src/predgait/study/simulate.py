@@ -23,7 +23,7 @@ import numpy as np
 
 from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError, SolverError
-from ..problem.cp_child import data_guess
+from ..problem.cp_child import data_guess, solution_guess
 from ..problem.nlp import TranscribedNLP
 from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..problem.ocp import PARAMETER, STATE
@@ -37,6 +37,7 @@ __all__ = ["run_scenario", "build_guess", "previous_guess", "resume_file", "cont
            "coarse_runs", "solve_guess"]
 
 PROGRESS_EVERY = 10  # IPOPT iterations between progress lines
+KINEMATICS_FILE = "kinematics.mot"   # a result folder's kinematics from right heel strike (analysis.report)
 
 
 def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], float]:
@@ -148,8 +149,12 @@ def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -
             sys.stderr.write(f"[{spec.label}] not continuing the saved solve ({e}); starting over\n")
     if spec.kind in ("td", "cp"):
         return data_guess(files, gp.system, spec.kind, N), None
+    if spec.kind == "previous" and spec.warm == "kinematics":
+        return solution_guess(gp.system, Path(spec.path) / KINEMATICS_FILE, N), None
     if spec.kind == "previous":
         return previous_guess(spec.path, nlp)
+    if spec.kind == "run":
+        raise ConfigError("guesses", f"guess {{run = {spec.run!r}}} names a study run: it works only in a study")
     if spec.kind == "resume":
         return load_state(resume_file(spec), nlp), None
     raise ConfigError("guesses", f"unknown guess kind {spec.kind!r}")

@@ -5,6 +5,7 @@ A study TOML names one base scenario and the variants to run::
     name = "cp_child_mt_parameters"
     description = "Personalized vs generic muscle-tendon parameters, from both guesses."
     scenario = "cp_child_personalized.toml"      # relative to this file
+    profile = "fast"                             # solver profile (optional; solve.profiles)
     set = ["solver.n_threads=1"]                 # applied to every run (optional)
 
     [grid]                                       # every combination of these values
@@ -15,7 +16,17 @@ A study TOML names one base scenario and the variants to run::
     name = "td_tracking"
     set = ["problem.track_td=true", "weights.tracking=100"]
 
+    [[run]]                                      # a run that starts from another run's solution
+    name = "faster"
+    set = ['guesses=[{run = "slow", warm = "kinematics"}]', "problem.speed=1.2"]
+
+    [[condition]]                                # a reported result: the best of its candidates
+    name = "slow_walking"
+    candidates = ["slow", "td_tracking"]
+
 Keys of ``[grid]`` and the texts of ``set`` are the overrides of ``predgait simulate --set``.
+A run whose guesses name other runs (``{run = "name"}``) starts when those have converged and is
+skipped when one did not; an unknown name or a dependency cycle is an error at load time.
 :func:`load_study` expands the grid and validates every variant's scenario before any work, so
 a bad field is reported (with the study file and the run's name) before anything runs.
 """
@@ -25,25 +36,28 @@ import hashlib
 import json
 import itertools
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..errors import ConfigError
 from ..scenario import _toml_value, load_scenario, read_toml
+from ..solve.profiles import profile_overrides
 
-__all__ = ["StudyRun", "Study", "load_study", "fingerprint"]
+__all__ = ["StudyRun", "Study", "Condition", "Comparison", "load_study", "fingerprint", "dependency_order"]
 
 _NAME = re.compile(r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")   # no leading dot ("..", ".hidden")
-_KEYS = ("name", "description", "scenario", "set", "grid", "run")
+_KEYS = ("name", "description", "scenario", "profile", "set", "grid", "run", "condition", "comparison")
 
 
 @dataclass(frozen=True)
 class StudyRun:
-    """One variant: its ``name`` (its result folder), the base scenario file and the overrides."""
+    """One variant: its ``name`` (its result folder), the base scenario file and the overrides;
+    ``after``: the runs whose solutions its ``{run = "name"}`` guesses start from."""
 
     name: str
     scenario_file: Path
     overrides: tuple[str, ...]
+    after: tuple[str, ...] = ()
 
     def load(self):
         """The validated scenario of this run."""
@@ -83,11 +97,36 @@ def fingerprint(scenario) -> str:
 
 
 @dataclass(frozen=True)
+class Condition:
+    """A result the study reports: the converged run with the lowest objective among
+    ``candidates`` (the seed's "best optimal cost among guesses")."""
+
+    name: str
+    candidates: tuple[str, ...]
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """A question the report answers from the numbers: how each of the ``variants`` conditions
+    differs from the ``baseline`` condition."""
+
+    title: str
+    baseline: str
+    variants: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class Study:
     name: str
     description: str
     file: Path
     runs: tuple[StudyRun, ...]
+    conditions: tuple[Condition, ...] = ()
+    comparisons: tuple[Comparison, ...] = ()
+
+    def run(self, name: str) -> StudyRun:
+        return next(r for r in self.runs if r.name == name)
 
 
 def _slug(key: str, value) -> str:
@@ -121,6 +160,8 @@ def load_study(path) -> Study:
     if not base.is_file():
         raise ConfigError("scenario", f"base scenario file {base} not found", path)
     common = _strings(raw.get("set", []), "set", path)
+    if "profile" in raw:   # a named bundle of solver settings, before the study's own overrides
+        common = profile_overrides(raw["profile"], "profile", path) + common
     grid = raw.get("grid", {})
     if not isinstance(grid, dict):
         raise ConfigError("grid", "expected a table of key = [values]", path)
@@ -151,11 +192,95 @@ def load_study(path) -> Study:
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ConfigError("run", f"run names must be unique, repeated: {dup}", path)
+    checked = []
     for r in runs:   # every variant must be a valid scenario before anything runs
         try:
-            r.load()
+            sc = r.load()
         except ConfigError as e:
             msg = str(e).split(f"field '{e.field}': ", 1)[-1]
             raise ConfigError(e.field, f"in run '{r.name}' (base {r.scenario_file.name}, "
                                        f"--set {' '.join(r.overrides) or '(none)'}): {msg}", path) from None
-    return Study(name, raw.get("description", ""), path, tuple(runs))
+        after = tuple(dict.fromkeys(g.run for g in sc.guesses if getattr(g, "kind", None) == "run"))
+        unknown = [a for a in after if a not in names]
+        if unknown:
+            raise ConfigError(f"run '{r.name}'.guesses", f"names unknown run(s) {unknown} (runs: {', '.join(names)})",
+                              path)
+        checked.append(replace(r, after=after))
+    dependency_order(checked, path)
+    conditions = _conditions(raw.get("condition", []), names, path)
+    return Study(name, raw.get("description", ""), path, tuple(checked), conditions,
+                 _comparisons(raw.get("comparison", []), [c.name for c in conditions], path))
+
+
+def _comparisons(value, conditions: list[str], path: Path) -> tuple[Comparison, ...]:
+    """``[[comparison]]`` tables: ``title``, ``baseline`` and ``variants`` (condition names)."""
+    if not isinstance(value, list):
+        raise ConfigError("comparison", "expected an array of tables ([[comparison]])", path)
+    out = []
+    for i, c in enumerate(value):
+        where = f"comparison[{i}]"
+        if not isinstance(c, dict):
+            raise ConfigError(where, "expected a table with title, baseline and variants", path)
+        bad = set(c) - {"title", "baseline", "variants"}
+        if bad:
+            raise ConfigError(where, f"unknown keys {sorted(bad)} (allowed: title, baseline, variants)", path)
+        if not isinstance(c.get("title"), str) or not c["title"]:
+            raise ConfigError(f"{where}.title", "a comparison needs a title", path)
+        if c.get("baseline") not in conditions:
+            raise ConfigError(f"{where}.baseline", f"expected one of the conditions {conditions}, got "
+                                                   f"{c.get('baseline')!r}", path)
+        var = c.get("variants")
+        if not isinstance(var, list) or not var or any(v not in conditions for v in var):
+            raise ConfigError(f"{where}.variants", f"expected a non-empty array of conditions {conditions}, "
+                                                   f"got {var!r}", path)
+        out.append(Comparison(c["title"], c["baseline"], tuple(var)))
+    return tuple(out)
+
+
+def _conditions(value, names: list[str], path: Path) -> tuple[Condition, ...]:
+    """``[[condition]]`` tables: ``name``, ``candidates`` (run names) and an optional ``description``."""
+    if not isinstance(value, list):
+        raise ConfigError("condition", "expected an array of tables ([[condition]])", path)
+    out = []
+    for i, c in enumerate(value):
+        where = f"condition[{i}]"
+        if not isinstance(c, dict) or not isinstance(c.get("name"), str) or not _NAME.match(c["name"]):
+            raise ConfigError(f"{where}.name", "each [[condition]] needs a name (letters, digits, '_', '.', '-')", path)
+        bad = set(c) - {"name", "candidates", "description"}
+        if bad:
+            raise ConfigError(where, f"unknown keys {sorted(bad)} (allowed: name, candidates, description)", path)
+        cand = c.get("candidates")
+        if not isinstance(cand, list) or not cand or not all(isinstance(x, str) for x in cand):
+            raise ConfigError(f"{where}.candidates", f"expected a non-empty array of run names, got {cand!r}", path)
+        unknown = [x for x in cand if x not in names]
+        if unknown:
+            raise ConfigError(f"{where}.candidates", f"unknown run(s) {unknown}", path)
+        out.append(Condition(c["name"], tuple(cand), str(c.get("description", ""))))
+    dup = sorted({c.name for c in out if [d.name for d in out].count(c.name) > 1})
+    if dup:
+        raise ConfigError("condition", f"condition names must be unique, repeated: {dup}", path)
+    return tuple(out)
+
+
+def dependency_order(runs, path=None) -> list:
+    """``runs`` in an order where every run comes after the runs it starts from (``after``),
+    otherwise in the given order. Raises ConfigError naming a dependency cycle."""
+    by_name = {r.name: r for r in runs}
+    done: dict[str, None] = {}
+    state: dict[str, str] = {}
+
+    def visit(r, chain):
+        if state.get(r.name) == "done":
+            return
+        if state.get(r.name) == "active":
+            cycle = chain[chain.index(r.name):] + [r.name]
+            raise ConfigError(f"run '{r.name}'.guesses", f"dependency cycle: {' -> '.join(cycle)}", path)
+        state[r.name] = "active"
+        for a in r.after:
+            visit(by_name[a], chain + [r.name])
+        state[r.name] = "done"
+        done[r.name] = None
+
+    for r in runs:
+        visit(r, [])
+    return [by_name[n] for n in done]
