@@ -222,3 +222,20 @@ def test_report_is_rebuilt_from_the_study_folder_alone(chain, tmp_path):
     assert [c["run"] for c in conds] == ["a", "c"]
     assert (out / "figures" / "speed" / "comparison_kinematics.png").is_file()
     assert main(["report", str(tmp_path)]) == 2
+
+
+def test_right_heel_strike_threshold_is_an_analysis_setting(tmp_path):
+    """Case 34's 28 N: a scenario field that changes the fingerprint only when set, and survives
+    the written scenario.toml."""
+    from predgait.scenario import load_scenario, scenario_from_dict
+    import tomllib
+
+    plain = load_scenario(CHILD)
+    set28 = load_scenario(CHILD, ["analysis.right_heel_strike_threshold=28.0"])
+    assert plain.analysis.right_heel_strike_threshold is None and "analysis" not in plain.to_dict()
+    assert set28.analysis.right_heel_strike_threshold == 28.0 and fingerprint(set28) != fingerprint(plain)
+    back = scenario_from_dict(tomllib.loads(set28.to_toml()))
+    assert back.analysis == set28.analysis
+    with pytest.raises(ConfigError) as e:
+        load_scenario(CHILD, ["analysis.right_heel_strike_threshold=-3"])
+    assert e.value.field == "analysis.right_heel_strike_threshold"

@@ -62,7 +62,7 @@ LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "p
 #: ProblemSettings fields a scenario does not expose: the child's contact-body separations are
 #: fixed by the system (spec §2.7), so a value here would have no effect.
 _PROBLEM_HIDDEN: tuple[str, ...] = ()
-_TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver")
+_TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver", "analysis")
 _MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction", "muscle_edits")
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -118,6 +118,15 @@ class GuessSpec:
         return replace(self, kind="previous", path=Path(folder), run=None) if self.kind == "run" else self
 
 
+@dataclass(frozen=True)
+class AnalysisSpec:
+    """How a result is analysed: ``right_heel_strike_threshold`` (N), the vertical GRF below
+    which the right foot counts as off the ground when the cycle is cut at right heel strike
+    (None = the default 30 N of docs/formulation.md, "Gait measures"; the seed's case 34 uses 28 N)."""
+
+    right_heel_strike_threshold: float | None = None
+
+
 @dataclass
 class Scenario:
     """A validated scenario. ``file`` is where it was read from (None if built from a dict) and
@@ -132,6 +141,7 @@ class Scenario:
     solver: SolverOptions
     file: Path | None = None
     overrides: tuple[str, ...] = ()
+    analysis: AnalysisSpec = field(default_factory=AnalysisSpec)
 
     @property
     def kind(self) -> str:
@@ -149,9 +159,11 @@ class Scenario:
             prob.pop(k, None)
         prob["final_time"] = list(prob["final_time"])
         solver = {k: v for k, v in asdict(self.solver).items() if v is not None}   # None = not set
+        analysis = {k: v for k, v in asdict(self.analysis).items() if v is not None}
         return {"name": self.name, "description": self.description, "data_root": str(self.data_root),
                 "model": asdict(self.model), "problem": prob,
-                "guesses": [g.to_toml_value() for g in self.guesses], "solver": solver}
+                "guesses": [g.to_toml_value() for g in self.guesses], "solver": solver,
+                **({"analysis": analysis} if analysis else {})}
 
     def to_toml(self) -> str:
         """TOML text of :meth:`to_dict`; :func:`load_scenario` of it gives this scenario back."""
@@ -166,8 +178,8 @@ class Scenario:
         solver = dict(d["solver"])
         extra = solver.pop("extra")
         for title, table in (("model", d["model"]), ("problem", prob), ("problem.weights", weights),
-                             ("solver", solver), ("solver.extra", extra)):
-            if title == "solver.extra" and not table:
+                             ("solver", solver), ("solver.extra", extra), ("analysis", d.get("analysis", {}))):
+            if title in ("solver.extra", "analysis") and not table:
                 continue
             out.append(f"[{title}]")
             out += [f"{k} = {_toml_value(v)}" for k, v in table.items()] + [""]
@@ -442,7 +454,16 @@ def scenario_from_dict(raw: dict, file: str | Path | None = None, base_dir: str 
         root = paths.data_root()
     return Scenario(name=name, description=desc, data_root=root, model=_model(raw.get("model", {}), base, file),
                     problem=_problem(raw.get("problem", {}), file), guesses=_guesses(raw["guesses"], base, file),
-                    solver=_solver(raw.get("solver", {}), file), file=file, overrides=tuple(overrides))
+                    solver=_solver(raw.get("solver", {}), file), file=file, overrides=tuple(overrides),
+                    analysis=_analysis(raw.get("analysis", {}), file))
+
+
+def _analysis(table, file) -> AnalysisSpec:
+    t = _check_keys(table, ("right_heel_strike_threshold",), "analysis", file)
+    thr = t.get("right_heel_strike_threshold")
+    if thr is not None and (isinstance(thr, bool) or not isinstance(thr, (int, float)) or not 0 < thr < 1e4):
+        raise ConfigError("analysis.right_heel_strike_threshold", f"expected a force in N > 0, got {thr!r}", file)
+    return AnalysisSpec(None if thr is None else float(thr))
 
 
 # --------------------------------------------------------------------------- overrides
@@ -452,6 +473,7 @@ def _known_paths() -> list[str]:
     out += [f"problem.{f.name}" for f in fields(ProblemSettings) if f.name not in _PROBLEM_HIDDEN + ("weights",)]
     out += [f"problem.weights.{f.name}" for f in fields(Weights)]
     out += [f"solver.{f.name}" for f in fields(SolverOptions)]
+    out += [f"analysis.{f.name}" for f in fields(AnalysisSpec)]
     return out
 
 

@@ -79,13 +79,15 @@ def _stride(points: dict) -> float:
 
 
 def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
-                 threshold: float = M.HEEL_STRIKE_THRESHOLD_N, spec: ReportSpec | None = None) -> tuple[dict, dict]:
+                 threshold: float = M.HEEL_STRIKE_THRESHOLD_N, spec: ReportSpec | None = None,
+                 right_heel_strike_n: float | None = None) -> tuple[dict, dict]:
     """The summary's gait metrics of the full cycle ``traj`` and the errors of those that could
     not be computed.
 
     ``experimental``: side → ExperimentalData (knee RMSE; default ``spec.experimental``).
     ``spec``: calcaneus points and knee coordinates (default: the child's names). Returns
-    (metrics, errors); a metric that fails (no metabolic model, no heel strike in an unconverged
+    (metrics, errors). ``right_heel_strike_n``: the right heel strike's own threshold (N; default
+    ``threshold``, which also gives the left heel strike and the stance phases). A metric that fails (no metabolic model, no heel strike in an unconverged
     iterate) is None and its reason is in errors.
     """
     heel = dict(spec.heel_points) if spec else {s: f"point_calcn_{s}" for s in ("r", "l")}
@@ -122,7 +124,7 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
     out["step_width_m"] = {"mean": sw[0], "std": sw[1]}
     put("speed_m_per_s", lambda: M.average_speed(x, traj.tf))
     put("constrained_speed_m_per_s", lambda: M.average_speed(x, traj.tf, full_cycle=False))
-    cyc = {s: traj.cycle(s, threshold) for s in ("r", "l")}
+    cyc = {"r": traj.cycle("r", right_heel_strike_n or threshold), "l": traj.cycle("l", threshold)}
     out["heel_strike"] = {("right" if s == "r" else "left"): {"mesh_index": c.start, "found": c.found,
                                                                 "threshold_n": c.threshold}
                           for s, c in cyc.items()}
@@ -171,7 +173,8 @@ def _peak_rss_mib() -> float | None:
 
 
 def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dict], files=None,
-                  extra: dict | None = None, report: ReportSpec | None = None) -> dict:
+                  extra: dict | None = None, report: ReportSpec | None = None,
+                  right_heel_strike_n: float | None = None) -> dict:
     """Write the results folder of one solve (see module doc) and return the summary dict.
 
     Args:
@@ -181,6 +184,8 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
         extra: scenario description, stored under ``scenario``.
         report: the model's :class:`ReportSpec`; default :func:`cp_child_report` of ``files``,
             or :func:`system_report` of ``gp`` without ``files`` (no experimental bands).
+        right_heel_strike_n: vertical-GRF threshold (N) of the right heel strike the cycle is cut
+            at (default :data:`~predgait.analysis.metrics.HEEL_STRIKE_THRESHOLD_N`).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -190,14 +195,14 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
     solved = add_points(GaitTrajectory.from_solution(gp, nlp, result.w, name=name), report.points)
     solved.write_netcdf(out / "trajectories.nc")
     traj = unfold_half_cycle(solved, report.antisymmetric) if report.half_cycle else solved
-    right = traj.cycle("r")
+    right = traj.cycle("r", right_heel_strike_n or M.HEEL_STRIKE_THRESHOLD_N)
     write_kinematics_mot(out / "kinematics.mot", traj, right, translations=report.translations)
     write_grf_files(out / "grf.mot", out / "external_loads.xml", traj, right, bodies=dict(report.contact_bodies),
                     heel_points=dict(report.heel_points))
     figs = plot_gait_figures(traj, report.experimental, out / "figures", joints=report.joints,
                              muscles=report.muscles, emg=report.emg, translations=report.translations)
 
-    gm, errors = gait_metrics(traj, spec=report)
+    gm, errors = gait_metrics(traj, spec=report, right_heel_strike_n=right_heel_strike_n)
     if report.synergies is not None:
         from .synergies import gait_synergy_similarity
 

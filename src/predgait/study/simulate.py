@@ -347,7 +347,9 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     extra = {**scenario.to_dict(), "file": None if scenario.file is None else str(scenario.file),
              "overrides": list(scenario.overrides), "selected_guess": best_label, "converged": bool(best.success),
              "build_time_s": run.build_s}
-    summary = write_results(out_dir, run.gp, nlp, best, guesses=outcomes, extra=extra, report=run.report)
+    analysis = getattr(scenario, "analysis", None)
+    summary = write_results(out_dir, run.gp, nlp, best, guesses=outcomes, extra=extra, report=run.report,
+                            right_heel_strike_n=getattr(analysis, "right_heel_strike_threshold", None))
     _write_text_atomic(out_dir / "scenario.toml", scenario.to_toml())
     if not best.success:
         tried = ", ".join(f"{o['guess']}: {o['status']}" for o in outcomes)
