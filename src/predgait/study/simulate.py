@@ -160,13 +160,22 @@ def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -
     raise ConfigError("guesses", f"unknown guess kind {spec.kind!r}")
 
 
+#: iterations between the entries of a solve's ``trace`` (:func:`guess_outcome`)
+TRACE_EVERY = 10
+
+
 def guess_outcome(label: str, res: SolveResult) -> dict:
     """JSON-able record of one solve: status, success, objective (–), iterations, wall time (s),
-    max constraint violation (physical residual units)."""
+    max constraint violation (physical residual units), and ``trace``: [iteration, objective,
+    constraint violation] at every :data:`TRACE_EVERY`-th iteration of this run and at its last
+    (full precision: two runs of one scenario can be compared iterate by iterate)."""
+    hist = res.history or []
+    trace = [[int(h["iteration"]), float(h["objective"]), float(h["infeasibility"])] for i, h in enumerate(hist)
+             if h["iteration"] % TRACE_EVERY == 0 or i == len(hist) - 1]
     return {"guess": label, "status": res.status, "success": bool(res.success), "objective": float(res.objective),
             "iterations": int(res.iterations), "wall_time_s": float(res.wall_time_s),
             "max_infeasibility": float(res.max_infeasibility),
-            **({"phases": list(res.phases)} if res.phases else {})}
+            **({"phases": list(res.phases)} if res.phases else {}), "trace": trace}
 
 
 def _best(results: list[tuple[str, SolveResult]]) -> int:
