@@ -208,6 +208,19 @@ def test_findings_state_the_changes_from_the_numbers():
     assert "missing against personalized: not yet comparable" in text
 
 
+def test_cost_term_changes_figure_and_synergy_table(tmp_path):
+    from predgait.study.findings import plot_cost_term_changes, synergy_table
+
+    base = {"condition": "p", "case": 1, "run": "case_01", **_rec("converged", 0.15, terms={"a": 1.0, "b": 2.0})["summary"]}
+    var = {"condition": "t", "case": 5, "run": "case_05", **_rec("converged", 0.3, terms={"a": 1.5, "b": 1.0})["summary"]}
+    path = plot_cost_term_changes([Comparison("TD", "p", ("t",))], [base, var], tmp_path / "c.png")
+    assert path.stat().st_size > 5_000
+    assert plot_cost_term_changes([Comparison("TD", "p", ("t",))], [base], tmp_path / "d.png") is None
+    sim = {"n": 4, "vaf": 0.9, "mean_weights_r": 0.3, "mean_weights_r2": -1.0, "mean_activations_r": 0.5}
+    rows = synergy_table([base, var], {"case_01": {"synergy_similarity": {"r": sim}}})
+    assert rows == [["p", "right", "4", "0.900", "0.30", "-1.00", "0.50"]]
+
+
 def test_report_is_rebuilt_from_the_study_folder_alone(chain, tmp_path):
     _, out, _, _ = chain
     index = json.loads((out / "study.json").read_text())

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["comparison_findings", "changes"]
+import numpy as np
+
+__all__ = ["comparison_findings", "changes", "synergy_table", "plot_cost_term_changes"]
 
 #: (label, key, side or None, unit, format) of the gait measures compared
 MEASURES = (("COT", "cot_j_per_kg_m", None, "J/kg/m", "{:.2f}"),
@@ -90,3 +92,51 @@ def comparison_findings(comparisons, conditions: list[dict]) -> list[str]:
             for d in var.get("disagreement") or []:
                 lines += [f"  - The candidates of {v} disagree: {d}.", ""]
     return lines
+
+
+def synergy_table(conditions: list[dict], summaries: dict[str, dict]) -> list[list[str]]:
+    """Rows (condition, leg, VAF, mean r and R² of the paired weights, mean r of the paired
+    activations) of the similarity of each selected solution's synergies with the child's
+    experimental ones (``synergy_similarity`` of the runs' summaries; ``summaries``: run → summary)."""
+    rows = []
+    for c in conditions:
+        sim = (summaries.get(c.get("run") or "", {}) or {}).get("synergy_similarity") or {}
+        for leg in ("r", "l"):
+            v = sim.get(leg)
+            if not v:
+                continue
+            rows.append([c["condition"], {"r": "right", "l": "left"}[leg], f"{v['n']}", f"{v['vaf']:.3f}",
+                         f"{v['mean_weights_r']:.2f}", f"{v['mean_weights_r2']:.2f}", f"{v['mean_activations_r']:.2f}"])
+    return rows
+
+
+def plot_cost_term_changes(comparisons, conditions: list[dict], path):
+    """One panel per comparison with its variants' change of each cost-term contribution, in % of
+    the baseline's (bars); None when no comparison has two selected conditions."""
+    from ..analysis.figures import plt, save_figure
+
+    by_name = {c["condition"]: c for c in conditions}
+    panels = []
+    for comp in comparisons:
+        base = by_name.get(comp.baseline)
+        vars_ = [by_name[v] for v in comp.variants if by_name.get(v, {}).get("case") is not None]
+        if base is None or base.get("case") is None or not vars_:
+            continue
+        panels.append((comp, base, vars_))
+    if not panels:
+        return None
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels)), squeeze=False)
+    for ax, (comp, base, vars_) in zip(axes[:, 0], panels):
+        terms = list((base.get("cost_terms") or {}))
+        width = 0.8 / len(vars_)
+        for j, var in enumerate(vars_):
+            ch = changes(base, var)["cost_terms"]
+            vals = [ch[t][2] if t in ch and ch[t][2] is not None else np.nan for t in terms]
+            ax.bar(np.arange(len(terms)) + j * width, vals, width, label=f"{var['condition']} (case {var['case']})")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xticks(np.arange(len(terms)) + 0.4 - width / 2, [t.replace("_", " ") for t in terms], fontsize=8)
+        ax.set_ylabel("change (% of baseline)")
+        ax.set_title(f"{comp.title}: against {comp.baseline} (case {base['case']})", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, path)

@@ -89,8 +89,11 @@ def _conditions_section(conditions, comparisons, records: list[dict], out: Path)
     """The report's conditions table, cost terms, findings and one figure set per comparison."""
     import re
 
+    import json
+
+    from ..analysis.compare import markdown_table
     from .conditions import select_conditions, write_conditions
-    from .findings import comparison_findings
+    from .findings import comparison_findings, plot_cost_term_changes, synergy_table
 
     by_run = {r["run"]: r for r in records}
     conds = select_conditions(conditions, by_run)
@@ -102,6 +105,25 @@ def _conditions_section(conditions, comparisons, records: list[dict], out: Path)
              _cost_table([{"run": c["condition"], "summary": {"cost_terms": c.get("cost_terms") or {}}}
                           for c in conds]), "## Findings", ""]
     lines += comparison_findings(comparisons, conds)
+    fig = plot_cost_term_changes(comparisons, conds, out / "figures" / "cost_term_changes.png")
+    if fig is not None:
+        lines += ["Change of each cost term's contribution against the baseline of each comparison:", "",
+                  f"![cost term changes](figures/{fig.name})", ""]
+    summaries = {}
+    for c in conds:
+        try:
+            summaries[c["run"]] = json.loads((out / "runs" / c["run"] / "summary.json").read_text(encoding="utf-8"))
+        except (TypeError, OSError, ValueError):
+            continue
+    syn = synergy_table(conds, summaries)
+    if syn:
+        lines += ["### Synergies against the child's experimental synergies", "",
+                  "Synergies of the predicted activations (the problem's own, or 4 extracted by NMF without "
+                  "synergies), paired one to one with the experimental ones (Synergies.mat): VAF of the "
+                  "predicted activations, mean Pearson r and R² of the paired weights, mean r of the paired "
+                  "activation profiles.", "",
+                  markdown_table(["condition", "leg", "synergies", "VAF", "weights r", "weights R²", "activations r"],
+                                 syn)]
     by_cond = {c["condition"]: c for c in conds}
     for comp in comparisons:
         folders = {n: out / "runs" / by_cond[n]["run"] for n in (comp.baseline, *comp.variants)
@@ -112,6 +134,27 @@ def _conditions_section(conditions, comparisons, records: list[dict], out: Path)
         figs = comparison_figures(folders, out / "figures" / slug)
         lines += [f"#### Figures: {comp.title}", ""] + [f"![{p.stem}](figures/{slug}/{p.name})" for p in figs] + [""]
     return lines
+
+
+def _progress_line(records: list[dict]) -> str:
+    """How far the study is: runs per state, the runs' summed wall time and the span from the
+    first run's start to the last one's end (h)."""
+    import datetime as dt
+    from collections import Counter
+
+    states = Counter(r.get("state", "pending") for r in records)
+    spans = []
+    for r in records:
+        if r.get("started") and isinstance(r.get("elapsed_s"), (int, float)):
+            t0 = dt.datetime.fromisoformat(r["started"])
+            spans.append((t0, t0 + dt.timedelta(seconds=r["elapsed_s"])))
+    text = f"Runs: {len(records)}; " + ", ".join(f"{n} {s}" for s, n in sorted(states.items())) + "."
+    if spans:
+        total = sum((b - a).total_seconds() for a, b in spans) / 3600
+        span = (max(b for _, b in spans) - min(a for a, _ in spans)).total_seconds() / 3600
+        text += (f" The finished runs took {total:.2f} h of wall time in all, {span:.2f} h from the first start "
+                 f"to the last end.")
+    return text
 
 
 def write_study_report(name: str, description: str, records: list[dict], out_dir, conditions=(),
@@ -125,7 +168,7 @@ def write_study_report(name: str, description: str, records: list[dict], out_dir
 
     out = Path(out_dir)
     with_solution = {r["run"]: out / "runs" / r["run"] for r in records if _has_solution(out, r["run"])}
-    lines = [f"# {name}: study report", "", description, ""]
+    lines = [f"# {name}: study report", "", description, "", _progress_line(records), ""]
     if conditions:
         lines += _conditions_section(conditions, comparisons, records, out)
     lines += ["## Runs", "", study_table(records),

@@ -1,0 +1,53 @@
+"""Copy a study folder's records into the repository, small enough to commit.
+
+    python benchmarks/study_records.py results/paper benchmarks/results/paper
+
+Copies the index (``study.json``, ``study.md``), the report (``report.md``, ``conditions.json``,
+``figures/``) and, for every run that has them, ``run.json``, ``summary.json`` and
+``scenario.toml``. The runs selected for a condition (``conditions.json``) also keep their
+solution: ``trajectories.nc``, the OpenSim ``kinematics.mot``, ``grf.mot`` and
+``external_loads.xml``, and their figures. Solver states (large, machine-specific) stay behind.
+``predgait report DEST`` rebuilds the report from what is copied.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+INDEX = ("study.json", "study.md", "report.md", "conditions.json")
+RECORD = ("run.json", "summary.json", "scenario.toml")
+SOLUTION = ("trajectories.nc", "kinematics.mot", "grf.mot", "external_loads.xml")
+
+
+def _copy(src: Path, dst: Path) -> None:
+    if src.is_dir():
+        shutil.copytree(src, dst, dirs_exist_ok=True)
+    elif src.is_file():
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dst)
+
+
+def main(src: str, dst: str) -> int:
+    s, d = Path(src), Path(dst)
+    if not (s / "study.json").is_file():
+        print(f"{s}: not a study folder (no study.json)", file=sys.stderr)
+        return 2
+    for name in INDEX:
+        _copy(s / name, d / name)
+    _copy(s / "figures", d / "figures")
+    selected = set()
+    if (s / "conditions.json").is_file():
+        selected = {c["run"] for c in json.loads((s / "conditions.json").read_text()) if c.get("run")}
+    for run in sorted(p for p in (s / "runs").iterdir() if p.is_dir()):
+        names = RECORD + (SOLUTION + ("figures",) if run.name in selected else ())
+        for name in names:
+            _copy(run / name, d / "runs" / run.name / name)
+    size = sum(f.stat().st_size for f in d.rglob("*") if f.is_file())
+    print(f"{d}: {size / 2**20:.1f} MiB; solutions of {len(selected)} selected run(s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(*sys.argv[1:3]) if len(sys.argv) == 3 else (print(__doc__), 2)[1])
