@@ -54,9 +54,10 @@ def main(argv=None) -> int:
     ap.add_argument("--name", required=True)
     ap.add_argument("--burners", type=int, default=2, help="CPU-spinning processes during run 2")
     ap.add_argument("--every", type=int, default=50, help="compare every this many iterations")
-    ap.add_argument("rest", nargs=argparse.REMAINDER, help="-- then further predgait simulate arguments")
-    a = ap.parse_args(argv)
-    extra = a.rest[1:] if a.rest[:1] == ["--"] else a.rest
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index("--") if "--" in argv else len(argv)   # after "--": predgait simulate arguments
+    a = ap.parse_args(argv[:cut])
+    extra = argv[cut + 1:]
     with tempfile.TemporaryDirectory(prefix="predgait-determinism-") as tmp:
         first = _solve(a.config, Path(tmp) / "run1", extra)
         stop = mp.Event()

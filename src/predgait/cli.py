@@ -93,14 +93,37 @@ def check_model(model_path, against_opensim: bool = False, samples: int | None =
     return rep
 
 
-def _write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+def _check_json_target(path: Path, option: str = "--json") -> None:
+    """Raise DataError (naming ``option`` and ``path``) unless a JSON file can be written at ``path``:
+    it must not be a folder, and its nearest existing ancestor must be a folder."""
+    from .errors import DataError
+
+    if path.is_dir():
+        raise DataError(path, "is a directory, expected the path of a JSON file to write", field=option)
+    above = next((p for p in path.parents if p.exists()), None)
+    if above is not None and not above.is_dir():
+        raise DataError(path, f"cannot be created: {above} is a file, not a folder", field=option)
+
+
+def _write_json(path: Path, data: dict, option: str = "--json") -> None:
+    """Write ``data`` to ``path`` atomically; an OS error becomes a DataError naming ``option``."""
+    from .errors import DataError
+
+    _check_json_target(path, option)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        if tmp.is_file():
+            tmp.unlink()
+        raise DataError(path, f"cannot write the JSON report: {exc.strerror or exc}", field=option) from None
 
 
 def _cmd_check_model(args) -> int:
+    if args.json:
+        _check_json_target(Path(args.json))   # before the (possibly long) checks
     rep = check_model(args.model, args.against_opensim, args.samples, seed=args.seed,
                       log=lambda s: print(s, flush=True), ranges=dict(args.range or []) or None)
     if args.json:
@@ -130,6 +153,8 @@ def _cmd_simulate(args) -> int:
     if sel:
         msg = f"converged from guess '{sel['guess']}' (objective {sel['objective']:.6g}); result written to {args.out}"
     print(msg)
+    for w in (summary.get("warnings") or []) if isinstance(summary, dict) else []:
+        print(f"warning: {w}", file=sys.stderr)
     return EXIT_OK
 
 

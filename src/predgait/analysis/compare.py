@@ -2,9 +2,13 @@
 from __future__ import annotations
 
 import json
+import math
 import os
+from numbers import Real
 from pathlib import Path
 from typing import Iterable
+
+from ..errors import DataError
 
 __all__ = ["load_summary", "compare_summaries", "summary_cells", "COLUMNS"]
 
@@ -22,12 +26,56 @@ COLUMNS = (
 
 
 def load_summary(path: str | os.PathLike) -> dict:
-    """A summary dict from a ``summary.json`` or a results folder that holds one."""
+    """A summary dict from a ``summary.json`` or a results folder that holds one.
+
+    Raises DataError naming the file when it cannot be read, is not valid JSON, is not a JSON
+    object, or holds a field of :data:`COLUMNS` (or ``scenario``) of the wrong type."""
     p = Path(path)
     if p.is_dir():
         p = p / "summary.json"
-    with open(p, encoding="utf-8") as fh:
-        return json.load(fh)
+    try:
+        with open(p, encoding="utf-8") as fh:
+            summary = json.load(fh)
+    except OSError as exc:
+        raise DataError(p, f"cannot read the summary: {exc.strerror or exc}") from None
+    except ValueError as exc:   # JSONDecodeError, UnicodeDecodeError
+        raise DataError(p, f"not a valid summary (truncated or not JSON): {exc}") from None
+    if not isinstance(summary, dict):
+        raise DataError(p, f"expected a JSON object, got {type(summary).__name__}")
+    _check_fields(summary, p)
+    return summary
+
+
+def _check_fields(summary: dict, file: Path) -> None:
+    """Raise DataError naming ``file`` and the field where a table field has the wrong type:
+    ``scenario`` and the parents of nested columns objects, the ``"{}"`` columns booleans, the
+    others numbers (a missing field or null is allowed)."""
+    sc = summary.get("scenario")
+    if sc is not None and not isinstance(sc, dict):
+        raise DataError(file, f"expected an object, got {sc!r}", field="scenario")
+    for _, keys, fmt in COLUMNS:
+        d = summary
+        for depth, k in enumerate(keys[:-1], 1):
+            d = d.get(k)
+            if d is None:
+                break
+            if not isinstance(d, dict):
+                raise DataError(file, f"expected an object, got {d!r}", field=".".join(keys[:depth]))
+        problem = None if d is None else _value_problem(d.get(keys[-1]), flag=fmt == "{}")
+        if problem:
+            raise DataError(file, problem, field=".".join(keys))
+
+
+def _value_problem(value, flag: bool) -> str | None:
+    """Why ``value`` cannot fill a column, None if it can: a ``flag`` column takes true/false,
+    the others a number (NaN and ±Infinity included; they show as "–")."""
+    if value is None:
+        return None
+    if flag:
+        return None if isinstance(value, bool) else f"expected true or false, got {value!r}"
+    if isinstance(value, Real) and not isinstance(value, bool):
+        return None
+    return f"expected a number, got {value!r}"
 
 
 def _get(d: dict, keys):
@@ -44,11 +92,12 @@ def _scenario_name(summary: dict, path: Path) -> str:
 
 
 def summary_cells(summary: dict, columns=COLUMNS) -> list[str]:
-    """The formatted cells of ``columns`` for one summary ("–" where a value is missing)."""
+    """The formatted cells of ``columns`` for one summary ("–" where a value is missing or is
+    not a finite number: NaN, ±Infinity)."""
     cells = []
     for _, keys, fmt in columns:
         v = _get(summary, keys)
-        if v is None:
+        if v is None or (isinstance(v, float) and not math.isfinite(v)):
             cells.append("–")
         elif isinstance(v, bool):
             cells.append("yes" if v else "no")
@@ -66,7 +115,7 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
 def compare_summaries(paths: Iterable[str | os.PathLike]) -> str:
     """Markdown table, one row per scenario (name from ``scenario.name`` or the folder name):
     convergence, COT, stride length, cycle duration, knee RMSE and mean stance knee flexion
-    per leg. Missing values show as "–"."""
+    per leg. Missing and non-finite values show as "–"; an unreadable summary raises DataError."""
     rows = []
     for path in paths:
         p = Path(path)

@@ -32,6 +32,7 @@ import numpy as np
 from ..data.motion import atomic_write_text
 from . import metrics as M
 from .export import write_grf_files, write_kinematics_mot
+from .plausibility import plausibility_warnings
 from .figures import plot_gait_figures
 from .halfcycle import add_points, unfold_half_cycle
 from .spec import ReportSpec, cp_child_report, system_report
@@ -235,6 +236,8 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
                   "external_loads": "external_loads.xml",
                   "figures": [str(p.relative_to(out)) for p in figs]},
     }
+    ft = getattr(gp.settings, "final_time", None)
+    summary["warnings"] = plausibility_warnings(traj, summary, None if ft is None else tuple(ft[:2]), solved.tf)
     summary = jsonable(summary)
     atomic_write_text(out / SUMMARY_FILE, json.dumps(summary, indent=2, allow_nan=False) + "\n")
     return summary

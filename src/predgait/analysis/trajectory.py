@@ -257,8 +257,32 @@ class GaitTrajectory:
 
 
 def read_netcdf(path: str | os.PathLike) -> GaitTrajectory:
-    """Read a file written by :meth:`GaitTrajectory.write_netcdf`."""
+    """Read a file written by :meth:`GaitTrajectory.write_netcdf`.
+
+    Raises DataError naming ``path`` when the file is missing, truncated or corrupt, or is a
+    NetCDF file without the variables and attributes of a trajectory."""
+    from ..errors import DataError
+
+    ds = _load_dataset(path)
+    try:
+        return GaitTrajectory.from_xarray(ds)
+    except KeyError as exc:
+        raise DataError(path, "not a predgait trajectory file (missing variable or attribute)",
+                        field=str(exc.args[0]) if exc.args else None) from None
+    except (ValueError, TypeError, IndexError) as exc:
+        raise DataError(path, f"not a predgait trajectory file: {exc}") from None
+
+
+def _load_dataset(path: str | os.PathLike):
+    """The whole NetCDF-4 file at ``path`` as an in-memory ``xarray.Dataset``; DataError if unreadable."""
     import xarray as xr
 
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
-        return GaitTrajectory.from_xarray(ds.load())
+    from ..errors import DataError
+
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            return ds.load()
+    except FileNotFoundError:
+        raise DataError(path, "file not found") from None
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise DataError(path, f"cannot read the trajectories (truncated or corrupt NetCDF file): {exc}") from None

@@ -152,11 +152,20 @@ def read_forces(ctx: Ctx, m: ET.Element, bodies, coords, unsupported) -> dict:
         if missing:
             raise ctx.error(f"contact geometry {missing} not in the ContactGeometrySet",
                             element=f.type, name=f.name)
-    names = [x.name for x in muscles]
-    if len(set(names)) != len(names):
-        raise ctx.error("two muscles with the same name", element="ForceSet")
+    _check_unique_muscles(ctx, muscles)
     return {"muscles": tuple(muscles), "other_forces": tuple(other),
             "contact_geometry": geoms, "contact_forces": tuple(cforces)}
+
+
+def _check_unique_muscles(ctx: Ctx, muscles) -> None:
+    """ModelError naming the (first) repeated muscle name, and all repeated names when several."""
+    names = [x.name for x in muscles]
+    dup = list(dict.fromkeys(n for n in names if names.count(n) > 1))
+    if dup:
+        first = next(x for x in muscles if x.name == dup[0])
+        also = f"; also repeated: {', '.join(dup[1:])}" if len(dup) > 1 else ""
+        raise ctx.error(f"muscle defined {names.count(dup[0])} times in the ForceSet (muscle names must be "
+                        f"unique{also})", element=first.type, name=dup[0])
 
 
 def _contact_geometry(ctx: Ctx, el: ET.Element, bodies) -> ContactGeometry:

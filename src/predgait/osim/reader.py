@@ -49,6 +49,8 @@ def read_osim(path, *, opensim4_rounding: bool = False) -> Model:
     """
     path = Path(path)
     ctx = Ctx(path)
+    if path.is_dir():
+        raise ModelError(path, "is a directory, not an .osim file")
     if not path.is_file():
         raise ModelError(path, "file not found")
     root = _parse_xml(path)
@@ -72,6 +74,8 @@ def read_osim(path, *, opensim4_rounding: bool = False) -> Model:
     joints, coords = [], {}
     for el, child in joint_els:
         joint, jcoords = _read_joint(ctx, el, child, bodies, ground)
+        if any(j.name == joint.name for j in joints):
+            raise ctx.error("joint defined twice (joint names must be unique)", el)
         joints.append(joint)
         for c in jcoords:
             if c.name in coords:
@@ -91,7 +95,10 @@ def read_osim(path, *, opensim4_rounding: bool = False) -> Model:
 
 def _parse_xml(path: Path) -> ET.Element:
     """Root element; OpenSim 3 tags like ``HuntCrossleyForce::ContactParameters`` become ``_``."""
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ModelError(path, f"cannot read the file: {exc.strerror or exc}") from None
     try:
         return ET.fromstring(data)
     except ET.ParseError as exc:
@@ -131,15 +138,17 @@ def _read_bodies(ctx: Ctx, m: ET.Element):
     g = m.find("Ground")
     ground = g.get("name", "ground") if g is not None else "ground"
     bodies[ground] = Body(ground, 0.0, np.zeros(3), np.zeros(6))
+    seen: set[str] = set()   # BodySet names; an OpenSim 3 file lists its ground body there once
     for el in _objects(m, "BodySet"):
         if el.tag != "Body":
             raise ctx.error("unsupported body type", el)
         name = el.get("name")
+        if name in seen or (name == ground and g is not None):
+            raise ctx.error("body defined twice (body names must be unique)", el)
+        seen.add(name)
         b = Body(name, 0.0, np.zeros(3), np.zeros(6)) if name == ground else _body(ctx, el)
         if b.mass < 0:
             raise ctx.error(f"negative mass {b.mass}", el)
-        if name in bodies and name != ground:
-            raise ctx.error("body defined twice", el)
         bodies[name] = b
         jwrap = el.find("Joint")
         if jwrap is not None and len(jwrap):
@@ -174,6 +183,19 @@ def _coordinate_elements(el: ET.Element) -> list[ET.Element]:
     return _objects(el, "CoordinateSet")
 
 
+def _named_coordinates(ctx: Ctx, el: ET.Element) -> dict[str, ET.Element]:
+    """Name -> Coordinate element of joint ``el``; ModelError for a nameless or repeated coordinate."""
+    out: dict[str, ET.Element] = {}
+    for c in _coordinate_elements(el):
+        name = c.get("name")
+        if not name:
+            raise ctx.error("coordinate without a name", el)
+        if name in out:
+            raise ctx.error(f"coordinate '{name}' defined twice", el)
+        out[name] = c
+    return out
+
+
 def _read_joint(ctx: Ctx, el: ET.Element, child: str | None, bodies, ground):
     jtype, jname = el.tag, el.get("name")
     if not jname:
@@ -195,7 +217,7 @@ def _read_joint(ctx: Ctx, el: ET.Element, child: str | None, bodies, ground):
         child, cofs = _frame_target(ctx, ctx.text(el, "socket_child_frame"), frames, bodies, ground, el)
     if child == ground:
         raise ctx.error("ground cannot be the child of a joint", el)
-    celems = {c.get("name"): c for c in _coordinate_elements(el)}
+    celems = _named_coordinates(ctx, el)
     if jtype == "CustomJoint":
         axes = _spatial_transform(ctx, el, celems)
         order = []

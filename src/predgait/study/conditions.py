@@ -16,7 +16,7 @@ __all__ = ["select_conditions", "write_conditions", "CONDITION_KEYS", "DISAGREEM
 #: the keys of one condition object of ``conditions.json``
 CONDITION_KEYS = ("condition", "description", "case", "run", "candidates", "status", "objective", "cost_terms",
                   "cot_j_per_kg_m", "stride_length_m", "gait_cycle_s", "step_width_m", "knee_rmse_deg",
-                  "stance_knee_flexion_deg", "iterations", "wall_time_s", "disagreement")
+                  "stance_knee_flexion_deg", "iterations", "wall_time_s", "disagreement", "warnings")
 #: converged candidates disagree when their optima differ by more than this relative objective
 #: (–) or stance knee flexion (deg, either leg)
 DISAGREEMENT = {"objective_rel": 0.02, "stance_knee_flexion_deg": 5.0}
@@ -68,7 +68,7 @@ def select_conditions(conditions, records: dict[str, dict]) -> list[dict]:
         conv = [c for c in cands if c["state"] == "converged" and _finite(c["objective"])]
         obj = {"condition": cond.name, "description": cond.description, "candidates": cands}
         if not conv:
-            out.append({**{k: None for k in CONDITION_KEYS}, **obj, "disagreement": []})
+            out.append({**{k: None for k in CONDITION_KEYS}, **obj, "disagreement": [], "warnings": []})
             continue
         best = min(conv, key=lambda c: c["objective"])
         s = records[best["run"]].get("summary") or {}
@@ -78,6 +78,7 @@ def select_conditions(conditions, records: dict[str, dict]) -> list[dict]:
                     "gait_cycle_s": s.get("gait_cycle_s"), "step_width_m": s.get("step_width_m"),
                     "knee_rmse_deg": s.get("knee_rmse_deg"), "stance_knee_flexion_deg": s.get("stance_knee_flexion_deg"),
                     "iterations": s.get("iterations"), "wall_time_s": s.get("wall_time_s"),
+                    "warnings": list(s.get("warnings") or []),
                     "disagreement": _disagreement(best, [c for c in conv if c is not best])})
     return out
 

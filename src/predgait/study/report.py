@@ -103,7 +103,12 @@ def _conditions_section(conditions, comparisons, records: list[dict], out: Path)
              "stance knee flexion are against the child's measured mean cycle.", "", _conditions_table(conds),
              "Objective contributions of the cost terms of the selected cases (–):", "",
              _cost_table([{"run": c["condition"], "summary": {"cost_terms": c.get("cost_terms") or {}}}
-                          for c in conds]), "## Findings", ""]
+                          for c in conds])]
+    warned = [c for c in conds if c.get("warnings")]
+    if warned:
+        lines += ["Plausibility warnings of the selected solutions:", ""]
+        lines += [f"- {c['condition']} (case {c['case']}): " + "; ".join(c["warnings"]) for c in warned] + [""]
+    lines += ["## Findings", ""]
     lines += comparison_findings(comparisons, conds)
     fig = plot_cost_term_changes(comparisons, conds, out / "figures" / "cost_term_changes.png")
     if fig is not None:

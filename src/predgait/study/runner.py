@@ -34,7 +34,7 @@ __all__ = ["RUN_RECORD", "run_study", "run_one", "study_table"]
 RUN_RECORD = "run.json"
 SUMMARY_KEYS = ("status", "iterations", "wall_time_s", "objective", "cot_j_per_kg_m", "stride_length_m",
                 "gait_cycle_s", "step_width_m", "knee_rmse_deg", "stance_knee_flexion_deg", "cost_terms",
-                "speed_m_per_s", "max_constraint_violation")
+                "speed_m_per_s", "max_constraint_violation", "warnings")
 
 
 def _write_json_atomic(path: Path, data) -> None:
@@ -156,7 +156,15 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
               retry_failed: bool = False, log: Callable[[str], None] | None = None) -> list[dict]:
     """Run every unfinished run of ``study`` into ``out_dir`` and return all records (in the
     study's order). ``scheduler``: address of an existing Dask scheduler, else a local cluster of
-    ``workers`` processes (default: the CPU count). ``log`` receives one line per event."""
+    ``workers`` processes (default: the CPU count). ``log`` receives one line per event.
+    Raises DataError naming ``--out`` when ``out_dir`` (or its nearest existing ancestor) is a file."""
+    from ..errors import DataError
+
+    above = next((p for p in (Path(out_dir), *Path(out_dir).parents) if p.exists()), None)
+    if above is not None and not above.is_dir():
+        what = "is an existing file" if above == Path(out_dir) else f"cannot be created: {above} is a file"
+        raise DataError(out_dir, f"{what}; --out must be a study folder (new or existing)", field="--out")
+
     from distributed import Client, LocalCluster, as_completed
 
     log = log or (lambda m: None)

@@ -186,7 +186,11 @@ def load_study(path) -> Study:
             raise ConfigError(f"run[{i}]", f"unknown keys {sorted(bad)} (allowed: name, set, scenario)", path)
         rbase = (path.parent / r["scenario"]).resolve() if "scenario" in r else base
         runs.append(StudyRun(r["name"], rbase, common + _strings(r.get("set", []), f"run[{i}].set", path)))
-    if not runs:
+    if not runs:   # no grid and no [[run]]: the base scenario alone; an empty grid or run list is an error
+        for key, other in (("grid", "[[run]]"), ("run", "[grid]")):
+            if key in raw:
+                raise ConfigError(key, f"is empty and there is no {other}: nothing to run (leave out both [grid] "
+                                       "and [[run]] to run the base scenario alone)", path)
         runs.append(StudyRun(base.stem, base, common))
     names = [r.name for r in runs]
     dup = sorted({n for n in names if names.count(n) > 1})
