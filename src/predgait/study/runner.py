@@ -94,7 +94,8 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
     t0 = time.perf_counter()
     try:
         sc = scenario if scenario is not None else run.load()
-        sc = replace(sc, guesses=tuple(g.resolved(out.parent / g.run) if g.kind == "run" else g for g in sc.guesses))
+        sc = replace(sc, guesses=tuple(g.resolved(out.parent / g.run) if getattr(g, "kind", None) == "run" else g
+                                       for g in sc.guesses))
         sc = continue_saved(sc, out)   # an interrupted attempt's solves
         run_scenario(sc, out, progress=_worker_progress(run.name))
         rec["state"] = "converged"
