@@ -14,6 +14,8 @@ Subcommands:
 * ``predgait study STUDY.toml --out DIR [--scheduler ADDRESS] [--workers N] [--retry-failed]``
   runs a study's scenario variants (:mod:`predgait.study.spec`) in parallel on Dask, skipping
   finished runs (:mod:`predgait.study.runner`); exit 3 unless every run converged.
+* ``predgait estimate spasticity [CONFIG.toml] --out DIR`` estimates the spasticity feedback gains
+  from passive-stretch trials (:mod:`predgait.study.estimate`).
 * ``predgait report DIR`` rebuilds a study folder's ``report.md`` and ``conditions.json`` from its
   ``study.json`` and the runs' result folders.
 * ``predgait compare DIR [DIR ...] [--figures OUT]`` prints a markdown table of the results folders'
@@ -171,6 +173,16 @@ def _cmd_study(args) -> int:
     return EXIT_OK if all(s == "converged" for s in states) else EXIT_SOLVER
 
 
+def _cmd_estimate(args) -> int:
+    from .study.estimate import estimate_spasticity, load_estimation_config
+
+    cfg = load_estimation_config(args.config)
+    estimate_spasticity(cfg["trials"], args.out, cfg["joints"], cfg["intervals_per_s"],
+                        log=lambda m: print(m, file=sys.stderr, flush=True))
+    print(f"gains written to {Path(args.out) / 'gains.json'}")
+    return EXIT_OK
+
+
 def _cmd_report(args) -> int:
     from .study.runner import report_from_index
 
@@ -270,6 +282,12 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--retry-failed", action="store_true", help="rerun runs that finished without converging")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=_cmd_study)
+    es = sub.add_parser("estimate", help="estimate subject parameters from data",
+                        description="Estimate a subject's parameters from its data.")
+    es.add_argument("what", choices=("spasticity",), help="spasticity: feedback gains from passive stretches")
+    es.add_argument("config", nargs="?", metavar="CONFIG.toml", help="estimation config (default: the child's data)")
+    es.add_argument("--out", required=True, metavar="DIR", help="output folder (gains.json, comparison.json)")
+    es.set_defaults(func=_cmd_estimate)
     rp = sub.add_parser("report", help="rebuild a study folder's report from its records",
                         description="Rebuild DIR/report.md, DIR/conditions.json and the figures of a study "
                                     "folder from its study.json and the runs' result folders.")

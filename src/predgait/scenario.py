@@ -63,7 +63,7 @@ LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "p
 #: fixed by the system (spec §2.7), so a value here would have no effect.
 _PROBLEM_HIDDEN: tuple[str, ...] = ()
 _TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver", "analysis")
-_MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction", "muscle_edits")
+_MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction", "muscle_edits", "spasticity_gains")
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 
@@ -77,6 +77,7 @@ class ModelSpec:
     muscle_parameters: str = "personalized"
     contact_friction: str = "reference"
     muscle_edits: dict = field(default_factory=dict)   # muscle or stem -> {parameter: factor}
+    spasticity_gains: str | None = None   # a gains.json of `predgait estimate spasticity` (None: the stored gains)
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,7 @@ class Scenario:
             if title in ("solver.extra", "analysis") and not table:
                 continue
             out.append(f"[{title}]")
-            out += [f"{k} = {_toml_value(v)}" for k, v in table.items()] + [""]
+            out += [f"{k} = {_toml_value(v)}" for k, v in table.items() if v is not None] + [""]
         return "\n".join(out)
 
 
@@ -333,7 +334,14 @@ def _model(table, base: Path, file) -> ModelSpec:
         MuscleParameters(MUSCLE_NAMES, ones, ones, ones, [0.0] * len(ones), ones).edited(edits)
     except ConfigError as e:
         raise _relocated(e, "model", file) from None
-    return ModelSpec(kind, mp, fr, {k: dict(v) for k, v in edits.items()})
+    gains = table.get("spasticity_gains")
+    if gains is not None:
+        g = _path(gains, "model.spasticity_gains", base, file)
+        if not g.is_file():
+            raise ConfigError("model.spasticity_gains", f"{g} is not a file (a gains.json of predgait estimate "
+                                                        "spasticity)", file)
+        gains = str(g)
+    return ModelSpec(kind, mp, fr, {k: dict(v) for k, v in edits.items()}, gains)
 
 
 def _problem(table, file) -> ProblemSettings:

@@ -12,7 +12,7 @@ from .matfile import as_array, as_list, as_str_tuple, fields, get, load_mat
 from .names import MUSCLES_43
 
 __all__ = ["EmgTrial", "load_emg", "Synergies", "load_synergies", "SpasticityGains", "load_spasticity_gains",
-           "SPASTIC_MUSCLES"]
+           "SPASTIC_MUSCLES", "load_gains_json"]
 
 
 # ---------------------------------------------------------------------------------- EMG
@@ -189,3 +189,35 @@ def load_spasticity_gains(folder: str | os.PathLike) -> SpasticityGains:
     return SpasticityGains(muscles=names, gFf=cat(1), gdFf=cat(2), threshold_Ff=thr.min(axis=0),
                            threshold_dFf=cat(4).min(axis=0), threshold_Ff_trials=thr, baseline=cat(5), mt_parameters=cat(6),
                            sources=tuple(srcs))
+
+
+def load_gains_json(path: str | os.PathLike) -> SpasticityGains:
+    """The gains of a ``gains.json`` written by ``predgait estimate spasticity`` (``muscles`` →
+    force_gain (–), force_rate_gain_s (s), force_threshold (–), force_rate_threshold_per_s (1/s)),
+    for the spastic muscles of :data:`SPASTIC_MUSCLES` in their order."""
+    import json
+
+    p = Path(path)
+    try:
+        raw = json.loads(p.read_text(encoding="utf-8"))
+        table = raw["muscles"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise DataError(p, f"not a gains file: {type(e).__name__}: {e}", field="muscles") from None
+    names = tuple(m for _, ms in SPASTIC_MUSCLES.values() for m in ms)
+    missing = [m for m in names if m not in table]
+    if missing:
+        raise DataError(p, f"no gains for {missing}", field=f"muscles.{missing[0]}")
+    vals = {}
+    for key in ("force_gain", "force_rate_gain_s", "force_threshold", "force_rate_threshold_per_s"):
+        try:
+            vals[key] = np.array([float(table[m][key]) for m in names])
+        except (KeyError, TypeError, ValueError):
+            bad = next(m for m in names if not isinstance(table[m], dict) or key not in table[m])
+            raise DataError(p, "missing or not a number", field=f"muscles.{bad}.{key}") from None
+        if not np.all(np.isfinite(vals[key])):
+            raise DataError(p, "not finite", field=f"muscles.*.{key}")
+    empty = np.zeros((0, len(names)))
+    return SpasticityGains(muscles=names, gFf=vals["force_gain"], gdFf=vals["force_rate_gain_s"],
+                           threshold_Ff=vals["force_threshold"], threshold_dFf=vals["force_rate_threshold_per_s"],
+                           threshold_Ff_trials=empty, baseline=empty, mt_parameters=np.zeros((5, len(names))),
+                           sources=(str(p),))

@@ -178,12 +178,18 @@ def tracking_reference(files: SubjectFiles, system: GaitSystem, N: int) -> Track
     return TrackingSpec(coordinates=coords, q=q)
 
 
-def spasticity_spec(files: SubjectFiles, system: GaitSystem) -> SpasticitySpec:
+def spasticity_spec(files: SubjectFiles, system: GaitSystem, gains_file=None) -> SpasticitySpec:
     """Gains and gait thresholds (minimum over the trials) of the estimation outputs, applied to
-    both legs (spec §1.14), in the order [left muscles, right muscles]."""
+    both legs (docs/formulation.md, "Impairments"), in the order [left muscles, right muscles];
+    ``gains_file``: a ``gains.json`` of ``predgait estimate spasticity`` instead of the stored gains."""
     from ..data.predictcpgait import load_spasticity_gains
 
-    names, g_force, g_rate, theta_force = load_spasticity_gains(files.spasticity_dir).bilateral()
+    if gains_file is not None:
+        from ..data.neuro import load_gains_json
+
+        names, g_force, g_rate, theta_force = load_gains_json(gains_file).bilateral()
+    else:
+        names, g_force, g_rate, theta_force = load_spasticity_gains(files.spasticity_dir).bilateral()
     missing = [m for m in names if m not in system.muscles]
     if missing:
         raise ConfigError("problem.spasticity", f"spastic muscles {missing} are not in the model")
@@ -197,14 +203,15 @@ class CpChildProblem:
 
 
 def cp_child_problem(files: SubjectFiles, settings: ProblemSettings, mt_variant: str = "personalized",
-                     contact: ContactParameters | None = None, muscle_edits=None) -> GaitProblem:
+                     contact: ContactParameters | None = None, muscle_edits=None,
+                     spasticity_gains=None) -> GaitProblem:
     """The full-cycle problem of spec §1 for the child with the given settings (and muscle
-    parameter edits, see :func:`cp_child_system`)."""
+    parameter edits, see :func:`cp_child_system`; ``spasticity_gains``: a gains.json file)."""
     system = cp_child_system(files, mt_variant, contact, settings.min_separation_calcn,
                              settings.min_separation_tibia, muscle_edits)
     N = settings.mesh_intervals
     bounds = joint_bounds(files, system, N)
-    spas = spasticity_spec(files, system) if settings.spasticity else None
+    spas = spasticity_spec(files, system, spasticity_gains) if settings.spasticity else None
     track = tracking_reference(files, system, N) if settings.track_td else None
     gp = build_gait_problem(system, settings, bounds, spasticity=spas, tracking=track)
     gp.extras["files"] = files

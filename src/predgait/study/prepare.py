@@ -41,7 +41,8 @@ def _cp_child(sc) -> PreparedRun:
     files = SubjectFiles.locate(sc.data_root).check()
     t0 = time.perf_counter()
     contact = ContactParameters(friction_law=sc.model.contact_friction)
-    gp = cp_child_problem(files, sc.problem, sc.model.muscle_parameters, contact, sc.model.muscle_edits)
+    gp = cp_child_problem(files, sc.problem, sc.model.muscle_parameters, contact, sc.model.muscle_edits,
+                          sc.model.spasticity_gains)
     opts = sc.solver
     nlp = transcribe(gp.ocp, sc.problem.mesh_intervals, degree=sc.problem.collocation_degree,
                      parallelization=opts.parallelization, n_threads=opts.n_threads, compiled=opts.compiled)
