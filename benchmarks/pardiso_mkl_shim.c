@@ -1,4 +1,4 @@
-/* Experiment (benchmarks/README.md, session 6): let IPOPT's runtime Pardiso loader use
+/* Experiment (benchmarks/README.md, "Linear solvers and BLAS"): let IPOPT's runtime Pardiso loader use
  * Intel MKL PARDISO instead of MUMPS.
  *
  * IPOPT as shipped with CasADi loads the pardiso-project.org library at runtime

@@ -313,7 +313,7 @@ def iteration_slowdown(times_s) -> float | None:
     ``times_s[i]``: time (s) from the start of the run to the callback of iteration i; the
     solve passes the process's CPU time, so that other work on the machine counts far less than
     in wall time (heavy contention still shows: beside a CI run, install and test suite, the
-    CPU time per iteration once grew 1.5×, ``benchmarks/README.md``, session 7).
+    CPU time per iteration once grew 1.5×, ``benchmarks/README.md``).
     Returns the mean time per iteration over the last :data:`SLOWDOWN_WINDOW` iterations
     divided by the mean over iterations :data:`SLOWDOWN_REFERENCE`, or None before
     :data:`SLOWDOWN_MIN_ITERATIONS` iterations."""
