@@ -190,3 +190,16 @@ def test_compare_figures_on_a_truncated_trajectory_names_the_file(tmp_path, caps
     err = capsys.readouterr().err
     assert rc == 2 and "Traceback" not in err and err.count("\n") == 1, err
     assert str(nc) in err and "truncated or corrupt" in err
+
+
+@pytest.mark.parametrize("mass, inertia, named", [
+    ("1", "1 1 -0.5 0 0 0", "inertia is not positive semi-definite"),
+    ("1", "0.1 0.1 0.5 0 0 0", "inertia breaks the triangle inequality"),
+    ("1", "1 1 1 2 0 0", "inertia is not positive semi-definite"),
+    ("0", "0 0 0 0 0 0", "total mass is zero"),
+])
+def test_physically_impossible_bodies_are_refused(tmp_path, capsys, mass, inertia, named):
+    body = f'<Body name="b1"><mass>{mass}</mass><mass_center>0 0 0</mass_center><inertia>{inertia}</inertia></Body>'
+    f = _write(tmp_path, _osim(body, _pin("j1", "ground", "b1")))
+    err = _error_line(capsys, ["check-model", str(f)])
+    assert str(f) in err and named in err and ("b1" in err or "mass" in named)

@@ -253,7 +253,7 @@ def test_missing_file_and_wrong_root(tmp_path):
 
 V3 = """<?xml version="1.0"?><OpenSimDocument Version="30000"><Model name="v3"><gravity>0 -9.81 0</gravity>
 <BodySet><objects><Body name="ground"><mass>0</mass><Joint/></Body>
-<Body name="calcn_r"><mass>1.5</mass><mass_center>0.1 0 0</mass_center><inertia_xx>0.01</inertia_xx>
+<Body name="calcn_r"><mass>1.5</mass><mass_center>0.1 0 0</mass_center><inertia_xx>0.02</inertia_xx>
 <inertia_yy>0.02</inertia_yy><inertia_zz>0.03</inertia_zz><inertia_xy>0</inertia_xy><inertia_xz>0</inertia_xz>
 <inertia_yz>0.004</inertia_yz><Joint><PinJoint name="ankle"><parent_body>ground</parent_body>
 <location_in_parent>0 1 0</location_in_parent><orientation_in_parent>0.1 0 0</orientation_in_parent>
@@ -276,7 +276,7 @@ V3 = """<?xml version="1.0"?><OpenSimDocument Version="30000"><Model name="v3"><
 def test_opensim3_pin_joint_and_contacts(tmp_path):
     m = read_osim(write(tmp_path, V3))
     assert list(m.bodies) == ["ground", "calcn_r"]
-    assert np.array_equal(m.bodies["calcn_r"].inertia, [0.01, 0.02, 0.03, 0, 0, 0.004])
+    assert np.array_equal(m.bodies["calcn_r"].inertia, [0.02, 0.02, 0.03, 0, 0, 0.004])
     (j,) = m.joints
     assert (j.type, j.parent, j.child, j.coordinates) == ("PinJoint", "ground", "calcn_r", ("ang",))
     assert np.array_equal(j.parent_offset.translation, [0, 1, 0]) and j.parent_offset.orientation[0] == 0.1

@@ -42,9 +42,17 @@ def stopped(tmp_path_factory):
     return out
 
 
+def _partial(out):
+    """Where a run into ``out`` that did not converge leaves its files."""
+    from predgait.analysis.folders import staging_folder
+
+    return staging_folder(out)
+
+
 def test_every_guess_leaves_its_state(stopped):
+    assert not stopped.exists()   # no result folder for a run that did not converge
     for label in ("td", "cp"):
-        with np.load(stopped / "solver_states" / f"{label}.npz") as z:
+        with np.load(_partial(stopped) / "solver_states" / f"{label}.npz") as z:
             assert int(z["iterations"]) == 3 and str(z["status"]) == "Maximum_Iterations_Exceeded"
             assert z["w"].size == z["lam_x"].size and np.all(np.isfinite(z["lam_g"])) and np.any(z["lam_g"] != 0)
 
@@ -52,15 +60,15 @@ def test_every_guess_leaves_its_state(stopped):
 def test_resume_starts_at_the_saved_iterate_and_counts_on(stopped, tmp_path):
     """The resumed solve's first iterate is the saved one (same objective), and iterations and
     phases add up over both runs."""
-    with np.load(stopped / "solver_states" / "cp.npz") as z:
+    with np.load(_partial(stopped) / "solver_states" / "cp.npz") as z:
         saved = float(z["objective"])
     out = tmp_path / "resumed"
-    r = _run(stopped / "scenario.toml", out, f'guesses=[{{resume = "{stopped}", guess = "cp"}}]', "solver.max_iter=5")
+    r = _run(_partial(stopped) / "scenario.toml", out, f'guesses=[{{resume = "{stopped}", guess = "cp"}}]', "solver.max_iter=5")
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     assert "resuming" in r.stderr and "Traceback" not in r.stderr
     label = f"resume:{stopped.name}:cp"
     assert _logged_objective(r.stderr, label, 3) == pytest.approx(saved, rel=1e-5)
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((_partial(out) / "summary.json").read_text())
     (g,) = s["guesses"]
     assert g["guess"] == label and g["iterations"] == 5
     assert g["phases"][0]["resumed_from"].endswith("cp.npz") and g["phases"][0]["iterations"] == 3
@@ -68,14 +76,14 @@ def test_resume_starts_at_the_saved_iterate_and_counts_on(stopped, tmp_path):
 
 
 def test_resume_of_another_problem_is_refused(stopped, tmp_path):
-    r = _run(stopped / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "cp"}}]',
+    r = _run(_partial(stopped) / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "cp"}}]',
              "mesh_intervals=12")
     assert r.returncode == EXIT_ERROR and "Traceback" not in r.stderr
     assert "cp.npz" in r.stderr and "another problem" in r.stderr
 
 
 def test_resume_needs_a_known_guess(stopped, tmp_path):
-    r = _run(stopped / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "nope"}}]')
+    r = _run(_partial(stopped) / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "nope"}}]')
     assert r.returncode == EXIT_ERROR and "nope.npz" in r.stderr and "Traceback" not in r.stderr
 
 
@@ -93,8 +101,8 @@ def test_a_killed_solve_resumes_from_its_checkpoint(tmp_path):
             break
     os.killpg(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=60)
-    assert not (out / "summary.json").exists()
-    with np.load(out / "solver_states" / "td.npz") as z:
+    assert not (out / "summary.json").exists() and not (_partial(out) / "summary.json").exists()
+    with np.load(_partial(out) / "solver_states" / "td.npz") as z:
         assert str(z["status"]) == "checkpoint"
         n, saved = int(z["iterations"]), float(z["objective"])
     assert n >= 10
@@ -103,7 +111,7 @@ def test_a_killed_solve_resumes_from_its_checkpoint(tmp_path):
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     assert "resuming" in r.stderr
     assert _logged_objective(r.stderr, "td", n) == pytest.approx(saved, rel=1e-5)
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((_partial(out) / "summary.json").read_text())
     assert s["iterations"] == n + 2 and s["guesses"][0]["guess"] == "td"
 
 
@@ -114,14 +122,14 @@ def test_only_interrupted_solves_are_continued(stopped):
     from predgait.scenario import load_scenario
     from predgait.study.simulate import continue_saved
 
-    sc = load_scenario(stopped / "scenario.toml")
+    sc = load_scenario(_partial(stopped) / "scenario.toml")
     assert all(g.state is None for g in continue_saved(sc, stopped).guesses)
     assert [g.state.name for g in continue_saved(sc, stopped, limits=True).guesses] == ["td.npz", "cp.npz"]
     import shutil
 
     other = stopped.parent / "stopped_by_signal"
-    shutil.copytree(stopped, other)
-    f = other / "solver_states" / "cp.npz"
+    shutil.copytree(_partial(stopped), _partial(other))
+    f = _partial(other) / "solver_states" / "cp.npz"
     with np.load(f) as z:
         data = {k: z[k] for k in z.files}
     np.savez(f, **{**data, "status": np.array("User_Requested_Stop")})
@@ -134,15 +142,15 @@ def test_resume_continues_a_solve_stopped_by_its_iteration_limit(stopped, tmp_pa
     import shutil
 
     out = tmp_path / "limit"
-    shutil.copytree(stopped, out)
-    with np.load(out / "solver_states" / "td.npz") as z:
+    shutil.copytree(_partial(stopped), _partial(out))
+    with np.load(_partial(out) / "solver_states" / "td.npz") as z:
         saved = float(z["objective"])
-    r = subprocess.run(_cmd(out / "scenario.toml", out, 'guesses=["td"]', "solver.max_iter=5") + ["--resume"],
+    r = subprocess.run(_cmd(_partial(out) / "scenario.toml", out, 'guesses=["td"]', "solver.max_iter=5") + ["--resume"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     assert "resuming" in r.stderr and "no interrupted solve" not in r.stderr
     assert _logged_objective(r.stderr, "td", 3) == pytest.approx(saved, rel=1e-5)
-    assert json.loads((out / "summary.json").read_text())["iterations"] == 5
+    assert json.loads((_partial(out) / "summary.json").read_text())["iterations"] == 5
 
 
 def test_checkpoint_saves_only_when_due(tmp_path):

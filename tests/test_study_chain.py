@@ -41,9 +41,12 @@ def _run(name, *sets):
 
 def test_paper_study_holds_the_34_cases_and_11_conditions():
     s = load_study(CONFIGS / "predictcpgait_paper.toml")
-    assert sorted(int(r.name[5:]) for r in s.runs) == list(range(1, 35))
+    cases = [r for r in s.runs if r.name[5:].isdigit()]
+    assert sorted(int(r.name[5:]) for r in cases) == list(range(1, 35))
+    assert {r.name: r.after for r in s.runs if r not in cases} == {"case_22_full_warm_start": ("case_01",),
+                                                                    "case_26_full_warm_start": ("case_08",)}
     assert len(s.conditions) == 11
-    after = {r.name: r.after for r in s.runs if r.after}
+    after = {r.name: r.after for r in cases if r.after}
     assert after == {"case_13": ("case_01",), "case_22": ("case_01",), "case_30": ("case_01",),
                      "case_14": ("case_03",), "case_23": ("case_03",), "case_15": ("case_05",),
                      "case_24": ("case_05",), "case_25": ("case_07",), "case_33": ("case_07",),
@@ -52,7 +55,7 @@ def test_paper_study_holds_the_34_cases_and_11_conditions():
     assert all(order.index(a) < order.index(r) for r, deps in after.items() for a in deps)
     syn3 = next(c for c in s.conditions if c.name == "personalized_syn3")
     assert syn3.candidates == ("case_16", "case_19", "case_22", "case_25")
-    assert all(g.warm == "kinematics" for r in s.runs for g in r.load().guesses if g.kind == "run")
+    assert all(g.warm == "kinematics" for r in cases for g in r.load().guesses if g.kind == "run")
 
 
 def test_profile_names_settings_only(tmp_path):
@@ -252,3 +255,17 @@ def test_right_heel_strike_threshold_is_an_analysis_setting(tmp_path):
     with pytest.raises(ConfigError) as e:
         load_scenario(CHILD, ["analysis.right_heel_strike_threshold=-3"])
     assert e.value.field == "analysis.right_heel_strike_threshold"
+
+
+def test_only_runs_the_named_runs(chain, tmp_path):
+    """--only: the named runs run (here c again after its record is removed), the others are
+    left as they are; an unknown name is refused."""
+    path, out, _, _ = chain
+    (out / "runs" / "c" / RUN_RECORD).unlink()
+    logs: list[str] = []
+    recs = {r["run"]: r for r in run_study(load_study(path), out, workers=1, log=logs.append, only=("c",))}
+    assert recs["c"]["state"] == "converged" and any("1 run(s) to do" in m for m in logs)
+    assert recs["g"]["state"] == "pending"   # not named, not run, not re-decided
+    with pytest.raises(ConfigError) as e:
+        run_study(load_study(path), out, only=("zz",))
+    assert e.value.field == "--only"

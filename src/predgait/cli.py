@@ -135,7 +135,8 @@ def _cmd_check_model(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from .scenario import load_scenario
+    from .errors import ConfigError
+    from .scenario import GuessSpec, load_scenario
     from .study.simulate import continue_saved, run_scenario
 
     sets = tuple(args.set or ())
@@ -146,10 +147,13 @@ def _cmd_simulate(args) -> int:
     sc = load_scenario(args.config, sets)
     if args.resume:
         sc = continue_saved(sc, args.out, limits=True)
+        if not all(isinstance(g, GuessSpec) for g in sc.guesses):
+            raise ConfigError("--resume", f"a {sc.kind} scenario's solves are not resumed (their guesses are "
+                                          "generated); run it again without --resume")
         if not any(getattr(g, "state", None) for g in sc.guesses):
             sys.stderr.write(f"--resume: no interrupted solve of this scenario's guesses in {args.out}; "
                              "solving from the guesses\n")
-    summary = run_scenario(sc, args.out, progress=not args.quiet)
+    summary = run_scenario(sc, args.out, progress=not args.quiet, overwrite=args.overwrite)
     sel = next((g for g in summary.get("guesses", []) if g.get("selected")), None) if isinstance(summary, dict) else None
     msg = f"converged; result written to {args.out}"
     if sel:
@@ -165,8 +169,11 @@ def _cmd_study(args) -> int:
     from .study.spec import load_study
 
     study = load_study(args.study)
+    only = tuple(n for part in args.only for n in part.split(",") if n) if args.only else None
     records = run_study(study, args.out, scheduler=args.scheduler, workers=args.workers,
-                        retry_failed=args.retry_failed, log=None if args.quiet else print_log)
+                        retry_failed=args.retry_failed, log=None if args.quiet else print_log, only=only)
+    if only:
+        records = [r for r in records if r["run"] in only]
     states = [r.get("state") for r in records]
     print(f"{study.name}: {states.count('converged')} of {len(states)} run(s) converged; "
           f"table in {Path(args.out) / 'study.md'}")
@@ -266,6 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); KEY=none removes the field, as if CONFIG left it out; repeatable")
     s.add_argument("--profile", metavar="NAME", help="solver profile applied before --set: 'reference' or 'fast' "
                                                      "(docs/solver-profiles.md)")
+    s.add_argument("--overwrite", action="store_true", help="replace a result in DIR (kept until the new run "
+                                                              "has converged)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--resume", action="store_true",
                    help="continue the solves an earlier, interrupted run left in DIR (DIR/solver_states/: "
@@ -280,6 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
     st.add_argument("--workers", type=int, metavar="N", help="local cluster worker processes (default: CPU count)")
     st.add_argument("--retry-failed", action="store_true", help="rerun runs that finished without converging")
+    st.add_argument("--only", action="append", metavar="RUN[,RUN]", help="run only these runs (their dependencies "
+                                                                          "must have run)")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=_cmd_study)
     es = sub.add_parser("estimate", help="estimate subject parameters from data",

@@ -413,8 +413,8 @@ def _folder_guess(g: dict, where: str, base: Path, file) -> GuessSpec:
     if label is not None and (not isinstance(label, str) or not label):
         raise ConfigError(f"{where}.guess", f"expected the label of a guess of that run (e.g. 'cp'), got {label!r}",
                           file)
-    if not p.is_dir():
-        raise ConfigError(f"{where}.resume", f"{p} is not a result folder", file)
+    if not p.is_dir() and not p.with_name(p.name + ".partial").is_dir():
+        raise ConfigError(f"{where}.resume", f"{p} is not a result folder (nor is {p.name}.partial)", file)
     return GuessSpec("resume", p, label)
 
 

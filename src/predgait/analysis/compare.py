@@ -43,6 +43,9 @@ def load_summary(path: str | os.PathLike) -> dict:
     if not isinstance(summary, dict):
         raise DataError(p, f"expected a JSON object, got {type(summary).__name__}")
     _check_fields(summary, p)
+    from .folders import check_result_folder
+
+    check_result_folder(p.parent, summary)   # never a partial result, never two runs mixed
     return summary
 
 

@@ -37,8 +37,10 @@ def load_result(folder: str | os.PathLike) -> tuple[GaitTrajectory, dict]:
     cycle (``summary.half_cycle_unfolded``) is unfolded."""
     import json
 
+    from .compare import load_summary
+
     p = Path(folder)
-    summary = json.loads((p / "summary.json").read_text(encoding="utf-8"))
+    summary = load_summary(p)
     traj = read_netcdf(p / "trajectories.nc")
     if summary.get("half_cycle_unfolded"):
         traj = unfold_half_cycle(traj)

@@ -32,6 +32,7 @@ import numpy as np
 from ..data.motion import atomic_write_text
 from . import metrics as M
 from .export import write_grf_files, write_kinematics_mot
+from .folders import fingerprint_files
 from .plausibility import plausibility_warnings
 from .figures import plot_gait_figures
 from .halfcycle import add_points, unfold_half_cycle
@@ -236,6 +237,7 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
                   "external_loads": "external_loads.xml",
                   "figures": [str(p.relative_to(out)) for p in figs]},
     }
+    summary["fingerprint"] = fingerprint_files(out)   # the result files just written (analysis.folders)
     ft = getattr(gp.settings, "final_time", None)
     summary["warnings"] = plausibility_warnings(traj, summary, None if ft is None else tuple(ft[:2]), solved.tf)
     summary = jsonable(summary)

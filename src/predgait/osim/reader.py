@@ -149,13 +149,38 @@ def _read_bodies(ctx: Ctx, m: ET.Element):
         b = Body(name, 0.0, np.zeros(3), np.zeros(6)) if name == ground else _body(ctx, el)
         if b.mass < 0:
             raise ctx.error(f"negative mass {b.mass}", el)
+        bad = _inertia_problem(b)
+        if bad:
+            raise ctx.error(bad, el)
         bodies[name] = b
         jwrap = el.find("Joint")
         if jwrap is not None and len(jwrap):
             if len(jwrap) > 1:
                 raise ctx.error("more than one joint inside a body", el)
             v3_joints.append((jwrap[0], name))
+    if sum(b.mass for b in bodies.values()) <= 0.0:
+        raise ctx.error("the model's total mass is zero (every body has mass 0 kg)", m)
     return bodies, v3_joints, ground
+
+
+#: relative tolerance (of the largest principal moment) of the inertia checks
+INERTIA_TOL = 1e-9
+
+
+def _inertia_problem(b: Body) -> str | None:
+    """Why the body's inertia (kg·m², about its centre of mass) is not a physical one, or None:
+    a principal moment below zero, or one larger than the sum of the other two."""
+    I = b.inertia_matrix()
+    if not np.all(np.isfinite(I)):
+        return "inertia holds NaN or infinity"
+    p = np.sort(np.linalg.eigvalsh(0.5 * (I + I.T)))
+    tol = INERTIA_TOL * max(abs(p[-1]), 1e-12)
+    if p[0] < -tol:
+        return f"inertia is not positive semi-definite (principal moments {p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g} kg·m²)"
+    if p[2] > p[0] + p[1] + tol:
+        return (f"inertia breaks the triangle inequality (principal moment {p[2]:.4g} > {p[0]:.4g} + {p[1]:.4g} "
+                "kg·m²)")
+    return None
 
 
 # ---------------------------------------------------------------------- joints

@@ -14,7 +14,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
 from ..problem.nlp import TranscribedNLP
 from .process import limit_blas_threads
 from .signals import handlers
@@ -254,6 +254,7 @@ class _Progress(ca.Callback):
         self.switchable = False   # a limited-memory phase that SIGUSR1 may end
         self.checkpoint = None    # a state.Checkpoint: due(elapsed_s), and (w, lam_g, lam_x, iteration, elapsed_s, objective)
         self.slowdown = None      # lbfgs_restart_slowdown factor of this run
+        self.checkpoint_error = None   # (path, OSError) of a checkpoint that could not be written
         self.slowed = 0.0         # the slowdown measured when it ended the run (0 = it did not)
         self.cpu_times: list[float] = []   # CPU time (s) at each iteration's callback
         self.stall: StallWatch | None = None   # exact_hessian_on_stall's test, shared by the solve's L-BFGS runs
@@ -295,8 +296,12 @@ class _Progress(ca.Callback):
         if self.report is not None and rec["iteration"] % self.every == 0:
             self.report(rec)
         if self.checkpoint is not None and self.checkpoint.due(rec["elapsed_s"]):   # multipliers copied only then
-            self.checkpoint(x, np.asarray(arg[4]).reshape(-1), np.asarray(arg[3]).reshape(-1), rec["iteration"],
-                            rec["elapsed_s"], f)
+            try:
+                self.checkpoint(x, np.asarray(arg[4]).reshape(-1), np.asarray(arg[3]).reshape(-1), rec["iteration"],
+                                rec["elapsed_s"], f)
+            except OSError as e:   # the solve stops; the caller raises DataError naming the file
+                self.checkpoint_error = (self.checkpoint.path, e)
+                return [1]
         if self.slowdown is not None and not self.slowed:
             ratio = iteration_slowdown(self.cpu_times)
             if ratio is not None and ratio > self.slowdown:
@@ -536,6 +541,10 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
         interrupted = _STOP.requested
         switched = switchable and _STOP.switch and not interrupted
     wall = time.perf_counter() - t0
+    if cb.checkpoint_error is not None:
+        path, err = cb.checkpoint_error
+        raise DataError(path, f"cannot write the checkpoint ({err.strerror or err}); the solve stopped at "
+                              f"iteration {len(cb.history) - 1}")
     st = solver.stats()
     status = str(st.get("return_status", "unknown"))
     w = np.asarray(sol["x"]).reshape(-1)

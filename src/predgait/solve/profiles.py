@@ -8,6 +8,9 @@ It names settings, nothing else, so a scenario run with a profile has the same e
 * ``reference``: the reference formulation's IPOPT set-up: L-BFGS throughout, IPOPT's own
   barrier update and linear solve with the limited-memory Hessian, no restarts, no exact-Hessian
   phase.
+* ``reference_extended``: ``reference`` with the L-BFGS update's columns inside the factorized
+  matrix (IPOPT's ``limited_memory_aug_solver = "extended"``): the same steps in exact arithmetic,
+  cheaper linear algebra.
 * ``fast``: the same L-BFGS start, with the barrier update chosen at every iteration from the
   complementarity (never-monotone mode, LOQO oracle), the L-BFGS update inside the factorized
   matrix, a restart every 100 L-BFGS iterations (a fresh analysis of the KKT matrix by MUMPS),
@@ -30,6 +33,8 @@ _SPEC = ('solver.hessian_approximation="limited-memory"', 'solver.mu_strategy="a
 
 PROFILES: dict[str, tuple[str, ...]] = {
     "reference": _SPEC + tuple(f"solver.{f}=none" for f in _PHASE_FIELDS),
+    "reference_extended": _SPEC + tuple(f"solver.{f}=none" for f in _PHASE_FIELDS if f != "lbfgs_aug_solver")
+    + ('solver.lbfgs_aug_solver="extended"',),
     "fast": _SPEC + ("solver.lbfgs_restart_slowdown=none", "solver.lbfgs_restart_every=100",
                      "solver.exact_hessian_after=900", "solver.exact_hessian_on_stall=0.015",
                      "solver.stall_infeasibility=0.02", 'solver.lbfgs_mu_globalization="never-monotone-mode"',

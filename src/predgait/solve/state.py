@@ -21,6 +21,7 @@ import hashlib
 import json
 import os
 import re
+import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -33,6 +34,8 @@ from .ipopt import SUCCESS_STATUSES, WARM_START, SolverOptions
 __all__ = ["WarmStart", "Checkpoint", "interrupted_state", "nlp_fingerprint", "save_state", "load_state", "resume_options", "state_file",
            "STATE_DIR"]
 
+#: what reading a damaged .npz raises (a truncated zip, a missing entry, bad data)
+UNREADABLE = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile)
 STATE_DIR = "solver_states"   # in a result folder: one <guess label>.npz per guess solved
 FORMAT = 2   # 1: the fingerprint covered the NLP's structure and bounds only; 2: also its values
 
@@ -163,12 +166,16 @@ LIMIT_STOPS = ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded", "Maxi
 def interrupted_state(path: str | os.PathLike, limits: bool = False) -> bool:
     """True when ``path`` is a readable state of a solve that was interrupted (a checkpoint of a
     killed run, or stopped by a signal) or that converged (continuing it costs an iteration);
-    with ``limits``, also of one stopped by its iteration or time limit (:data:`LIMIT_STOPS`)."""
+    with ``limits``, also of one stopped by its iteration or time limit (:data:`LIMIT_STOPS`).
+    A missing file is False; a file that cannot be read raises DataError naming it."""
+    if not Path(path).is_file():
+        return False
     try:
         with np.load(path, allow_pickle=False) as z:
             status = str(z["status"])
-    except (OSError, ValueError, KeyError):
-        return False
+    except UNREADABLE as e:
+        raise DataError(path, f"cannot read the solver state ({type(e).__name__}: {e}); remove the file, or run "
+                              "without --resume to start over") from None
     return status in INTERRUPTED or status in SUCCESS_STATUSES or (limits and status in LIMIT_STOPS)
 
 
@@ -182,8 +189,9 @@ def load_state(path: str | os.PathLike, nlp) -> WarmStart:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
-        raise DataError(path, f"cannot read the solver state: {e}") from None
+    except UNREADABLE as e:
+        raise DataError(path, f"cannot read the solver state ({type(e).__name__}: {e}); remove the file, or run "
+                              "without --resume to start over") from None
     missing = [k for k in ("w", "lam_g", "lam_x", "fingerprint") if k not in data]
     if missing:
         raise DataError(path, f"solver state lacks {missing}")

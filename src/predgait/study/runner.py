@@ -26,6 +26,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Callable
 
+from ..analysis.folders import staging_folder
 from ..errors import PredgaitError, SolverError
 from .spec import Study, StudyRun, dependency_order, fingerprint
 
@@ -84,9 +85,6 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
     skipped = skipped_record(run, fingerprint, dependencies or {})
     if skipped is not None:
         return skipped
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in (RUN_RECORD, "summary.json"):   # a rerun must not mix in an earlier attempt's files
-        (out / stale).unlink(missing_ok=True)
     rec = {"run": run.name, "scenario_file": str(run.scenario_file), "overrides": list(run.overrides),
            "fingerprint": fingerprint, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
     if run.after:
@@ -97,7 +95,7 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
         sc = replace(sc, guesses=tuple(g.resolved(out.parent / g.run) if getattr(g, "kind", None) == "run" else g
                                        for g in sc.guesses))
         sc = continue_saved(sc, out)   # an interrupted attempt's solves
-        run_scenario(sc, out, progress=_worker_progress(run.name))
+        run_scenario(sc, out, progress=_worker_progress(run.name), overwrite=True)
         rec["state"] = "converged"
     except SolverError as e:
         rec.update(state="not_converged", message=str(e))
@@ -106,23 +104,28 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
     except Exception as e:   # a bug, not a user error: keep the traceback in the record
         rec.update(state="error", message=f"{type(e).__name__}: {e}", traceback=traceback.format_exc())
     rec["elapsed_s"] = time.perf_counter() - t0
-    summary = out / "summary.json"
+    where = out if rec["state"] == "converged" else staging_folder(out)   # a failed run's files stay partial
+    summary = where / "summary.json"
     if summary.is_file():
         s = json.loads(summary.read_text(encoding="utf-8"))
         rec["summary"] = {k: s.get(k) for k in SUMMARY_KEYS}
-    _write_json_atomic(out / RUN_RECORD, rec)
+    where.mkdir(parents=True, exist_ok=True)
+    _write_json_atomic(where / RUN_RECORD, rec)
     return rec
 
 
 def _finished(path: Path, fingerprint: str, retry_failed: bool) -> dict | None:
-    try:
-        rec = json.loads((path / RUN_RECORD).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if rec.get("fingerprint") != fingerprint:
-        return None
-    if rec.get("state") == "converged" or (not retry_failed and rec.get("state") == "not_converged"):
-        return rec
+    """The record of a finished run of this ``fingerprint``: converged in ``path``, or (unless
+    ``retry_failed``) not converged in its staging folder (or, as earlier runs left it, in ``path``)."""
+    for folder in (path, staging_folder(path)):
+        try:
+            rec = json.loads((folder / RUN_RECORD).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if rec.get("fingerprint") != fingerprint:
+            continue
+        if rec.get("state") == "converged" or (not retry_failed and rec.get("state") == "not_converged"):
+            return rec
     return None
 
 
@@ -154,9 +157,10 @@ def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
 
 
 def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int | None = None,
-              retry_failed: bool = False, log: Callable[[str], None] | None = None) -> list[dict]:
-    """Run every unfinished run of ``study`` into ``out_dir`` and return all records (in the
-    study's order). ``scheduler``: address of an existing Dask scheduler, else a local cluster of
+              retry_failed: bool = False, log: Callable[[str], None] | None = None,
+              only: tuple[str, ...] | None = None) -> list[dict]:
+    """Run every unfinished run of ``study`` (or of the runs named in ``only``) into ``out_dir``
+    and return all records (in the study's order). ``scheduler``: address of an existing Dask scheduler, else a local cluster of
     ``workers`` processes (default: the CPU count). ``log`` receives one line per event.
     Raises DataError naming ``--out`` when ``out_dir`` (or its nearest existing ancestor) is a file."""
     from ..errors import DataError
@@ -173,19 +177,26 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
     (out / "runs").mkdir(parents=True, exist_ok=True)
     records: dict[str, dict] = {}
     todo: list[tuple[StudyRun, str, object]] = []
+    unknown = sorted(set(only or ()) - {r.name for r in study.runs})
+    if unknown:
+        from ..errors import ConfigError
+
+        raise ConfigError("--only", f"unknown run(s) {unknown} of {study.name}", study.file)
     for r in dependency_order(study.runs, study.file):
+        if only is not None and r.name not in only and not (out / "runs" / r.name / RUN_RECORD).is_file():
+            continue
         sc = r.load()
         fp = fingerprint(sc)
         done = _finished(out / "runs" / r.name, fp, retry_failed)
         if done is not None:
             records[r.name] = done
             log(f"{r.name}: already {done['state']}, skipped")
-        else:
+        elif only is None or r.name in only:
             todo.append((r, fp, sc))
     _write_index(study, out, records)
     if not todo:
         _report(study, out, records, log)
-        return [records[r.name] for r in study.runs]
+        return _ordered(study, records)
     cluster = None
     if scheduler is None:
         n = max(1, min(len(todo), workers or os.cpu_count() or 1))
@@ -225,7 +236,7 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
         if cluster is not None:
             cluster.close()
     _report(study, out, records, log)
-    return [records[r.name] for r in study.runs]
+    return _ordered(study, records)
 
 
 def _report(study: Study, out: Path, records: dict[str, dict], log) -> None:

@@ -102,7 +102,11 @@ def resume_file(spec: GuessSpec) -> Path:
     ``summary.json``), else its only state. Raises DataError naming the folder otherwise."""
     import json
 
+    from ..analysis.folders import staging_folder
+
     folder = Path(spec.path)
+    if not (folder / "summary.json").is_file() and staging_folder(folder).is_dir():
+        folder = staging_folder(folder)   # the run into that folder did not converge: its files are there
     if spec.guess:
         return state_file(folder, spec.guess)
     summary = folder / "summary.json"
@@ -130,10 +134,13 @@ def continue_saved(scenario, folder, limits: bool = False):
     solves are short."""
     if not all(isinstance(g, GuessSpec) for g in scenario.guesses):
         return scenario
+    from ..analysis.folders import staging_folder
+
     guesses = []
-    for g in scenario.guesses:
-        f = state_file(folder, g.label)
-        guesses.append(replace(g, state=f) if g.kind != "resume" and interrupted_state(f, limits) else g)
+    for g in scenario.guesses:   # the staging folder of a run that did not finish first, then the result
+        f = next((f for f in (state_file(staging_folder(folder), g.label), state_file(folder, g.label))
+                  if g.kind != "resume" and interrupted_state(f, limits)), None)
+        guesses.append(replace(g, state=f) if f is not None else g)
     return replace(scenario, guesses=tuple(guesses))
 
 
@@ -301,7 +308,7 @@ def solve_guess(run, coarse: list, index: int, progress, out_dir=None) -> tuple[
     return label, res, st
 
 
-def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = True) -> dict:
+def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = True, overwrite: bool = False) -> dict:
     """Solve ``scenario`` (a :class:`~predgait.scenario.Scenario` or a
     :class:`~predgait.scenario_gait2d.Gait2DScenario`) from each of its guesses and write the
     best result to ``out_dir``.
@@ -313,10 +320,18 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     guesses are solved in parallel processes (:mod:`predgait.study.multistart`), except inside
     a daemonic process or with a callable ``progress``. Raises DataError for missing data files
     (before any work), SolverError(status) after writing when no guess converged.
+
+    The run works in ``<out_dir>.partial`` (:mod:`predgait.analysis.folders`); a converged
+    result is then moved into place as ``out_dir``, a failed one stays ``<out_dir>.partial``.
+    ``out_dir`` holding a result is refused (ConfigError, before any work) unless ``overwrite``
+    or a guess continues a saved solve; the earlier result stays until the new one converged.
     """
+    from ..analysis.folders import move_into_place, preflight_output
     from .prepare import prepare
 
-    out_dir = Path(out_dir)
+    final = Path(out_dir)
+    continuing = any(getattr(g, "state", None) is not None for g in getattr(scenario, "guesses", ()))
+    out_dir = preflight_output(final, overwrite, continuing)
     run = prepare(scenario)
     from ..analysis.report import write_results   # after the data check: it pulls in matplotlib
     nlp, opts = run.nlp, run.solver
@@ -362,6 +377,8 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     _write_text_atomic(out_dir / "scenario.toml", scenario.to_toml())
     if not best.success:
         tried = ", ".join(f"{o['guess']}: {o['status']}" for o in outcomes)
+        kept = f"; {final} keeps the earlier result" if (final / "summary.json").is_file() else ""
         raise SolverError(best.status, f"no guess converged ({tried}); best partial result ({best_label}) "
-                                       f"written to {out_dir}")
+                                       f"written to {out_dir}{kept}")
+    move_into_place(out_dir, final)
     return summary
