@@ -6,7 +6,9 @@ guesses, solved with each profile (docs/solver-profiles.md).
 
 Each (profile, case, guess) is one ``predgait simulate`` into ``OUT/<profile>_case<NN>_<guess>``;
 a folder that already holds a result is skipped, so a rerun continues where the last stopped.
-The ``fast`` solves are the seed study's own runs (``--fast-study``: its ``runs/case_01`` ...).
+The ``fast`` solves are the case runs of a study of ``configs/predictcpgait_paper.toml`` with
+``profile = "fast"`` (``--fast-study``), and ``reference`` solves that the paper study (profile
+``reference``, ``--reference-study``) has already made are taken from it.
 Writes ``benchmarks/results/profiles/comparison.json``: per (case, guess) each profile's status,
 iterations, wall time, objective, COT, knee RMSE and stance knee flexion, and its objective's
 difference from ``reference``'s; and per profile whether it is within 1 % of the reference's
@@ -48,11 +50,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "results" / "profiles"))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--profiles", default="reference,reference_extended")
-    ap.add_argument("--fast-study", default=str(ROOT / "results" / "paper"))
+    ap.add_argument("--fast-study", default=str(ROOT / "results" / "paper_fast"),
+                    help="a study of configs/predictcpgait_paper.toml run with profile = \"fast\"")
+    ap.add_argument("--reference-study", default=str(ROOT / "results" / "paper"),
+                    help="the study with profile = \"reference\": its case runs count as reference solves")
     ap.add_argument("--compare-only", action="store_true", help="write the comparison from what is there")
     a = ap.parse_args(argv)
     out = Path(a.out)
-    todo = [(p, c, m, g) for c, m, g in CASES for p in a.profiles.split(",")]
+    todo = [(p, c, m, g) for c, m, g in CASES for p in a.profiles.split(",")
+            if not (p == "reference" and (Path(a.reference_study) / "runs" / f"case_{c:02d}" / "summary.json").is_file())]
     if not a.compare_only:
         def run(item):
             p, c, m, g = item
@@ -69,6 +75,7 @@ def main(argv=None) -> int:
     table = {}
     for c, m, g in CASES:
         row = {p: _summary(out / f"{p}_case{c:02d}_{g}") for p in a.profiles.split(",")}
+        row["reference"] = row.get("reference") or _summary(Path(a.reference_study) / "runs" / f"case_{c:02d}")
         row["fast"] = _summary(Path(a.fast_study) / "runs" / f"case_{c:02d}")
         ref = (row.get("reference") or {}).get("objective")
         for p, s in row.items():

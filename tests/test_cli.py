@@ -90,10 +90,24 @@ def test_simulate_missing_data_exit_2(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """predgait simulate on the shipped config, 10 intervals, 3 IPOPT iterations (cannot converge)."""
+    """predgait simulate on the shipped config, 10 intervals, 3 IPOPT iterations (cannot converge):
+    its files are in the partial folder beside --out."""
+    from predgait.analysis.folders import staging_folder
+
     out = tmp_path_factory.mktemp("smoke") / "run"
     r = _run("simulate", CONFIG, "--out", out, "--set", "mesh_intervals=10", "--set", "solver.max_iter=3")
-    return out, r
+    assert not out.exists()
+    return staging_folder(out), r
+
+
+@pytest.fixture(scope="module")
+def small_result(tmp_path_factory):
+    """A converged child result: 4 intervals, TD guess, tolerance 1e-2 (a result folder, not a gait)."""
+    out = tmp_path_factory.mktemp("small") / "run"
+    r = _run("simulate", CONFIG, "--out", out, "--set", "mesh_intervals=4", "--set", "solver.tol=1e-2",
+             "--set", 'guesses=["td"]', "--set", "solver.guess_workers=1")
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
 
 
 @pytest.mark.skipif(not HAVE_REPORT, reason="predgait.analysis.report (write_results) not there yet")
@@ -122,7 +136,7 @@ def test_simulate_from_previous_result(smoke, tmp_path):
     r = _run("simulate", prev / "scenario.toml", "--out", out, "--set", f'guesses=[{{previous = "{prev}"}}]',
              "--set", "mesh_intervals=12", "--set", "max_iter=1")
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out.with_name(out.name + ".partial") / "summary.json").read_text())
     assert [g["guess"] for g in summary["guesses"]] == [f"previous:{prev.name}"]
 
 
@@ -189,13 +203,15 @@ def test_compare_prints_one_row_per_folder(tmp_path, capsys):
 
 
 @pytest.mark.skipif(not HAVE_REPORT, reason="predgait.analysis.report (write_results) not there yet")
-def test_compare_figures_draw_results_side_by_side(smoke, tmp_path, capsys):
-    """``compare --figures``: the smoke result twice (labels made unique), drawn over the child's
-    measured gait found through the folder's scenario.toml."""
+def test_compare_figures_draw_results_side_by_side(small_result, smoke, tmp_path, capsys):
+    """``compare --figures``: a result twice (labels made unique), drawn over the child's
+    measured gait found through the folder's scenario.toml; a partial folder is refused."""
     from predgait.cli import main
     from predgait.study.report import measured_gait
 
-    out, _ = smoke
+    out = small_result
+    assert main(["compare", str(smoke[0]), "--figures", str(tmp_path / "f0")]) == 2
+    assert "partial result" in capsys.readouterr().err
     assert measured_gait(out)["r"].Q.mean.shape[0] == 100
     assert main(["compare", str(out), str(out), "--figures", str(tmp_path / "figs")]) == 0
     printed = capsys.readouterr().out

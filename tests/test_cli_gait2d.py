@@ -17,6 +17,11 @@ CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.to
 SMOKE_CAP_S = 150.0   # IPOPT wall-time cap of the smoke solve (s)
 
 
+def _folder(out: Path) -> Path:
+    """Where a run into ``out`` left its files: ``out`` when it converged, else ``out.partial``."""
+    return out if (out / "summary.json").is_file() else out.with_name(out.name + ".partial")
+
+
 def _edited(tmp_path, old: str, new: str) -> Path:
     text = CONFIG.read_text()
     assert old in text, old
@@ -87,7 +92,7 @@ def demo(tmp_path_factory):
 
 def test_quick_demo_converges_to_walking_at_the_imposed_speed(demo):
     out, rc = demo
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((_folder(out) / "summary.json").read_text())
     assert rc == 0 and s["success"] is True, s["status"]
     assert s["max_constraint_violation"] < 1e-4
     assert s["imposed_speed_m_per_s"] == 1.2
@@ -103,7 +108,7 @@ def test_quick_demo_converges_to_walking_at_the_imposed_speed(demo):
 
 def test_quick_demo_writes_every_output(demo):
     out, _ = demo
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((_folder(out) / "summary.json").read_text())
     for name in list(s["files"].values())[:4] + s["files"]["figures"] + ["scenario.toml"]:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
@@ -127,7 +132,7 @@ def test_mesh_continuation_solves_coarse_then_fine(tmp_path):
     rc = main(["simulate", str(CONFIG), "--out", str(out), "--quiet", "--set", "mesh_intervals=20",
                "--set", 'guess.kinds=["data"]', "--set", "solver.mesh_continuation=[10]",
                "--set", "solver.max_iter=400"])
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((_folder(out) / "summary.json").read_text())
     st = s["guesses"][0]["stages"]
     assert [x["mesh_intervals"] for x in st] == [10, 20]
     assert st[0]["success"] and st[0]["iterations"] < 400
@@ -176,9 +181,9 @@ def test_sigint_stops_ipopt_and_writes_the_partial_result(tmp_path):
     out = tmp_path / "stopped"
     rc, err = _signal_during_solve(out, ['guess.kinds=["quasi_random"]', "solver.max_iter=100000"], signal.SIGINT)
     assert rc == 130, err[-2000:]
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((_folder(out) / "summary.json").read_text())
     assert s["status"] == "User_Requested_Stop" and s["success"] is False
-    assert 20 <= s["iterations"] < 100000 and (out / "trajectories.nc").is_file()
+    assert 20 <= s["iterations"] < 100000 and (_folder(out) / "trajectories.nc").is_file()
 
 
 def test_sigusr1_switches_a_limited_memory_solve_to_the_exact_hessian(tmp_path):
@@ -192,7 +197,7 @@ def test_sigusr1_switches_a_limited_memory_solve_to_the_exact_hessian(tmp_path):
                                    signal.SIGUSR1, timeout=300)
     assert rc in (0, 3), err[-2000:]
     assert "switching to the exact Hessian" in err
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((_folder(out) / "summary.json").read_text())
     ph = s["solver_phases"]
     assert [p["hessian_approximation"] for p in ph] == ["limited-memory", "exact"]
     assert ph[0]["status"] == "User_Requested_Stop" and 20 <= ph[0]["iterations"] < 3000

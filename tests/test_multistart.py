@@ -31,15 +31,15 @@ def test_parallel_guesses_match_the_sequential_solves(tmp_path):
     guess whether they run one after the other or in two worker processes."""
     rc_seq = _run(tmp_path / "seq", "solver.max_iter=40")
     rc_par = _run(tmp_path / "par", "solver.max_iter=40", "solver.guess_workers=2")
-    seq = json.loads((tmp_path / "seq" / "summary.json").read_text())
-    par = json.loads((tmp_path / "par" / "summary.json").read_text())
+    seq = json.loads((tmp_path / "seq.partial" / "summary.json").read_text())   # 40 iterations: not converged
+    par = json.loads((tmp_path / "par.partial" / "summary.json").read_text())
     assert rc_seq == rc_par
     assert [g["guess"] for g in par["guesses"]] == ["data", "quasi_random"]
     for a, b in zip(seq["guesses"], par["guesses"]):
         assert (a["status"], a["iterations"], a["selected"]) == (b["status"], b["iterations"], b["selected"])
         assert a["objective"] == pytest.approx(b["objective"], rel=1e-9)
     assert par["objective"] == pytest.approx(seq["objective"], rel=1e-9)
-    assert (tmp_path / "par" / "trajectories.nc").is_file()
+    assert (tmp_path / "par.partial" / "trajectories.nc").is_file()
 
 
 def test_guess_workers_is_validated():
@@ -69,6 +69,7 @@ def test_sigint_stops_every_parallel_guess_and_writes_the_partial_result(tmp_pat
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=180)[1]
     assert proc.returncode == 130, err[-2000:]
+    out = out.with_name(out.name + ".partial")   # an interrupted run stays partial
     s = json.loads((out / "summary.json").read_text())
     assert [g["status"] for g in s["guesses"]] == ["User_Requested_Stop"] * 2
     assert all(20 <= g["iterations"] < 100000 for g in s["guesses"])

@@ -119,5 +119,16 @@ def test_scenario_names_a_gains_file(tmp_path):
         load_scenario(child, [f'model.spasticity_gains="{tmp_path / "none.json"}"'])
     assert e.value.field == "model.spasticity_gains"
     (tmp_path / "g.json").write_text("{}")
+    with pytest.raises(DataError) as e:   # checked when the scenario is read, not at solve time
+        load_scenario(child, [f'model.spasticity_gains="{tmp_path / "g.json"}"'])
+    assert e.value.field == "muscles"
+    one = {"force_gain": 0.1, "force_rate_gain_s": 0.02, "force_threshold": 0.05, "force_rate_threshold_per_s": 0.0}
+    names = ("bi_fem_lh", "semimem", "semiten", "gas_med", "gas_lat")
+    (tmp_path / "g.json").write_text(json.dumps({"muscles": {m: one for m in names}}))
     sc = load_scenario(child, [f'model.spasticity_gains="{tmp_path / "g.json"}"'])
     assert sc.model.spasticity_gains == str(tmp_path / "g.json") and "spasticity_gains" in sc.to_toml()
+    bad = {"muscles": {**{m: one for m in names}, "semiten": {**one, "force_gain": "high"}}}
+    (tmp_path / "g.json").write_text(json.dumps(bad))
+    with pytest.raises(DataError) as e:
+        load_gains_json(tmp_path / "g.json")
+    assert e.value.field == "muscles.semiten.force_gain"

@@ -124,7 +124,10 @@ def test_chain_runs_in_dependency_order_and_skips_after_a_failure(chain):
     assert index["g"]["state"] == "skipped" and "f is not_converged" in index["g"]["message"]
     assert not (out / "runs" / "g" / RUN_RECORD).exists()
     b = json.loads((out / "runs" / "b" / "summary.json").read_text())
-    assert b["scenario"]["guesses"] == ["previous:a"] or b["guesses"][0]["guess"] == "previous:a"
+    assert b["guesses"][0]["guess"] == "previous:a"
+    a = json.loads((out / "runs" / "a" / "summary.json").read_text())
+    first = b["guesses"][0]["trace"][0]   # [iteration, objective, constraint violation] at b's start
+    assert first[0] == 0 and first[2] < 1.0 and a["success"]   # a's solution: nearly feasible (a data guess: ~75)
     assert b["constrained_speed_m_per_s"] == pytest.approx(1.05, abs=1e-3)
 
 
@@ -265,7 +268,8 @@ def test_only_runs_the_named_runs(chain, tmp_path):
     logs: list[str] = []
     recs = {r["run"]: r for r in run_study(load_study(path), out, workers=1, log=logs.append, only=("c",))}
     assert recs["c"]["state"] == "converged" and any("1 run(s) to do" in m for m in logs)
-    assert recs["g"]["state"] == "pending"   # not named, not run, not re-decided
+    assert recs["f"]["state"] == "not_converged"   # not named: its last record, from its partial folder
+    assert recs["g"]["state"] == "pending"         # skipped runs leave no record
     with pytest.raises(ConfigError) as e:
         run_study(load_study(path), out, only=("zz",))
     assert e.value.field == "--only"

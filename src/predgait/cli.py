@@ -183,7 +183,10 @@ def _cmd_study(args) -> int:
 def _cmd_estimate(args) -> int:
     from .study.estimate import estimate_spasticity, load_estimation_config
 
+    from .analysis.folders import check_writable
+
     cfg = load_estimation_config(args.config)
+    check_writable(Path(args.out))
     estimate_spasticity(cfg["trials"], args.out, cfg["joints"], cfg["intervals_per_s"],
                         log=lambda m: print(m, file=sys.stderr, flush=True))
     print(f"gains written to {Path(args.out) / 'gains.json'}")

@@ -100,11 +100,12 @@ class GuessSpec:
 
     @property
     def label(self) -> str:
+        warm = f":{self.warm}" if self.warm != "full" else ""
         if self.kind == "run":
-            return f"run:{self.run}"
+            return f"run:{self.run}{warm}"
         if self.path is None:
             return self.kind
-        return f"{self.kind}:{self.path.name}" + (f":{self.guess}" if self.guess else "")
+        return f"{self.kind}:{self.path.name}" + (f":{self.guess}" if self.guess else "") + warm
 
     def to_toml_value(self):
         if self.kind == "run":
@@ -340,6 +341,9 @@ def _model(table, base: Path, file) -> ModelSpec:
         if not g.is_file():
             raise ConfigError("model.spasticity_gains", f"{g} is not a file (a gains.json of predgait estimate "
                                                         "spasticity)", file)
+        from .data.neuro import load_gains_json
+
+        load_gains_json(g)   # a bad file is reported now, before any run
         gains = str(g)
     return ModelSpec(kind, mp, fr, {k: dict(v) for k, v in edits.items()}, gains)
 
@@ -432,7 +436,7 @@ def _guesses(value, base: Path, file) -> tuple[GuessSpec, ...]:
             raise ConfigError(where, f"expected 'td', 'cp', {{previous = \"folder\"}}, {{run = \"name\"}} or "
                                      f"{{resume = \"folder\"}}, "
                                      f"got {g!r}", file)
-        if spec in out:
+        if spec.label in [o.label for o in out]:
             raise ConfigError(where, f"guess {spec.label!r} is listed twice", file)
         out.append(spec)
     return tuple(out)

@@ -18,10 +18,14 @@ from pathlib import Path
 
 from ..errors import ConfigError, DataError
 
-__all__ = ["staging_folder", "fingerprint_files", "check_result_folder", "preflight_output", "move_into_place",
+__all__ = ["check_writable", "staging_folder", "fingerprint_files", "check_result_folder", "preflight_output", "move_into_place",
            "FINGERPRINTED", "PARTIAL_SUFFIX"]
 
 PARTIAL_SUFFIX = ".partial"
+#: what a run's folder may hold (anything else: the folder is not a run's and is never replaced)
+RESULT_ENTRIES = ("summary.json", "trajectories.nc", "kinematics.mot", "grf.mot", "external_loads.xml",
+                  "scenario.toml", "figures", "solver_states", "run.json", "attempt.json", "solve.log", "notes.md", "report.md",
+                  "report.html")
 #: the result files the fingerprint covers (those present)
 FINGERPRINTED = ("trajectories.nc", "kinematics.mot", "grf.mot", "external_loads.xml")
 
@@ -57,9 +61,15 @@ def check_result_folder(folder, summary: dict | None = None) -> None:
         except (OSError, ValueError):
             return   # the readers report an unreadable summary themselves
     fp = summary.get("fingerprint") if isinstance(summary, dict) else None
-    if fp is not None and fp != fingerprint_files(folder):
+    present = any((folder / n).is_file() for n in FINGERPRINTED)   # a summary-only record has nothing to mix
+    if fp is not None and present and fp != fingerprint_files(folder):
         raise DataError(folder / "summary.json", "the result files do not match its fingerprint: the folder mixes "
                                                  "files of different runs", field="fingerprint")
+
+
+def check_writable(folder: Path, what: str = "--out must be a folder") -> None:
+    """ConfigError naming --out when ``folder`` (or a parent) is a file or cannot be written."""
+    _writable(Path(folder), what)
 
 
 def _writable(folder: Path, what: str) -> None:
@@ -79,9 +89,16 @@ def preflight_output(out, overwrite: bool = False, continuing: bool = False) -> 
     """Check, before any work, that a run can write its result for ``out``: the staging folder
     can be created and written, and ``out`` is not a complete result unless ``overwrite`` (or the
     run ``continuing`` one of its solves). Returns the staging folder. ConfigError names --out."""
-    out = Path(out)
+    out = Path(out).resolve()
+    if not out.name or out == out.parent:
+        raise ConfigError("--out", f"{out} cannot be a result folder (name a folder of its own)")
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", f"{out} is a file, not a result folder")
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in RESULT_ENTRIES) if out.is_dir() else []
+    if foreign:
+        raise ConfigError("--out", f"{out} holds files that are not a run's ({', '.join(foreign[:4])}"
+                                   f"{', ...' if len(foreign) > 4 else ''}): a result would replace the whole "
+                                   "folder; choose a folder of its own")
     summary = out / "summary.json"
     if summary.is_file() and not (overwrite or continuing):
         raise ConfigError("--out", f"{out} holds a result; pass --overwrite to replace it (it stays until the new "

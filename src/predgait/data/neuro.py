@@ -200,22 +200,23 @@ def load_gains_json(path: str | os.PathLike) -> SpasticityGains:
     p = Path(path)
     try:
         raw = json.loads(p.read_text(encoding="utf-8"))
-        table = raw["muscles"]
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise DataError(p, f"not a gains file: {type(e).__name__}: {e}", field="muscles") from None
+    except (OSError, ValueError) as e:
+        raise DataError(p, f"not a gains file: {type(e).__name__}: {e}") from None
+    table = raw.get("muscles") if isinstance(raw, dict) else None
+    if not isinstance(table, dict):
+        raise DataError(p, "expected a table of muscle -> gains", field="muscles")
     names = tuple(m for _, ms in SPASTIC_MUSCLES.values() for m in ms)
     missing = [m for m in names if m not in table]
     if missing:
         raise DataError(p, f"no gains for {missing}", field=f"muscles.{missing[0]}")
-    vals = {}
-    for key in ("force_gain", "force_rate_gain_s", "force_threshold", "force_rate_threshold_per_s"):
-        try:
-            vals[key] = np.array([float(table[m][key]) for m in names])
-        except (KeyError, TypeError, ValueError):
-            bad = next(m for m in names if not isinstance(table[m], dict) or key not in table[m])
-            raise DataError(p, "missing or not a number", field=f"muscles.{bad}.{key}") from None
-        if not np.all(np.isfinite(vals[key])):
-            raise DataError(p, "not finite", field=f"muscles.*.{key}")
+    keys = ("force_gain", "force_rate_gain_s", "force_threshold", "force_rate_threshold_per_s")
+    vals = {k: np.zeros(len(names)) for k in keys}
+    for i, m in enumerate(names):
+        for key in keys:
+            v = table[m].get(key) if isinstance(table[m], dict) else None
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise DataError(p, f"expected a finite number, got {v!r}", field=f"muscles.{m}.{key}")
+            vals[key][i] = float(v)
     empty = np.zeros((0, len(names)))
     return SpasticityGains(muscles=names, gFf=vals["force_gain"], gdFf=vals["force_rate_gain_s"],
                            threshold_Ff=vals["force_threshold"], threshold_dFf=vals["force_rate_threshold_per_s"],

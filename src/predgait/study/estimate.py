@@ -135,6 +135,8 @@ def load_estimation_config(path=None) -> dict:
         if bad:
             raise ConfigError(sorted(bad)[0], "unknown table (allowed: spasticity)", path)
         t = raw.get("spasticity", {})
+        if not isinstance(t, dict):
+            raise ConfigError("spasticity", f"expected a table, got {t!r}", path)
         for k in t:
             if k not in _CONFIG_KEYS:
                 raise ConfigError(f"spasticity.{k}", f"unknown key (allowed: {', '.join(_CONFIG_KEYS)})", path)
@@ -154,6 +156,9 @@ def load_estimation_config(path=None) -> dict:
             if isinstance(tr, str):
                 cfg["trials"] = rel(tr)
             elif isinstance(tr, dict) and all(isinstance(v, str) for v in tr.values()):
+                extra = sorted(set(tr) - {"knee", "ankle"})
+                if extra:
+                    raise ConfigError("spasticity.trials", f"unknown joint(s) {extra} (joints: knee, ankle)", path)
                 cfg["trials"] = {k: rel(v) for k, v in tr.items()}
             else:
                 raise ConfigError("spasticity.trials", f"expected a path or a table joint -> path, got {tr!r}", path)

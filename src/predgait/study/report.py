@@ -172,7 +172,8 @@ def write_study_report(name: str, description: str, records: list[dict], out_dir
     from .runner import study_table
 
     out = Path(out_dir)
-    with_solution = {r["run"]: out / "runs" / r["run"] for r in records if _has_solution(out, r["run"])}
+    with_solution = {r["run"]: out / "runs" / r["run"] for r in records
+                     if r.get("state") == "converged" and _has_solution(out, r["run"])}
     lines = [f"# {name}: study report", "", description, "", _progress_line(records), ""]
     if conditions:
         lines += _conditions_section(conditions, comparisons, records, out)

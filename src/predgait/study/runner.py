@@ -85,6 +85,8 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
     skipped = skipped_record(run, fingerprint, dependencies or {})
     if skipped is not None:
         return skipped
+    for stale in (RUN_RECORD, "summary.json"):   # an earlier attempt's record, never this one's (states kept)
+        (staging_folder(out) / stale).unlink(missing_ok=True)
     rec = {"run": run.name, "scenario_file": str(run.scenario_file), "overrides": list(run.overrides),
            "fingerprint": fingerprint, "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
     if run.after:
@@ -94,7 +96,9 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
         sc = scenario if scenario is not None else run.load()
         sc = replace(sc, guesses=tuple(g.resolved(out.parent / g.run) if getattr(g, "kind", None) == "run" else g
                                        for g in sc.guesses))
-        sc = continue_saved(sc, out)   # an interrupted attempt's solves
+        sc = continue_saved(sc, out, fingerprint=fingerprint)   # an interrupted attempt's solves, of this scenario
+        staging_folder(out).mkdir(parents=True, exist_ok=True)
+        _write_json_atomic(staging_folder(out) / "attempt.json", {"fingerprint": fingerprint})
         run_scenario(sc, out, progress=_worker_progress(run.name), overwrite=True)
         rec["state"] = "converged"
     except SolverError as e:
@@ -114,9 +118,33 @@ def run_one(run: StudyRun, out_dir: str, fingerprint: str, scenario=None,
     return rec
 
 
+def _adopted(path: Path, fingerprint: str, dependencies: list[str]) -> dict | None:
+    """The record of a converged result in ``path`` that has none (the run ended between moving
+    its result into place and writing its record, or the result was solved by ``predgait
+    simulate``) when its ``scenario.toml`` is this run's scenario; written as ``run.json``."""
+    from ..analysis.compare import load_summary
+    from ..errors import PredgaitError
+    from ..scenario import load_scenario
+
+    if (path / RUN_RECORD).is_file() or not (path / "summary.json").is_file():
+        return None
+    try:
+        s = load_summary(path)
+        fp = run_fingerprint(load_scenario(path / "scenario.toml"), dependencies)
+    except PredgaitError:
+        return None
+    if fp != fingerprint or not s.get("success"):
+        return None
+    rec = {"run": path.name, "fingerprint": fp, "state": "converged", "adopted": True,
+           "message": "a converged result of this scenario found in the run's folder",
+           "elapsed_s": s.get("wall_time_s"), "summary": {k: s.get(k) for k in SUMMARY_KEYS}}
+    _write_json_atomic(path / RUN_RECORD, rec)
+    return rec
+
+
 def _finished(path: Path, fingerprint: str, retry_failed: bool) -> dict | None:
     """The record of a finished run of this ``fingerprint``: converged in ``path``, or (unless
-    ``retry_failed``) not converged in its staging folder (or, as earlier runs left it, in ``path``)."""
+    ``retry_failed``) not converged, in its staging folder or in ``path``."""
     for folder in (path, staging_folder(path)):
         try:
             rec = json.loads((folder / RUN_RECORD).read_text(encoding="utf-8"))
@@ -127,6 +155,28 @@ def _finished(path: Path, fingerprint: str, retry_failed: bool) -> dict | None:
         if rec.get("state") == "converged" or (not retry_failed and rec.get("state") == "not_converged"):
             return rec
     return None
+
+
+def _last_record(path: Path) -> dict | None:
+    """The newest record of a run (in its folder or its staging folder), whatever its state."""
+    recs = []
+    for folder in (path, staging_folder(path)):
+        try:
+            recs.append(json.loads((folder / RUN_RECORD).read_text(encoding="utf-8")))
+        except (OSError, ValueError):
+            continue
+    return max(recs, key=lambda r: str(r.get("started", ""))) if recs else None
+
+
+def run_fingerprint(scenario, dependencies: list[str]) -> str:
+    """:func:`~predgait.study.spec.fingerprint` of a run's scenario, combined with its
+    dependencies' fingerprints: a run is redone when a run it starts from changes."""
+    import hashlib
+
+    own = fingerprint(scenario)
+    if not dependencies:
+        return own
+    return hashlib.sha256(":".join([own, *dependencies]).encode()).hexdigest()
 
 
 def study_table(records: list[dict]) -> str:
@@ -182,12 +232,18 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
         from ..errors import ConfigError
 
         raise ConfigError("--only", f"unknown run(s) {unknown} of {study.name}", study.file)
+    fps: dict[str, str] = {}
     for r in dependency_order(study.runs, study.file):
-        if only is not None and r.name not in only and not (out / "runs" / r.name / RUN_RECORD).is_file():
-            continue
         sc = r.load()
-        fp = fingerprint(sc)
-        done = _finished(out / "runs" / r.name, fp, retry_failed)
+        fp = run_fingerprint(sc, [fps[a] for a in r.after])
+        fps[r.name] = fp
+        if only is not None and r.name not in only:
+            last = _last_record(out / "runs" / r.name)
+            if last is not None:
+                records[r.name] = last
+            continue
+        done = (_finished(out / "runs" / r.name, fp, retry_failed)
+                or _adopted(out / "runs" / r.name, fp, [fps[a] for a in r.after]))
         if done is not None:
             records[r.name] = done
             log(f"{r.name}: already {done['state']}, skipped")
@@ -223,8 +279,7 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
                 rec = {"run": r.name, "state": "error", "message": f"{type(e).__name__}: {e}"}
                 failed_deps = [a for a in r.after if records.get(a, {}).get("state") != "converged"]
                 if failed_deps:
-                    rec = skipped_record(r, fingerprint(r.load()), {a: records.get(a, {"state": "error"})
-                                                                     for a in failed_deps})
+                    rec = skipped_record(r, fps[r.name], {a: records.get(a, {"state": "error"}) for a in failed_deps})
             records[r.name] = rec
             _write_index(study, out, records)
             s = rec.get("summary") or {}

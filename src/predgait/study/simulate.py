@@ -105,10 +105,11 @@ def resume_file(spec: GuessSpec) -> Path:
     from ..analysis.folders import staging_folder
 
     folder = Path(spec.path)
+    if spec.guess:   # the staging folder's state first (a later, unfinished run), as continue_saved does
+        staged = state_file(staging_folder(folder), spec.guess)
+        return staged if staged.is_file() else state_file(folder, spec.guess)
     if not (folder / "summary.json").is_file() and staging_folder(folder).is_dir():
         folder = staging_folder(folder)   # the run into that folder did not converge: its files are there
-    if spec.guess:
-        return state_file(folder, spec.guess)
     summary = folder / "summary.json"
     if summary.is_file():
         try:
@@ -124,21 +125,39 @@ def resume_file(spec: GuessSpec) -> Path:
                                         f"{[f.stem for f in found]}")
 
 
-def continue_saved(scenario, folder, limits: bool = False):
+def _of_other_scenario(folder: Path, fingerprint: str | None) -> bool:
+    """True when ``folder``'s study record or attempt mark names another scenario fingerprint."""
+    import json
+
+    if fingerprint is None:
+        return False
+    for name in ("attempt.json", "run.json"):
+        try:
+            fp = json.loads((folder / name).read_text(encoding="utf-8")).get("fingerprint")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if fp is not None:
+            return fp != fingerprint
+    return False
+
+
+def continue_saved(scenario, folder, limits: bool = False, fingerprint: str | None = None):
     """``scenario`` with each guess whose interrupted solve left a state in the result folder
     ``folder`` (``solver_states/<label>.npz``: a checkpoint, a signal stop, or converged) set
     to continue from it (:attr:`GuessSpec.state`); the others start over. What a rerun of an
     interrupted study run, or ``predgait simulate --resume``, does; the latter passes
-    ``limits`` to continue solves stopped by their iteration or time limit as well. A gait2d
+    ``limits`` to continue solves stopped by their iteration or time limit as well. With a study
+    run's ``fingerprint``, states of a folder marked with another scenario's are never continued. A gait2d
     scenario (whose guesses are generated, not :class:`GuessSpec`) is returned as it is: its
     solves are short."""
     if not all(isinstance(g, GuessSpec) for g in scenario.guesses):
         return scenario
     from ..analysis.folders import staging_folder
 
+    folders = [f for f in (staging_folder(folder), Path(folder)) if not _of_other_scenario(f, fingerprint)]
     guesses = []
     for g in scenario.guesses:   # the staging folder of a run that did not finish first, then the result
-        f = next((f for f in (state_file(staging_folder(folder), g.label), state_file(folder, g.label))
+        f = next((f for f in (state_file(d, g.label) for d in folders)
                   if g.kind != "resume" and interrupted_state(f, limits)), None)
         guesses.append(replace(g, state=f) if f is not None else g)
     return replace(scenario, guesses=tuple(guesses))
