@@ -42,7 +42,8 @@ def _solve(config: str, out: Path, extra: list[str]) -> dict:
     t0 = time.perf_counter()
     rc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True).returncode
     wall = time.perf_counter() - t0
-    s = json.loads((out / "summary.json").read_text())
+    folder = out if (out / "summary.json").is_file() else out.with_name(out.name + ".partial")   # not converged
+    s = json.loads((folder / "summary.json").read_text())
     g = next(x for x in s["guesses"] if x.get("selected"))
     return {"exit_code": rc, "wall_time_s": wall, "status": g["status"], "iterations": g["iterations"],
             "objective": g["objective"], "trace": g["trace"], "solver_phases": s.get("solver_phases")}

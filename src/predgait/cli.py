@@ -274,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR", help="result folder")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field: dotted path or unique leaf name, TOML value (relative paths are relative to CONFIG's folder); KEY=none removes the field, as if CONFIG left it out; repeatable")
-    s.add_argument("--profile", metavar="NAME", help="solver profile applied before --set: 'reference' or 'fast' "
+    s.add_argument("--profile", metavar="NAME", help="solver profile applied before --set: 'reference', 'reference_extended' or 'fast' "
                                                      "(docs/solver-profiles.md)")
     s.add_argument("--overwrite", action="store_true", help="replace a result in DIR (kept until the new run "
                                                               "has converged)")
