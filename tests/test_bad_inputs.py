@@ -132,7 +132,7 @@ def test_study_out_that_is_a_file_is_refused(tmp_path, capsys):
     out = tmp_path / "out.txt"
     out.write_text("not a folder")
     err = _error_line(capsys, ["study", str(_study(tmp_path)), "--out", str(out), "--quiet"])
-    assert str(out) in err and "[--out]" in err and "is an existing file" in err
+    assert str(out) in err and "--out" in err and "is a file" in err
     assert out.read_text() == "not a folder"
 
 

@@ -297,3 +297,43 @@ def transcribe(problem: OptimalControlProblem, N: int, degree: int = 3,
                           outputs_function=out_fn, output_names=out_names,
                           node_functions={"dynamics": f_dyn, "path": f_path}, constraint_function=g_fn,
                           objective_function=ca.Function("objective", [w], [f]), hessian_builder=build_hessian)
+
+
+#: memory per NLP variable of a solve (bytes): the child's N = 150 problem (159 818 variables) peaked
+#: at 1.16-1.35 GiB (benchmarks/README.md), about 8.5 KiB per variable; rounded up
+BYTES_PER_VARIABLE = 10 * 1024
+
+
+def estimated_variables(ocp, N: int, degree: int = 3) -> int:
+    """The NLP's number of variables for ``N`` intervals of Radau degree ``degree``, from the
+    problem's variable blocks, without building it: states at N + 1 mesh and N·degree
+    collocation points, controls per interval, static parameters once."""
+    n = 0
+    for v in ocp.variables():
+        size = len(v.labels)
+        n += size * (N + 1 + N * degree) if v.kind == "state" else size * N if v.kind == "control" else size
+    return n + 1   # the final time
+
+
+def check_memory(ocp, N: int, degree: int = 3, available_bytes: int | None = None) -> None:
+    """ConfigError naming ``problem.mesh_intervals`` when the solve would need more memory than
+    the machine has available (:data:`BYTES_PER_VARIABLE` per variable)."""
+    from ..errors import ConfigError
+
+    avail = available_bytes if available_bytes is not None else _available_memory()
+    need = estimated_variables(ocp, N, degree) * BYTES_PER_VARIABLE
+    if avail is not None and need > avail:
+        raise ConfigError("problem.mesh_intervals", f"N = {N} needs about {need / 2**30:.1f} GiB, more than the "
+                                                    f"{avail / 2**30:.1f} GiB of memory available")
+
+
+def _available_memory() -> int | None:
+    """MemAvailable of /proc/meminfo (bytes), or None where it cannot be read."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None

@@ -35,7 +35,7 @@ def _cp_child(sc) -> PreparedRun:
     from ..data.subject import SubjectFiles
     from ..physics.contact import ContactParameters
     from ..problem.cp_child import cp_child_problem
-    from ..problem.nlp import transcribe
+    from ..problem.nlp import check_memory, transcribe
     from .simulate import build_guess
 
     files = SubjectFiles.locate(sc.data_root).check()
@@ -44,6 +44,7 @@ def _cp_child(sc) -> PreparedRun:
     gp = cp_child_problem(files, sc.problem, sc.model.muscle_parameters, contact, sc.model.muscle_edits,
                           sc.model.spasticity_gains)
     opts = sc.solver
+    check_memory(gp.ocp, sc.problem.mesh_intervals, sc.problem.collocation_degree)
     nlp = transcribe(gp.ocp, sc.problem.mesh_intervals, degree=sc.problem.collocation_degree,
                      parallelization=opts.parallelization, n_threads=opts.n_threads, compiled=opts.compiled)
     build_s = time.perf_counter() - t0
@@ -54,7 +55,7 @@ def _cp_child(sc) -> PreparedRun:
 def _gait2d(sc) -> PreparedRun:
     from ..analysis.spec import system_report
     from ..osim.reader import read_osim
-    from ..problem.nlp import transcribe
+    from ..problem.nlp import check_memory, transcribe
     from ..planar_config import gait2d_from_scenario
     from ..scenario_gait2d import check_against_model
 
@@ -67,6 +68,7 @@ def _gait2d(sc) -> PreparedRun:
     except ConfigError as e:   # attach the scenario file to the builder's errors
         raise ConfigError(e.field, str(e).split(f"field '{e.field}': ", 1)[-1], sc.file) from None
     opts = sc.solver
+    check_memory(setup.problem.ocp, setup.spec.mesh_intervals, setup.spec.collocation_degree)
     nlp = transcribe(setup.problem.ocp, setup.spec.mesh_intervals, degree=setup.spec.collocation_degree,
                      parallelization=opts.parallelization, n_threads=opts.n_threads, compiled=opts.compiled)
     build_s = time.perf_counter() - t0

@@ -212,13 +212,10 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
     """Run every unfinished run of ``study`` (or of the runs named in ``only``) into ``out_dir``
     and return all records (in the study's order). ``scheduler``: address of an existing Dask scheduler, else a local cluster of
     ``workers`` processes (default: the CPU count). ``log`` receives one line per event.
-    Raises DataError naming ``--out`` when ``out_dir`` (or its nearest existing ancestor) is a file."""
-    from ..errors import DataError
+    Raises ConfigError naming ``--out`` when ``out_dir`` (or a parent) is a file or cannot be written."""
+    from ..analysis.folders import check_writable
 
-    above = next((p for p in (Path(out_dir), *Path(out_dir).parents) if p.exists()), None)
-    if above is not None and not above.is_dir():
-        what = "is an existing file" if above == Path(out_dir) else f"cannot be created: {above} is a file"
-        raise DataError(out_dir, f"{what}; --out must be a study folder (new or existing)", field="--out")
+    check_writable(Path(out_dir), "--out must be a study folder (new or existing)")
 
     from distributed import Client, LocalCluster, as_completed
 
