@@ -55,3 +55,67 @@ def test_kill_9_never_leaves_a_mixed_or_lost_result(tmp_path):
             with pytest.raises(Exception):
                 check_result_folder(stage)
     assert len(seen) >= 2, "no kill came after a run had completed: the test did not vary the kill points"
+
+
+STUDY_KILLS = 5
+
+
+def _study_file(tmp_path: Path) -> Path:
+    p = tmp_path / "study.toml"
+    p.write_text(f'name = "faults"\nscenario = "{CONFIG}"\n'
+                 'set = ["mesh_intervals=10", \'guess.kinds=["data"]\', "solver.n_threads=1", '
+                 '"solver.checkpoint_every_s=0"]\n[grid]\n"problem.speed" = [1.1, 1.15, 1.2]\n')
+    return p
+
+
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    return [int(x) for x in out]
+
+
+def test_killing_workers_and_the_scheduler_loses_and_duplicates_nothing(tmp_path):
+    """A study on a local cluster of 2 workers: its worker processes or the whole study (with its
+    scheduler) are killed with SIGKILL at random moments; after a final rerun every run has
+    converged, each with one record and one result folder, listed once in study.json."""
+    study, out = _study_file(tmp_path), tmp_path / "out"
+    env = {**os.environ, "PREDGAIT_MALLOC_TUNING": "0", "MPLBACKEND": "Agg"}
+    cmd = [sys.executable, "-m", "predgait.cli", "study", str(study), "--out", str(out), "--workers", "2", "--quiet"]
+    rng = random.Random(1)
+    converged: list[int] = []
+    for k in range(STUDY_KILLS):
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True)
+        time.sleep(rng.uniform(4.0, 14.0))
+        if k % 2 == 0:   # a worker (and whatever it runs), then the study goes on or ends
+            victims = [c for p in _children(proc.pid) for c in [p, *_children(p)]]
+            for v in victims[-2:]:
+                try:
+                    os.kill(v, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            try:
+                proc.wait(timeout=120)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        else:            # the scheduler: it lives in the study's own process
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        try:
+            index = json.loads((out / "study.json").read_text())
+            converged.append(sum(r.get("state") == "converged" for r in index["runs"]))
+        except (OSError, ValueError):
+            converged.append(0)
+    assert min(converged) < 3, converged   # at least one kill came before the study had finished
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    index = json.loads((out / "study.json").read_text())
+    names = [r["run"] for r in index["runs"]]
+    assert sorted(names) == sorted(set(names)) and len(names) == 3
+    assert all(r["state"] == "converged" for r in index["runs"])
+    for name in names:
+        folder = out / "runs" / name
+        assert json.loads((folder / "run.json").read_text())["state"] == "converged"
+        _complete(folder)
+    leftovers = sorted(p.name for p in (out / "runs").iterdir())
+    assert all(p in names or p.endswith(".partial") for p in leftovers), leftovers
