@@ -203,3 +203,15 @@ def test_physically_impossible_bodies_are_refused(tmp_path, capsys, mass, inerti
     f = _write(tmp_path, _osim(body, _pin("j1", "ground", "b1")))
     err = _error_line(capsys, ["check-model", str(f)])
     assert str(f) in err and named in err and ("b1" in err or "mass" in named)
+
+
+@pytest.mark.parametrize("head", [
+    '<!DOCTYPE m [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;">]>',
+    '<!DOCTYPE m [<!ENTITY x SYSTEM "file:///etc/passwd">]>',
+])
+def test_entity_declarations_are_never_expanded(tmp_path, capsys, head):
+    body = BODY.format(n="b1")
+    f = _write(tmp_path, _osim(body, _pin("j1", "ground", "b1")).replace('<?xml version="1.0"?>',
+                                                                        '<?xml version="1.0"?>' + head))
+    err = _error_line(capsys, ["check-model", str(f)])
+    assert str(f) in err and "DOCTYPE or entities" in err

@@ -99,6 +99,8 @@ def _parse_xml(path: Path) -> ET.Element:
         data = path.read_bytes()
     except OSError as exc:
         raise ModelError(path, f"cannot read the file: {exc.strerror or exc}") from None
+    if re.search(rb"<!\s*(DOCTYPE|ENTITY)", data[:1 << 20], re.IGNORECASE):   # entity expansion, external files
+        raise ModelError(path, "declares a DOCTYPE or entities: not read (an .osim needs neither)")
     try:
         return ET.fromstring(data)
     except ET.ParseError as exc:
