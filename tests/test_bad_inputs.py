@@ -215,3 +215,25 @@ def test_entity_declarations_are_never_expanded(tmp_path, capsys, head):
                                                                         '<?xml version="1.0"?>' + head))
     err = _error_line(capsys, ["check-model", str(f)])
     assert str(f) in err and "DOCTYPE or entities" in err
+
+
+@pytest.mark.parametrize("value, named", [("inf", "infinite value in column 'pelvis_tx'"),
+                                          ("nan", "NaN in column 'pelvis_tx'")])
+def test_a_non_finite_guess_file_is_named(tmp_path, capsys, value, named):
+    """The planar demo's data guess (a coordinates .mot) with a non-finite value."""
+    from predgait import paths
+
+    src = (paths.opensim_models_root() / "Pipelines" / "Gait10dof18musc" / "OutputReference" / "CMC" / "ResultsCMC"
+           / "walk_subject_Kinematics_q.sto")
+    lines = src.read_text().splitlines()
+    head = next(i for i, l in enumerate(lines) if l.split() and l.split()[0] == "time")
+    cols = lines[head].split()
+    row = lines[head + 5].split()
+    row[cols.index("pelvis_tx")] = value
+    lines[head + 5] = "\t".join(row)
+    lines[head] = "\t".join(cols)
+    bad = _write(tmp_path, "\n".join(lines) + "\n", "walk.sto")
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.toml"
+    err = _error_line(capsys, ["simulate", str(cfg), "--out", str(tmp_path / "o"), "--set", f'guess.file="{bad}"',
+                               "--set", 'guess.kinds=["data"]', "--set", "mesh_intervals=10"])
+    assert "walk.sto" in err and named in err

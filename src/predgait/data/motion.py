@@ -209,6 +209,9 @@ def read_motion(path: str | os.PathLike, in_degrees: bool | None = None, allow_n
         if not allow_nan and any(math.isnan(v) for v in row):
             c = next(j for j, v in enumerate(row) if math.isnan(v))
             raise DataError(src, f"NaN in column '{labels[c]}'", field=f"line {k + 1}")
+        if any(math.isinf(v) for v in row):
+            c = next(j for j, v in enumerate(row) if math.isinf(v))
+            raise DataError(src, f"infinite value in column '{labels[c]}'", field=f"line {k + 1}")
         rows.append((k + 1, row))
     if not rows:
         raise DataError(src, "no data rows", field="data")
