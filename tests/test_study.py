@@ -102,7 +102,10 @@ def test_rerun_skips_finished_and_resumes_interrupted(ran):
     assert [r["state"] for r in again] == [r["state"] for r in records]
     assert sum("skipped" in m for m in logs) == 2
     assert {r["run"]: (out / "runs" / r["run"] / RUN_RECORD).stat().st_mtime_ns for r in records} == stamps
-    (out / "runs" / "speed-1.2" / RUN_RECORD).unlink()
+    import shutil
+
+    for folder in (out / "runs" / "speed-1.2", out / "runs" / "speed-1.2.partial"):   # as if killed mid-run
+        shutil.rmtree(folder, ignore_errors=True)
     logs.clear()
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         resumed = run_study(load_study(path), out, scheduler=cluster.scheduler_address, log=logs.append)

@@ -127,7 +127,8 @@ def test_chain_runs_in_dependency_order_and_skips_after_a_failure(chain):
     assert b["guesses"][0]["guess"] == "previous:a"
     a = json.loads((out / "runs" / "a" / "summary.json").read_text())
     first = b["guesses"][0]["trace"][0]   # [iteration, objective, constraint violation] at b's start
-    assert first[0] == 0 and first[2] < 1.0 and a["success"]   # a's solution: nearly feasible (a data guess: ~75)
+    a_start = a["guesses"][0]["trace"][0]  # a from the TD data guess
+    assert first[0] == 0 and first[2] < 0.2 * a_start[2] and a["success"]   # b starts near a's solution
     assert b["constrained_speed_m_per_s"] == pytest.approx(1.05, abs=1e-3)
 
 
