@@ -113,6 +113,7 @@ def test_structured_errors(tmp_cache, tmp_path):
     with pytest.raises(BridgeError, match="model_info") as ei:
         bridge.call("model_info", model=bad)
     assert ei.value.remote_message
+    assert str(ei.value).startswith(f"{bad}: OpenSim failed in 'model_info'") and "\n" not in str(ei.value)
 
 
 def test_unavailable_python_gives_bridge_error(tmp_cache, monkeypatch):

@@ -203,15 +203,21 @@ def _run(calls: list[dict], timeout: float) -> list[dict]:
         except OSError as exc:
             raise BridgeError(f"cannot start bridge python {python}: {exc}") from exc
         if not resp.is_file():
-            tail = (proc.stderr or "")[-4000:]
-            raise BridgeError(f"bridge subprocess ({python}) exited with status {proc.returncode} "
-                              f"without a response:\n{tail}")
+            tail = (proc.stderr or "").strip().splitlines()
+            e = BridgeError(f"the OpenSim subprocess ({python}) exited with status {proc.returncode} without an "
+                            f"answer" + (f": {tail[-1][:300]}" if tail else ""))
+            e.remote_traceback = "\n".join(tail[-60:])
+            raise e
         with open(resp, "rb") as fh:
             return pickle.load(fh)["results"]
 
 
-def _raise(method: str, err: dict):
-    e = BridgeError(f"bridge method '{method}' failed: {err.get('type')}: {err.get('message')}")
+def _raise(method: str, err: dict, model=None):
+    """BridgeError of a failed call: one line naming the model file, OpenSim's error type and
+    the first line of its message (the whole message and traceback kept as attributes)."""
+    first = str(err.get("message") or "").strip().splitlines()[:1]
+    where = f"{model}: " if model is not None else ""
+    e = BridgeError(f"{where}OpenSim failed in '{method}': {err.get('type')}: {first[0] if first else ''}".rstrip())
     e.remote_type = err.get("type")
     e.remote_message = err.get("message")
     e.remote_traceback = err.get("traceback", "")
@@ -252,7 +258,7 @@ def call_many(calls: Iterable[dict], *, cache: bool = True, timeout: float = DEF
         answers = _run([calls[i] for i in todo], timeout)
         for i, ans in zip(todo, answers):
             if not ans.get("ok"):
-                _raise(calls[i]["method"], ans.get("error", {}))
+                _raise(calls[i]["method"], ans.get("error", {}), calls[i].get("model"))
             results[i] = ans["result"]
             if i in keys:
                 _atomic_pickle(_cache_file(keys[i]), ans["result"])
