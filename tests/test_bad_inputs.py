@@ -237,3 +237,19 @@ def test_a_non_finite_guess_file_is_named(tmp_path, capsys, value, named):
     err = _error_line(capsys, ["simulate", str(cfg), "--out", str(tmp_path / "o"), "--set", f'guess.file="{bad}"',
                                "--set", 'guess.kinds=["data"]', "--set", "mesh_intervals=10"])
     assert "walk.sto" in err and named in err
+
+
+def test_the_written_scenario_is_valid_toml_whatever_the_description(tmp_path):
+    """A description over several lines, with quotes and backslashes, survives scenario.toml."""
+    import tomllib
+
+    from predgait.scenario import load_scenario, scenario_from_dict
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    text = cfg.read_text().replace('description = "Case 1:', 'description = """Two\nlines, a "quote" and \\\\ a backslash.\nCase 1:', 1)
+    text = text.replace('guesses TD and CP."', 'guesses TD and CP."""', 1)
+    f = _write(tmp_path, text, "multi.toml")
+    sc = load_scenario(f)
+    assert "\n" in sc.description
+    back = scenario_from_dict(tomllib.loads(sc.to_toml()), base_dir=cfg.parent)
+    assert back.description == sc.description and back.to_dict() == sc.to_dict()

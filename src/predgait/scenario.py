@@ -169,26 +169,31 @@ class Scenario:
 
     def to_toml(self) -> str:
         """TOML text of :meth:`to_dict`; :func:`load_scenario` of it gives this scenario back."""
-        d = self.to_dict()
-        head = [f"{k} = {_toml_value(d[k])}" for k in ("name", "description", "data_root", "guesses")]
-        if self.file is not None:
-            head.insert(0, f"# effective scenario of {self.file}" +
-                        (f" with --set {' '.join(self.overrides)}" if self.overrides else ""))
-        out = head + [""]
-        prob = dict(d["problem"])
-        weights = prob.pop("weights")
-        solver = dict(d["solver"])
-        extra = solver.pop("extra")
-        for title, table in (("model", d["model"]), ("problem", prob), ("problem.weights", weights),
-                             ("solver", solver), ("solver.extra", extra), ("analysis", d.get("analysis", {}))):
-            if title in ("solver.extra", "analysis") and not table:
-                continue
-            out.append(f"[{title}]")
-            out += [f"{k} = {_toml_value(v)}" for k, v in table.items() if v is not None] + [""]
-        return "\n".join(out)
-
+        head = "" if self.file is None else (f"# effective scenario of {self.file}" +
+                                             (f" with --set {' '.join(self.overrides)}" if self.overrides else ""))
+        return toml_text(self.to_dict(), head)
 
 # --------------------------------------------------------------------------- TOML writing
+def _plain(v):
+    """``v`` for the TOML writer: None dropped from tables, paths and other objects as text."""
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items() if x is not None}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (bool, int, float, str)):
+        return v
+    return str(v)
+
+
+def toml_text(data: dict, comment: str = "") -> str:
+    """TOML of ``data`` (tomli-w: strings of any content, multi-line ones included, are quoted
+    correctly), after a one-line ``comment`` (newlines in it replaced)."""
+    import tomli_w
+
+    head = f"# {' '.join(comment.lstrip('# ').splitlines())}\n" if comment else ""
+    return head + tomli_w.dumps(_plain(data))
+
+
 def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"

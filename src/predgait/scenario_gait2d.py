@@ -73,31 +73,11 @@ class Gait2DScenario:
 
     def to_toml(self) -> str:
         """TOML text of :meth:`to_dict` (readable by :func:`predgait.scenario.load_scenario`)."""
-        from .scenario import _toml_value
+        from .scenario import toml_text
 
-        head = [f"# effective scenario of {self.file}" + (f" with --set {' '.join(self.overrides)}"
-                                                          if self.overrides else "")] if self.file else []
-        lines: list[str] = []
-
-        def table(title, t):
-            scal = {k: v for k, v in t.items() if not isinstance(v, dict)
-                    and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))}
-            if title:
-                lines.append(f"[{title}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in scal.items())
-            lines.append("")
-            for k, v in t.items():
-                sub = f"{title}.{k}" if title else k
-                if isinstance(v, dict) and v:
-                    table(sub, v)
-                elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-                    for x in v:
-                        lines.append(f"[[{sub}]]")
-                        lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in x.items())
-                        lines.append("")
-
-        table("", self.to_dict())
-        return "\n".join(head + lines)
+        head = "" if not self.file else (f"effective scenario of {self.file}" +
+                                         (f" with --set {' '.join(self.overrides)}" if self.overrides else ""))
+        return toml_text(self.to_dict(), head)
 
 
 # --------------------------------------------------------------------------- checks
