@@ -5,7 +5,8 @@ guesses, solved with each profile (docs/solver-profiles.md).
         [--fast-study results/paper]
 
 Each (profile, case, guess) is one ``predgait simulate`` into ``OUT/<profile>_case<NN>_<guess>``;
-a folder that already holds a result is skipped, so a rerun continues where the last stopped.
+a folder that already holds a result is skipped, and an interrupted solve continues from its
+checkpoint (``--resume``), so a rerun goes on where the last stopped.
 The ``fast`` solves are the case runs of a study of ``configs/predictcpgait_paper.toml`` with
 ``profile = "fast"`` (``--fast-study``), and ``reference`` solves that the paper study (profile
 ``reference``, ``--reference-study``) has already made are taken from it.
@@ -33,7 +34,7 @@ TOLERANCE = 0.01
 
 def _command(profile: str, params: str, guess: str, out: Path) -> list[str]:
     return [sys.executable, "-m", "predgait.cli", "simulate", str(ROOT / "configs" / "cp_child_personalized.toml"),
-            "--out", str(out), "--profile", profile, "--quiet", "--set", f'guesses=["{guess}"]',
+            "--out", str(out), "--profile", profile, "--quiet", "--resume", "--set", f'guesses=["{guess}"]',
             "--set", f'model.muscle_parameters="{params}"', "--set", "solver.guess_workers=1"]
 
 
