@@ -68,6 +68,19 @@ def _study_file(tmp_path: Path) -> Path:
     return p
 
 
+def _solving(out: Path, since: float) -> bool:
+    """Whether a run of the study in ``out`` has started an attempt after ``since`` (s, epoch)."""
+    return any(f.stat().st_mtime > since for f in (out / "runs").glob("*.partial/attempt.json")) \
+        if (out / "runs").is_dir() else False
+
+
+def _killpg(pid: int) -> None:
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except ProcessLookupError:   # it had finished already
+        pass
+
+
 def _children(pid: int) -> list[int]:
     out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
     return [int(x) for x in out]
@@ -83,10 +96,13 @@ def test_killing_workers_and_the_scheduler_loses_and_duplicates_nothing(tmp_path
     rng = random.Random(1)
     converged: list[int] = []
     for k in range(STUDY_KILLS):
+        started = time.time()
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 start_new_session=True)
-        time.sleep(rng.uniform(4.0, 14.0))
-        if k % 2 == 0:   # a worker (and whatever it runs), then the study goes on or ends
+        while time.time() - started < 60 and proc.poll() is None and not _solving(out, started):
+            time.sleep(0.05)   # until a run of this launch has started solving
+        time.sleep(rng.uniform(0.0, 1.0))
+        if k % 2 == 1:   # a worker (and whatever it runs): Dask replaces it and reruns its task
             victims = [c for p in _children(proc.pid) for c in [p, *_children(p)]]
             for v in victims[-2:]:
                 try:
@@ -96,17 +112,17 @@ def test_killing_workers_and_the_scheduler_loses_and_duplicates_nothing(tmp_path
             try:
                 proc.wait(timeout=120)
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
+                _killpg(proc.pid)
                 proc.wait()
         else:            # the scheduler: it lives in the study's own process
-            os.killpg(proc.pid, signal.SIGKILL)
+            _killpg(proc.pid)
             proc.wait()
         try:
             index = json.loads((out / "study.json").read_text())
             converged.append(sum(r.get("state") == "converged" for r in index["runs"]))
         except (OSError, ValueError):
             converged.append(0)
-    assert min(converged) < 3, converged   # at least one kill came before the study had finished
+    assert min(converged) < 3, converged   # the first kill (of the scheduler) came while runs were solving
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     index = json.loads((out / "study.json").read_text())
