@@ -39,9 +39,9 @@ SUMMARY_KEYS = ("status", "iterations", "wall_time_s", "objective", "cot_j_per_k
 
 
 def _write_json_atomic(path: Path, data) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=2, default=float), encoding="utf-8")
-    os.replace(tmp, path)
+    from ..data.motion import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=2, default=float))
 
 
 #: IPOPT iterations between the progress lines a worker prints (its stderr is the terminal's)
@@ -201,9 +201,9 @@ def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
                                             "file": str(study.file), "runs": ordered,
                                             "conditions": [asdict(c) for c in study.conditions],
                                             "comparisons": [asdict(c) for c in study.comparisons]})
-    tmp = out / f"study.md.tmp{os.getpid()}"
-    tmp.write_text(f"# {study.name}\n\n{study.description}\n\n" + study_table(ordered), encoding="utf-8")
-    os.replace(tmp, out / "study.md")
+    from ..data.motion import atomic_write_text
+
+    atomic_write_text(out / "study.md", f"# {study.name}\n\n{study.description}\n\n" + study_table(ordered))
 
 
 def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int | None = None,
