@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 from ..errors import ConfigError
 
-__all__ = ["PreparedRun", "prepare"]
+__all__ = ["PreparedRun", "prepare", "viewer_model"]
 
 
 @dataclass
@@ -88,6 +89,38 @@ def prepare(scenario) -> PreparedRun:
     Raises DataError for missing data, ConfigError for names the model lacks."""
     try:
         fn = PREPARE[scenario.kind]
+    except KeyError:
+        raise ConfigError("model.kind", f"unsupported model kind {scenario.kind!r}", scenario.file) from None
+    return fn(scenario)
+
+
+def _cp_child_display(sc):
+    from ..analysis.viewer import ViewerModel
+    from ..data.subject import SubjectFiles
+    from ..physics.contact import ContactParameters
+    from ..problem.cp_child import contact_spheres
+
+    files = SubjectFiles.locate(sc.data_root)
+    spheres = tuple((s.body, tuple(s.center), s.params.radius) for s in contact_spheres(ContactParameters()))
+    return ViewerModel(files.model, spheres, sc.name)
+
+
+def _gait2d_display(sc):
+    from ..analysis.viewer import ViewerModel
+
+    spheres = tuple((s["body"], tuple(float(x) for x in s["center"]), float(s["radius"]))
+                    for s in sc.raw["model"]["contact"]["spheres"])
+    return ViewerModel(Path(sc.raw["model"]["file"]), spheres, sc.name)
+
+
+#: model kind → what the 3D viewer draws of it.
+DISPLAY: dict[str, Callable] = {"cp_child": _cp_child_display, "gait2d": _gait2d_display}
+
+
+def viewer_model(scenario):
+    """The :class:`~predgait.analysis.viewer.ViewerModel` of a validated scenario."""
+    try:
+        fn = DISPLAY[scenario.kind]
     except KeyError:
         raise ConfigError("model.kind", f"unsupported model kind {scenario.kind!r}", scenario.file) from None
     return fn(scenario)
