@@ -18,6 +18,8 @@ Subcommands:
   from passive-stretch trials (:mod:`predgait.study.estimate`).
 * ``predgait report DIR`` rebuilds a study folder's ``report.md`` and ``conditions.json`` from its
   ``study.json`` and the runs' result folders.
+* ``predgait view DIR [DIR ...] --out FILE.html`` writes a self-contained 3D viewer that plays
+  the results side by side (:mod:`predgait.analysis.viewer`).
 * ``predgait compare DIR [DIR ...] [--figures OUT]`` prints a markdown table of the results folders'
   summaries and, with ``--figures``, draws them side by side.
 
@@ -200,6 +202,14 @@ def _cmd_report(args) -> int:
     return EXIT_OK
 
 
+def _cmd_view(args) -> int:
+    from .study.viewer import view_results
+
+    labels = [_unique_label({}, Path(p)) for p in args.results]
+    print(f"viewer written to {view_results(args.results, args.out, labels, args.max_triangles)}")
+    return EXIT_OK
+
+
 def _cmd_compare(args) -> int:
     from .analysis.compare import compare_summaries
     from .errors import DataError
@@ -307,6 +317,14 @@ def build_parser() -> argparse.ArgumentParser:
                                     "folder from its study.json and the runs' result folders.")
     rp.add_argument("dir", metavar="DIR", help="study folder (holding study.json)")
     rp.set_defaults(func=_cmd_report)
+    vw = sub.add_parser("view", help="write a 3D viewer (one offline HTML file) of results folders",
+                        description="Animate the predicted gait of one or more results folders side by side "
+                                    "(bone meshes, muscles coloured by activation, contact spheres, GRFs).")
+    vw.add_argument("results", nargs="+", metavar="DIR", help="results folders (holding trajectories.nc)")
+    vw.add_argument("--out", required=True, metavar="FILE.html", help="the page to write")
+    vw.add_argument("--max-triangles", type=int, default=2500, metavar="N",
+                    help="decimate each bone mesh to at most about N triangles (default 2500)")
+    vw.set_defaults(func=_cmd_view)
     cm = sub.add_parser("compare", help="tabulate the summaries of several results folders",
                         description="One markdown row per results folder: convergence, COT, stride, cycle, "
                                     "knee RMSE and stance knee flexion per leg.")
