@@ -205,8 +205,10 @@ def _cmd_report(args) -> int:
 def _cmd_view(args) -> int:
     from .study.viewer import view_results
 
-    labels = [_unique_label({}, Path(p)) for p in args.results]
-    print(f"viewer written to {view_results(args.results, args.out, labels, args.max_triangles)}")
+    labels: dict = {}
+    for p in args.results:
+        labels[_unique_label(labels, Path(p))] = p
+    print(f"viewer written to {view_results(args.results, args.out, list(labels), args.max_triangles)}")
     return EXIT_OK
 
 
