@@ -20,6 +20,7 @@ Subcommands:
   ``study.json`` and the runs' result folders.
 * ``predgait view DIR [DIR ...] --out FILE.html`` writes a self-contained 3D viewer that plays
   the results side by side (:mod:`predgait.analysis.viewer`).
+* ``predgait fetch-data [GROUP ...]`` downloads the data files into the cache (:mod:`predgait.fetch`).
 * ``predgait compare DIR [DIR ...] [--figures OUT]`` prints a markdown table of the results folders'
   summaries and, with ``--figures``, draws them side by side.
 
@@ -212,6 +213,14 @@ def _cmd_view(args) -> int:
     return EXIT_OK
 
 
+def _cmd_fetch_data(args) -> int:
+    from . import fetch
+
+    for group, folder in fetch.fetch_data(args.groups or fetch.DEFAULT_GROUPS, args.base_url).items():
+        print(f"{group}: {folder}")
+    return EXIT_OK
+
+
 def _cmd_compare(args) -> int:
     from .analysis.compare import compare_summaries
     from .errors import DataError
@@ -327,6 +336,13 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--max-triangles", type=int, default=2500, metavar="N",
                     help="decimate each bone mesh to at most about N triangles (default 2500)")
     vw.set_defaults(func=_cmd_view)
+    fd = sub.add_parser("fetch-data", help="download the data files into the cache (pinned commits, sha256-checked)",
+                        description="Fetch the scenarios' data files from their GitHub repositories into "
+                                    "$PREDGAIT_CACHE/data (default ~/.cache/predgait/data); files already there are kept.")
+    fd.add_argument("groups", nargs="*", metavar="GROUP",
+                    help="predictcpgait, predictcpgait-geometry, opensim-models (default: predictcpgait opensim-models)")
+    fd.add_argument("--base-url", metavar="URL", help="instead of $PREDGAIT_DATA_URL / https://raw.githubusercontent.com/")
+    fd.set_defaults(func=_cmd_fetch_data)
     cm = sub.add_parser("compare", help="tabulate the summaries of several results folders",
                         description="One markdown row per results folder: convergence, COT, stride, cycle, "
                                     "knee RMSE and stance knee flexion per leg.")

@@ -59,8 +59,7 @@ class PlanarSetup:
 
 
 def _path(p: str, root) -> Path:
-    q = Path(p).expanduser()
-    return q if q.is_absolute() else paths.data_root(root) / q
+    return paths.data_file(p, root)
 
 
 def model_spec(sec: dict, root=None) -> PlanarModelSpec:

@@ -1,0 +1,4 @@
+"""``python -m predgait``: the command line (:mod:`predgait.cli`)."""
+from .cli import main
+
+raise SystemExit(main())
