@@ -1,0 +1,64 @@
+"""The synergy and spasticity figures are drawn from a result's own quantities: the child's
+spastic variant at a coarse mesh (its data guess evaluated, no solve) and the committed
+personalized record (synergies extracted from its activations)."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from predgait.analysis.neuro_figures import plot_neuro_figures, spasticity_figure, synergy_figure
+from predgait.analysis.spec import cp_child_report
+from predgait.analysis.trajectory import GaitTrajectory, read_netcdf
+from predgait.data.subject import SubjectFiles
+
+RECORD = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "paper" / "runs" / "case_01"
+
+
+@pytest.fixture(scope="module")
+def files():
+    return SubjectFiles.locate()
+
+
+@pytest.fixture(scope="module")
+def spastic_traj(files):
+    from predgait.problem.cp_child import cp_child_problem, data_guess
+    from predgait.problem.nlp import transcribe
+    from predgait.problem.settings import ProblemSettings
+
+    N = 10
+    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=N, spasticity=True))
+    nlp = transcribe(gp.ocp, N, parallelization="serial")
+    w0 = nlp.initial_guess(data_guess(files, gp.system, "td", N))
+    return GaitTrajectory.from_solution(gp, nlp, np.asarray(w0).ravel())
+
+
+def test_spasticity_figure_shows_every_spastic_muscle(files, spastic_traj):
+    spastic = spastic_traj.labels["spastic_muscle"]
+    assert {"gas_med_r", "semiten_l"} <= set(spastic)
+    fig = spasticity_figure(spastic_traj, cp_child_report(files).experimental, cp_child_report(files).emg)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == len(spastic)
+    titles = {ax.get_title() for ax in shown}
+    assert titles == set(spastic)
+    assert all(ax.get_xlabel() == "% gait cycle" for ax in shown)
+    with_emg = [ax for ax in shown if any(c.get_label().startswith("EMG") for c in ax.collections)]
+    assert {ax.get_title() for ax in with_emg} >= {"gas_med_r", "semiten_r", "bi_fem_lh_l"}
+
+
+def test_synergy_figure_pairs_and_labels(files):
+    from predgait.data.neuro import load_synergies
+
+    traj = read_netcdf(RECORD / "trajectories.nc")
+    fig = synergy_figure(traj, load_synergies(files.synergies), 3)
+    titles = [ax.get_title() for ax in fig.axes]
+    assert sum("weights r =" in t for t in titles) == 6          # 3 per leg
+    paired = sorted(int(t.split("(experimental ")[1][0]) for t in titles if t.startswith("right leg"))
+    assert paired == [1, 2, 3]                                    # one to one
+    assert all(ax.get_ylabel() for ax in fig.axes)
+
+
+def test_plot_neuro_figures_writes_what_applies(files, spastic_traj, tmp_path):
+    report = cp_child_report(files)
+    paths = plot_neuro_figures(spastic_traj, report, 0, tmp_path)
+    assert [p.name for p in paths] == ["spasticity.png"]
+    assert paths[0].stat().st_size > 10_000
