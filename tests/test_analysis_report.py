@@ -92,6 +92,27 @@ def test_summary_metrics_match_raw_outputs(solved):
     assert s["step_width_m"]["mean"] == pytest.approx(w.mean())
 
 
+def test_summary_explains_itself(solved):
+    """summary_schema.json beside the summary documents every key; the solver section and the
+    gait events in % of the cycle are added next to the older keys."""
+    from predgait.analysis.summary_schema import undocumented_keys
+
+    out, s = solved["out"], solved["summary"]
+    schema = json.loads((out / "summary_schema.json").read_text())
+    assert undocumented_keys(s) == [] and set(schema["properties"]["cost_terms"]["properties"]) == set(s["cost_terms"])
+    sv = s["solver"]
+    for k in ("status", "success", "iterations", "wall_time_s", "objective", "max_constraint_violation"):
+        assert sv[k] == s[k], k
+    assert sv["n_variables"] == s["nlp"]["n_variables"] and sv["function_evaluations_s"] == s["timing"].get(
+        "function_evaluations_s")
+    assert s["cadence_steps_per_min"] == pytest.approx(120.0 / s["gait_cycle_s"])
+    for side in ("right", "left"):
+        hs = s["heel_strike"][side]
+        assert s["heel_strike_percent"][side] == (pytest.approx(100.0 * hs["mesh_index"] / N) if hs["found"] else None)
+        v = s["stance_percent"][side]
+        assert (v is None and f"stance_percent.{side}" in s["metric_errors"]) or 0.0 <= v <= 100.0
+
+
 def test_netcdf_reopens_with_dims_and_units(solved):
     import xarray as xr
 

@@ -7,6 +7,9 @@ Modules:
     export      OpenSim kinematics .mot, GRF .mot + ExternalLoads .xml (centre of pressure)
     figures     Fig-2-style PNG panels against the measured mean ± 2 SD
     report      :func:`write_results` — the results folder and ``summary.json``
+    summary_schema  ``summary_schema.json``: units and definition of every summary key
+    measures    gait measures defined once for a predicted and a measured cycle
+    html_report ``report.html`` of a run and of a study (Jinja2 templates in ``templates/``)
     compare     :func:`compare_summaries` — markdown table over scenarios
 """
 from .compare import compare_summaries  # noqa: F401

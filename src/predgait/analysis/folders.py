@@ -25,7 +25,7 @@ PARTIAL_SUFFIX = ".partial"
 #: what a run's folder may hold (anything else: the folder is not a run's and is never replaced)
 RESULT_ENTRIES = ("summary.json", "trajectories.nc", "kinematics.mot", "grf.mot", "external_loads.xml",
                   "scenario.toml", "figures", "solver_states", "run.json", "attempt.json", "solve.log", "notes.md", "report.md",
-                  "report.html")
+                  "report.html", "summary_schema.json", "viewer.html")
 #: the result files the fingerprint covers (those present)
 FINGERPRINTED = ("trajectories.nc", "kinematics.mot", "grf.mot", "external_loads.xml")
 

@@ -9,6 +9,7 @@ the folder is complete)::
     grf.mot               GRFs (N), centres of pressure (m), free torques (N·m), same cycle
     external_loads.xml    OpenSim ExternalLoads applying grf.mot to the contact bodies
     figures/*.png         Fig-2-style panels (against the measured mean ± 2 SD when there is one)
+    summary_schema.json   units and a one-line definition of every summary key (analysis.summary_schema)
     summary.json          solver outcome, cost terms and gait metrics (units in the key names)
 
 What differs between models (experimental data or None, contact bodies, calcaneus points,
@@ -39,7 +40,7 @@ from .halfcycle import add_points, unfold_half_cycle
 from .spec import ReportSpec, cp_child_report, system_report
 from .trajectory import GaitTrajectory
 
-__all__ = ["gait_metrics", "write_results", "jsonable", "SUMMARY_FILE"]
+__all__ = ["gait_metrics", "write_results", "jsonable", "solver_section", "SUMMARY_FILE"]
 
 SUMMARY_FILE = "summary.json"
 
@@ -161,7 +162,45 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
                 kn = e.Q.mean[:, e.Q.index(knee[s])]
                 ref[side] = M.stance_knee_flexion(kn, e.GRF.mean[:, e.GRF.index(f"Vertical-{s}")], threshold)
         out["measured_stance_knee_flexion_deg"] = ref
+    try:   # cadence, stance and double support, knee and GRF peaks, gait events (analysis.measures)
+        from .measures import cycle_measures
+
+        more, more_errors = cycle_measures(traj, knee or None, ksign,
+                                           {"r": right_heel_strike_n or threshold, "l": threshold})
+        out.update({k: v for k, v in more.items() if k not in out})
+        errors.update({k: v for k, v in more_errors.items() if k not in errors})
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        errors["cycle_measures"] = f"{type(exc).__name__}: {exc}"
     return out, errors
+
+
+def solver_section(summary: dict) -> dict:
+    """The ``solver`` section of a summary, gathered from its other keys (so that it can be
+    built for a summary written without one): status, objective (–), iterations, wall time,
+    time per iteration, function-evaluation and IPOPT/linear-algebra time, build time and
+    every guess's summed wall time (s), Hessian approximation, largest constraint violation,
+    NLP size, peak memory (MiB) and the IPOPT runs of a phased solve."""
+    sc = summary.get("scenario") if isinstance(summary.get("scenario"), dict) else {}
+    timing = summary.get("timing") if isinstance(summary.get("timing"), dict) else {}
+    nlp = summary.get("nlp") if isinstance(summary.get("nlp"), dict) else {}
+    it, wall = summary.get("iterations"), summary.get("wall_time_s")
+    guesses = [g for g in summary.get("guesses") or [] if isinstance(g, dict)]
+    walls = [g.get("wall_time_s") for g in guesses if isinstance(g.get("wall_time_s"), (int, float))]
+    phases = list(summary.get("solver_phases") or [])
+    hess = (phases[0].get("hessian_approximation") if phases and isinstance(phases[0], dict) else None) \
+        or (sc.get("solver") or {}).get("hessian_approximation")
+    return {"status": summary.get("status"), "success": summary.get("success"),
+            "selected_guess": sc.get("selected_guess"), "objective": summary.get("objective"),
+            "iterations": it, "wall_time_s": wall,
+            "time_per_iteration_s": wall / it if isinstance(wall, (int, float)) and isinstance(it, int) and it > 0
+            else None,
+            "all_guesses_wall_time_s": sum(walls) if walls else None, "build_time_s": sc.get("build_time_s"),
+            "function_evaluations_s": timing.get("function_evaluations_s"),
+            "ipopt_and_linear_algebra_s": timing.get("ipopt_and_linear_algebra_s"),
+            "hessian_approximation": hess, "max_constraint_violation": summary.get("max_constraint_violation"),
+            "n_variables": nlp.get("n_variables"), "n_constraints": nlp.get("n_constraints"),
+            "mesh_intervals": nlp.get("mesh_intervals"), "peak_rss_mib": summary.get("peak_rss_mib"),
+            "phases": phases}
 
 
 def _peak_rss_mib() -> float | None:
@@ -240,6 +279,13 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
     summary["fingerprint"] = fingerprint_files(out)   # the result files just written (analysis.folders)
     ft = getattr(gp.settings, "final_time", None)
     summary["warnings"] = plausibility_warnings(traj, summary, None if ft is None else tuple(ft[:2]), solved.tf)
+    summary["solver"] = solver_section(summary)
     summary = jsonable(summary)
+    try:   # what each key means (a failure costs the explanation, never the result)
+        from .summary_schema import write_summary_schema
+
+        write_summary_schema(out, summary)
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        sys.stderr.write(f"summary_schema.json not written: {type(exc).__name__}: {exc}\n")
     atomic_write_text(out / SUMMARY_FILE, json.dumps(summary, indent=2, allow_nan=False) + "\n")
     return summary

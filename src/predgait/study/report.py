@@ -1,5 +1,6 @@
 """Reports over several results folders: the comparison figures with the measured gait, and
-the study report (``OUT/report.md``) written when a study's runs are done.
+the study report (``OUT/report.md`` and ``OUT/report.html``) written when a study's runs are done;
+and a run's own ``report.html`` (:func:`write_run_html`).
 
 The measured gait of a result is found through the ``scenario.toml`` its folder holds: for the
 CP child, the experimental mean ± SD of its data root; a model without gait data has none.
@@ -10,7 +11,8 @@ import os
 from pathlib import Path
 from typing import Mapping
 
-__all__ = ["measured_gait", "comparison_figures", "write_study_report"]
+__all__ = ["measured_gait", "measured_reference", "comparison_figures", "write_study_report", "write_run_html",
+           "write_study_html", "rebuild_run_report"]
 
 
 def measured_gait(folder: str | os.PathLike) -> Mapping | None:
@@ -32,6 +34,92 @@ def measured_gait(folder: str | os.PathLike) -> Mapping | None:
         return cp_child_report(SubjectFiles.locate(sc.data_root).check()).experimental
     except (ConfigError, DataError, OSError):
         return None
+
+
+def _cp_child_files(folder: Path):
+    """The SubjectFiles of a CP-child result folder (its ``scenario.toml``, else its summary's
+    scenario), or None for another model or when the data are not found."""
+    import json
+
+    from ..errors import ConfigError, DataError
+    from ..data.subject import SubjectFiles
+
+    root, kind = None, None
+    try:
+        from ..scenario import load_scenario
+
+        sc = load_scenario(folder / "scenario.toml")
+        kind, root = sc.kind, sc.data_root
+    except (ConfigError, DataError, OSError, ValueError):
+        try:   # an older folder whose scenario.toml the loader no longer takes: the summary's record of it
+            sc = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("scenario") or {}
+            kind, root = (sc.get("model") or {}).get("kind"), sc.get("data_root")
+        except (OSError, ValueError, AttributeError):
+            return None
+    if kind != "cp_child":
+        return None
+    try:
+        return SubjectFiles.locate(root).check()
+    except (ConfigError, DataError, OSError):
+        return None
+
+
+def measured_reference(folder: str | os.PathLike):
+    """(ReportSpec, MeasuredGait) of the results ``folder``'s subject: for the CP child its
+    panels and measured cycles, with the model's muscle-path polynomials (muscle-tendon lengths
+    along the measured kinematics); (None, None) for a model without measured gait or when the
+    data are not found."""
+    from ..errors import DataError
+
+    files = _cp_child_files(Path(folder))
+    if files is None:
+        return None, None
+    from ..analysis.measures import MeasuredGait
+    from ..analysis.spec import cp_child_report
+
+    spec = cp_child_report(files)
+    try:
+        from ..physics.polynomials import load_reference_polynomials
+
+        geometry = {s: load_reference_polynomials(s, files.root) for s in ("r", "l")}
+    except (DataError, OSError, ValueError):
+        geometry = None
+    return spec, MeasuredGait(spec.experimental, geometry=geometry)
+
+
+def write_run_html(folder: str | os.PathLike, spec=None) -> Path:
+    """Write a results folder's ``report.html`` and ``summary_schema.json`` (both atomically)
+    and return the report's path. ``spec``: the model's ReportSpec when the caller has it (the
+    measured gait is then its experimental data); else found by :func:`measured_reference`."""
+    import json
+
+    from ..analysis.html_report import write_run_report
+    from ..analysis.summary_schema import write_summary_schema
+
+    folder = Path(folder)
+    try:
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        summary = None
+    if isinstance(summary, dict):
+        write_summary_schema(folder, summary)
+    ref_spec, measured = measured_reference(folder)
+    if measured is None and spec is not None and spec.experimental:
+        from ..analysis.measures import MeasuredGait
+
+        measured = MeasuredGait(spec.experimental)
+    return write_run_report(folder, measured, spec if spec is not None else ref_spec)
+
+
+def rebuild_run_report(folder: str | os.PathLike) -> Path:
+    """``predgait report RUN_FOLDER``: its ``report.html`` and ``summary_schema.json`` rebuilt
+    from the folder alone. DataError when the folder holds no readable summary.json."""
+    from ..errors import DataError
+
+    folder = Path(folder)
+    if not (folder / "summary.json").is_file():
+        raise DataError(folder, "not a results folder (no summary.json) nor a study folder (no study.json)")
+    return write_run_html(folder)
 
 
 def comparison_figures(results: Mapping[str, str | os.PathLike], out_dir) -> list[Path]:
@@ -163,12 +251,13 @@ def _progress_line(records: list[dict]) -> str:
 
 
 def write_study_report(name: str, description: str, records: list[dict], out_dir, conditions=(),
-                       comparisons=()) -> Path:
+                       comparisons=(), html: bool = True) -> Path:
     """``out_dir/report.md``: with ``conditions`` (:class:`~predgait.study.spec.Condition`), the
     selected conditions (also ``conditions.json``), the findings of the ``comparisons`` and their
     figures; then the runs table, the cost-term contributions of each run, the comparison figures
     of the runs with a solution (``out_dir/figures/``) and each run's status. Written atomically;
-    returns its path."""
+    returns its path. With ``html``, ``out_dir/report.html`` as well (:func:`write_study_html`;
+    a failure to write it is reported on stderr and leaves ``report.md`` in place)."""
     from .runner import study_table
 
     out = Path(out_dir)
@@ -189,4 +278,59 @@ def write_study_report(name: str, description: str, records: list[dict], out_dir
         lines += [f"- {r['run']}: {r.get('state')} {r.get('message', '')}".rstrip() for r in failed]
     from ..data.motion import atomic_write_text
 
-    return atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+    path = atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+    if html:
+        try:
+            write_study_html(name, description, records, out, conditions, comparisons)
+        except Exception as e:  # noqa: BLE001 - the Markdown report stands; say why the page is missing
+            import sys
+
+            sys.stderr.write(f"{out / 'report.html'} not written: {type(e).__name__}: {e}\n")
+    return path
+
+
+def _study_items(records: list[dict], out: Path, conditions) -> tuple[list, list[dict], object]:
+    """(StudyItem per compared solution, selected conditions, MeasuredGait or None): the
+    conditions' selected runs with a solution, or without conditions every converged run with
+    one. Run folders without a ``summary_schema.json`` get one."""
+    from ..analysis.html_report import StudyItem, load_run_view
+    from ..analysis.summary_schema import SCHEMA_FILE, write_summary_schema
+    from .conditions import select_conditions
+
+    by_run = {r["run"]: r for r in records}
+    conds = select_conditions(conditions, by_run) if conditions else []
+    if conditions:
+        chosen = [(c["condition"], c["run"], f"case {c['case']}: {c.get('description') or ''}".rstrip(": "))
+                  for c in conds if c.get("run") and _has_solution(out, c["run"])]
+    else:
+        chosen = [(r["run"], r["run"], "") for r in records
+                  if r.get("state") == "converged" and _has_solution(out, r["run"])]
+    spec = measured = None
+    items = []
+    for label, run, note in chosen:
+        folder = out / "runs" / run
+        if spec is None and measured is None:
+            spec, measured = measured_reference(folder)
+        view = load_run_view(folder, spec)
+        if not (folder / SCHEMA_FILE).is_file():
+            try:
+                write_summary_schema(folder, view.summary)
+            except OSError:
+                pass
+        items.append(StudyItem(label, run, view, note))
+    return items, conds, measured
+
+
+def write_study_html(name: str, description: str, records: list[dict], out_dir, conditions=(),
+                     comparisons=()) -> Path:
+    """``out_dir/report.html``: the study's selected solutions (its conditions' selected runs,
+    or every converged run) side by side: measures table with one column per solution against
+    the measured gait, overlaid curves, EMG agreement, cost terms, solver numbers, plausibility
+    warnings and the comparisons' findings (the same records as ``report.md``)."""
+    from ..analysis.html_report import write_study_report_html
+    from .findings import comparison_findings
+
+    out = Path(out_dir)
+    items, conds, measured = _study_items(records, out, conditions)
+    findings = comparison_findings(comparisons, conds) if conditions else []
+    return write_study_report_html(out, name, description, _progress_line(records), items, measured, conds, findings)
