@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .figures import save_figure
-from .synergies import extract_synergies, synergy_similarity
+from .synergies import side_synergies, synergy_similarity
 from .trajectory import GaitTrajectory
 
 __all__ = ["synergy_figure", "spasticity_figure", "plot_neuro_figures"]
@@ -38,19 +38,6 @@ def _plt():
     return plt
 
 
-def _side_synergies(traj: GaitTrajectory, reference, n: int, side: str):
-    cols = [traj.muscles.index(f"{m}_{side}") for m in reference.muscles]
-    A = traj["a_ff" if "a_ff" in traj else "a"][:, cols]
-    cyc = traj.cycle(side)
-    A = A[cyc.order] if cyc.found else A
-    W, H, v = extract_synergies(A.T, n)
-    Wr, Hr = reference.weights(side, n), reference.activations(side, n)
-    if Hr.shape[1] % 101 == 0 and Hr.shape[1] > 101:
-        Hr = Hr.reshape(n, -1, 101).mean(axis=1)
-    sim = synergy_similarity(W, H, Wr, Hr)
-    return W, H, Wr, Hr, sim, v
-
-
 def _unit_peak(x: np.ndarray) -> np.ndarray:
     m = float(np.max(x)) if x.size else 0.0
     return x / m if m > 0 else x
@@ -64,7 +51,8 @@ def synergy_figure(traj: GaitTrajectory, reference, n: int):
                              gridspec_kw={"width_ratios": [3.2, 1.0]})
     x = np.arange(len(muscles))
     for si, side in enumerate(("r", "l")):
-        W, H, Wr, Hr, sim, v = _side_synergies(traj, reference, n, side)
+        W, H, v, Wr, Hr, _ = side_synergies(traj, reference, n, side)
+        sim = synergy_similarity(W, H, Wr, Hr)
         for i in range(n):
             j = sim["pairs"][i]
             row = si * n + i

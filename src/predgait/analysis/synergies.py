@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["extract_synergies", "vaf", "synergy_similarity", "pearson_r", "r_squared"]
+__all__ = ["extract_synergies", "vaf", "synergy_similarity", "pearson_r", "r_squared", "gait_synergy_similarity",
+           "side_synergies"]
 
 _EPS = 1e-12
 
@@ -121,14 +122,20 @@ def gait_synergy_similarity(traj, reference, n: int, sides=("r", "l")) -> dict:
     101 samples when it holds several). Returns side → similarity dict plus ``vaf``."""
     out = {}
     for side in sides:
-        cols = [traj.muscles.index(f"{m}_{side}") for m in reference.muscles]
-        A = traj["a_ff" if "a_ff" in traj else "a"][:, cols]
-        cyc = traj.cycle(side)
-        A = A[cyc.order] if cyc.found else A
-        W, H, v = extract_synergies(A.T, n)
-        Wr, Hr = reference.weights(side, n), reference.activations(side, n)
-        if Hr.shape[1] % 101 == 0 and Hr.shape[1] > 101:
-            Hr = Hr.reshape(n, -1, 101).mean(axis=1)
-        out[side] = {**synergy_similarity(W, H, Wr, Hr), "vaf": v, "n": n,
-                     "aligned_to_heel_strike": bool(cyc.found)}
+        W, H, v, Wr, Hr, aligned = side_synergies(traj, reference, n, side)
+        out[side] = {**synergy_similarity(W, H, Wr, Hr), "vaf": v, "n": n, "aligned_to_heel_strike": aligned}
     return out
+
+
+def side_synergies(traj, reference, n: int, side: str):
+    """One leg's ``n`` synergies of ``traj`` and the reference's, as :func:`gait_synergy_similarity`
+    compares them: (W, H, VAF, W_ref, H_ref, aligned to heel strike)."""
+    cols = [traj.muscles.index(f"{m}_{side}") for m in reference.muscles]
+    A = traj["a_ff" if "a_ff" in traj else "a"][:, cols]
+    cyc = traj.cycle(side)
+    A = A[cyc.order] if cyc.found else A
+    W, H, v = extract_synergies(A.T, n)
+    Wr, Hr = reference.weights(side, n), reference.activations(side, n)
+    if Hr.shape[1] % 101 == 0 and Hr.shape[1] > 101:
+        Hr = Hr.reshape(n, -1, 101).mean(axis=1)
+    return W, H, v, Wr, Hr, bool(cyc.found)
