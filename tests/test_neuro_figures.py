@@ -62,3 +62,19 @@ def test_plot_neuro_figures_writes_what_applies(files, spastic_traj, tmp_path):
     paths = plot_neuro_figures(spastic_traj, report, 0, tmp_path)
     assert [p.name for p in paths] == ["spasticity.png"]
     assert paths[0].stat().st_size > 10_000
+
+
+def test_run_page_shows_the_synergy_panels(files, tmp_path):
+    import json
+    import shutil
+
+    from predgait.analysis.html_report import write_run_report
+
+    run = tmp_path / "case_01"
+    shutil.copytree(RECORD, run)
+    summary = json.loads((run / "summary.json").read_text())
+    summary["scenario"]["problem"]["synergies"] = 3      # as a 3-synergy run's summary says
+    (run / "summary.json").write_text(json.dumps(summary))
+    html = write_run_report(run, spec=cp_child_report(files)).read_text()
+    assert "Muscle synergies (3 per leg) against the child" in html.replace("&#39;", "'")
+    assert "Spastic feedback" not in html                 # no feedback states in this result

@@ -349,7 +349,30 @@ def _final_name(folder: Path) -> str:
     return n[:-len(PARTIAL_SUFFIX)] if n.endswith(PARTIAL_SUFFIX) else n
 
 
-def run_context(view: RunView, measured=None) -> dict:
+def _neuro_figures(view: RunView, spec) -> list:
+    """The synergy and spasticity panels (:mod:`predgait.analysis.neuro_figures`) that apply."""
+    from .figures import ReportFigure
+    from .neuro_figures import spasticity_figure, synergy_figure
+
+    out = []
+    traj, problem = view.traj, (view.summary.get("scenario") or {}).get("problem") or {}
+    n = int(problem.get("synergies") or 0) if isinstance(problem, dict) else 0
+    if traj is not None and n > 0 and getattr(spec, "synergies", None) is not None:
+        out.append(ReportFigure("synergies", f"Muscle synergies ({n} per leg) against the child's",
+                                "weights (–, max 1 per synergy) per muscle and activation profiles (–, max 1) over "
+                                "% of the gait cycle, each predicted synergy beside the experimental one it is paired "
+                                "with; r: Pearson correlation", lambda: synergy_figure(traj, spec.synergies, n)))
+    if traj is not None and "a_fb_force" in traj and "a_fb_rate" in traj:
+        out.append(ReportFigure("spasticity", "Spastic feedback against EMG",
+                                "feed-forward, force-feedback and force-rate-feedback activations (–) of each spastic "
+                                "muscle, stacked, over % of the gait cycle from that leg's heel strike; EMG mean ± 2 SD "
+                                "scaled to the total's peak (timing, not magnitude)",
+                                lambda: spasticity_figure(traj, getattr(spec, "experimental", None),
+                                                          dict(getattr(spec, "emg", {}) or {}))))
+    return out
+
+
+def run_context(view: RunView, measured=None, spec=None) -> dict:
     """The template context of a run's report (see ``templates/run_report.html``)."""
     from .figures import Curve, report_figures
     from .measures import ON_FRACTION, emg_agreement
@@ -368,7 +391,8 @@ def run_context(view: RunView, measured=None) -> dict:
         curve = Curve("predicted", view.traj, "C3", view.thresholds)
         figs = _draw(report_figures([curve], measured, view.joints or None, view.muscles or None, view.emg,
                                     view.translations, agreement,
-                                    [(view.name, s["cost_terms"])] if s.get("cost_terms") else ()))
+                                    [(view.name, s["cost_terms"])] if s.get("cost_terms") else ())
+                     + _neuro_figures(view, spec))
     else:
         figs = _folder_figures(view)
     sc = s.get("scenario") if isinstance(s.get("scenario"), dict) else {}
@@ -400,7 +424,7 @@ def render_run_report(folder, measured=None, spec=None) -> str:
         from .measures import MeasuredGait
 
         measured = MeasuredGait(spec.experimental)
-    return _env().get_template("run_report.html").render(**run_context(view, measured))
+    return _env().get_template("run_report.html").render(**run_context(view, measured, spec))
 
 
 def write_run_report(folder, measured=None, spec=None, out: str | os.PathLike | None = None) -> Path:
