@@ -16,8 +16,8 @@ import shutil
 import sys
 from pathlib import Path
 
-INDEX = ("study.json", "study.md", "report.md", "conditions.json")
-RECORD = ("run.json", "summary.json", "scenario.toml")
+INDEX = ("study.json", "study.md", "report.md", "report.html", "conditions.json")
+RECORD = ("run.json", "summary.json", "summary_schema.json", "scenario.toml")
 SOLUTION = ("trajectories.nc", "kinematics.mot", "grf.mot", "external_loads.xml")
 
 
@@ -41,7 +41,7 @@ def main(src: str, dst: str) -> int:
     if (s / "conditions.json").is_file():
         selected = {c["run"] for c in json.loads((s / "conditions.json").read_text()) if c.get("run")}
     for run in sorted(p for p in (s / "runs").iterdir() if p.is_dir()):
-        names = RECORD + (SOLUTION + ("figures",) if run.name in selected else ())
+        names = RECORD + (SOLUTION + ("figures", "report.html") if run.name in selected else ())
         for name in names:
             _copy(run / name, d / "runs" / run.name / name)
     size = sum(f.stat().st_size for f in d.rglob("*") if f.is_file())
