@@ -182,8 +182,12 @@ def test_relative_paths_resolve_against_the_file(tmp_path):
 
 
 def test_muscle_parameter_file(tmp_path):
+    import shutil
+
+    from predgait.data.subject import SubjectFiles
+
     mat = tmp_path / "MTParameters_mine.mat"
-    mat.write_bytes(b"")
+    shutil.copy(SubjectFiles.locate().mt_parameters("personalized"), mat)   # read at load time
     s = scenario_from_dict({"name": "t", "guesses": ["td"], "model": {"muscle_parameters": mat.name}},
                            base_dir=tmp_path)
     assert s.model.muscle_parameters == str(mat.resolve())

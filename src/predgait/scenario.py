@@ -15,7 +15,9 @@ Overrides (``predgait simulate --set key=value``) address a field by its dotted 
 ``model.muscle_parameters=generic`` works too.
 
 Relative paths (``data_root``, ``model.muscle_parameters``, ``guesses[i].previous``) are
-relative to the scenario file's folder (the current folder for a scenario without a file).
+relative to the scenario file's folder (the current folder for a scenario without a file). A
+path the run writes (``solver.extra.output_file``, IPOPT's log) is relative to the result folder
+and must stay inside it (:func:`result_file`; :mod:`predgait.study.outputs`).
 
 :func:`load_scenario` dispatches on ``[model] kind``: ``"cp_child"`` (default) gives a
 :class:`Scenario`; ``"gait2d"`` (alias ``"planar"``, any OpenSim model with declared contact)
@@ -28,7 +30,7 @@ import re
 import types
 import typing
 from dataclasses import asdict, dataclass, field, fields, replace
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 try:
@@ -39,7 +41,7 @@ except ImportError:  # Python 3.10
 from . import paths
 from .errors import ConfigError
 from .problem.settings import ProblemSettings, Weights
-from .solve.ipopt import SolverOptions
+from .solve.ipopt import FILE_OPTIONS, SolverOptions, check_ipopt_options
 
 __all__ = ["Scenario", "ModelSpec", "GuessSpec", "load_scenario", "scenario_from_dict", "apply_overrides",
            "parse_override", "TRAJECTORIES_FILE"]
@@ -326,6 +328,9 @@ def _model(table, base: Path, file) -> ModelSpec:
         if p.suffix != ".mat" or not p.is_file():
             raise ConfigError("model.muscle_parameters",
                               f"not 'personalized' or 'generic', and {p} is not an existing .mat file", file)
+        from .data.predictcpgait import load_mt_parameters
+
+        load_mt_parameters(p)   # a bad file is reported now, before any run
         mp = str(p)
     fr = _choice(table.get("contact_friction", "reference"), FRICTION_LAWS, "model.contact_friction", file)
     edits = table.get("muscle_edits", {})
@@ -371,8 +376,28 @@ def _problem(table, file) -> ProblemSettings:
         raise _relocated(e, "problem", file) from None
 
 
+def result_file(value, where: str, file) -> str:
+    """A file a run writes, named relative to its result folder (e.g. ``solver.extra.output_file``):
+    the value as a relative path, or ConfigError naming ``where`` when it is absolute, climbs out
+    of the folder (``..``) or names no file."""
+    if not isinstance(value, str) or not value.strip() or "\x00" in value:
+        raise ConfigError(where, f"expected a file name inside the result folder, got {value!r}", file)
+    p = PurePosixPath(value)
+    if p.is_absolute() or value.startswith("~") or ".." in p.parts:
+        raise ConfigError(where, f"{value!r} leaves the result folder: the run writes this file, so name it "
+                                 "relative to the result folder (e.g. \"solve.log\"), without '..'", file)
+    if not p.parts:
+        raise ConfigError(where, f"{value!r} names no file (a file inside the result folder, e.g. \"solve.log\")",
+                          file)
+    return str(p)
+
+
 def _solver(table, file) -> SolverOptions:
     kw = _typed_table(table, SolverOptions, "solver", file)
+    for k in FILE_OPTIONS:   # files IPOPT writes: inside the result folder
+        if k in kw.get("extra", {}):
+            kw["extra"][k] = result_file(kw["extra"][k], f"solver.extra.{k}", file)
+    check_ipopt_options(kw.get("extra", {}), file)
     checks = {"mu_strategy": MU_STRATEGIES, "linear_solver": LINEAR_SOLVERS}
     for k, choices in checks.items():
         if k in kw:
@@ -494,13 +519,14 @@ def _known_paths() -> list[str]:
     return out
 
 
-def parse_override(text: str) -> tuple[str, Any]:
-    """``"key=value"`` → (key, value); value parsed as a TOML literal, else kept as a string."""
+def parse_override(text: str, file=None) -> tuple[str, Any]:
+    """``"key=value"`` → (key, value); value parsed as a TOML literal, else kept as a string.
+    ConfigError (naming ``file``, the scenario overridden) for a text that is not key=value."""
     if "=" not in text:
-        raise ConfigError(text, "an override must read key=value (e.g. problem.mesh_intervals=30)")
+        raise ConfigError(text, "--set: an override must read key=value (e.g. problem.mesh_intervals=30)", file)
     key, value = (s.strip() for s in text.split("=", 1))
     if not key:
-        raise ConfigError(text, "empty key in override")
+        raise ConfigError(text, "--set: empty key in override (key=value)", file)
     try:
         val = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
@@ -510,6 +536,8 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 def _resolve_key(key: str, file, known: list[str] | None = None) -> list[str]:
     known = _known_paths() if known is None else known
+    if not all(key.split(".")):
+        raise ConfigError(key, "--set: the dotted key has an empty part", file)
     if key in known or key.startswith("solver.extra."):
         return key.split(".")
     hits = [p for p in known if p.rsplit(".", 1)[-1] == key]
@@ -528,7 +556,7 @@ def apply_overrides(raw: dict, overrides, file=None, known: list[str] | None = N
 
     out = copy.deepcopy(raw)
     for text in overrides:
-        key, val = parse_override(text)
+        key, val = parse_override(text, file)
         parts = _resolve_key(key, file, known)
         node = out
         for i, p in enumerate(parts[:-1]):

@@ -137,7 +137,7 @@ class _Check:
 
     def file_path(self, v, where, root: Path) -> str:
         p = Path(self.string(v, where)).expanduser()
-        p = p if p.is_absolute() else root / p
+        p = paths.data_file(p, root)      # a default root's missing repository comes from the cache
         if not p.is_file():
             self.fail(where, f"{p} is not a file (relative paths are relative to the data root {root})")
         return str(p)
@@ -226,6 +226,9 @@ def _guess(c: _Check, t, root: Path) -> tuple[dict, tuple[str, ...]]:
         if "file" not in t:
             c.fail("guess.file", "the 'data' guess needs a coordinates file (.sto/.mot)")
         out["file"] = c.file_path(t["file"], "guess.file", root)
+        from .data.motion import read_motion
+
+        read_motion(out["file"])   # a bad file is reported now, before any run
     return out, tuple(kinds)
 
 

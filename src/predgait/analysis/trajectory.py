@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -222,20 +221,22 @@ class GaitTrajectory:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def write_netcdf(self, path: str | os.PathLike) -> Path:
-        """Write :meth:`to_xarray` as NetCDF-4 (engine h5netcdf), atomically (temp file + os.replace)."""
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        ds = self.to_xarray()
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-        os.close(fd)
-        try:
-            ds.to_netcdf(tmp, engine="h5netcdf")
-            os.replace(tmp, p)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return p
+        """Write :meth:`to_xarray` as NetCDF-4 (engine h5netcdf), atomically: the file is made in
+        memory and written by :func:`~predgait.data.motion.atomic_write_bytes`, so a full disk
+        is an OSError naming ``path`` (HDF5 writing to the disk itself fails with a RuntimeError
+        and crashes the interpreter at exit)."""
+        import io
+
+        from ..data.motion import atomic_write_bytes
+
+        import dask
+
+        buf = io.BytesIO()
+        # xarray takes a write lock named after the target from the active dask scheduler; inside
+        # a Dask worker that would be a distributed lock, which cannot be named by a buffer
+        with dask.config.set(scheduler="synchronous"):
+            self.to_xarray().to_netcdf(buf, engine="h5netcdf")
+        return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def from_xarray(cls, ds) -> "GaitTrajectory":

@@ -28,7 +28,8 @@ import numpy as np
 from ..errors import DataError
 from .names import is_translation
 
-__all__ = ["Motion", "read_motion", "write_motion", "write_kinematics", "atomic_write_text"]
+__all__ = ["Motion", "read_motion", "write_motion", "write_kinematics", "atomic_write_text",
+           "atomic_write_bytes"]
 
 
 @dataclass(frozen=True)
@@ -226,24 +227,34 @@ def read_motion(path: str | os.PathLike, in_degrees: bool | None = None, allow_n
                   in_degrees=hdr.get("indegrees", in_degrees), source=src, name=str(hdr.get("name", "")))
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder, ``fsync`` and
+    ``os.replace``: ``path`` holds its old content or the new one, never a part. An OS error
+    (a full disk, a file-size limit) is raised with ``path`` as its filename, the temporary
+    file removed."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     try:
-        with os.fdopen(fd, "w", newline="\n") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, p)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError) and exc.errno is not None and exc.filename is None:
+            raise OSError(exc.errno, exc.strerror, str(p)) from exc
         raise
     return p
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8, ``\\n`` line ends) to ``path`` atomically (:func:`atomic_write_bytes`)."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def format_storage(motion: Motion, name: str | None = None, precision: int = 8) -> str:

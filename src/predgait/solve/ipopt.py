@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
@@ -31,6 +32,9 @@ AUG_SOLVERS = ("sherman-morrison", "extended")
 LBFGS_PHASE_OPTIONS = {"lbfgs_mu_globalization": ("adaptive_mu_globalization", MU_GLOBALIZATIONS, True),
                        "lbfgs_mu_oracle": ("mu_oracle", MU_ORACLES, True),
                        "lbfgs_aug_solver": ("limited_memory_aug_solver", AUG_SOLVERS, False)}
+#: IPOPT options (``SolverOptions.extra``) that name a file IPOPT writes: a scenario gives them
+#: relative to its result folder, and a run passes IPOPT the path inside it (never outside)
+FILE_OPTIONS = ("output_file",)
 #: IPOPT options of the exact-Hessian phase that continues from an L-BFGS iterate
 WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
@@ -44,6 +48,70 @@ SLOWDOWN_MIN_ITERATIONS = 40
 #: decrease is measured, and the first iteration (of the whole solve) at which it is checked
 STALL_WINDOW = 50
 STALL_MIN_ITERATIONS = 100
+
+
+def _ipopt_rejects(options: dict) -> str | None:
+    """Why IPOPT refuses ``options`` (an unknown name, a value of the wrong type or range), or
+    None: a solver of a one-variable problem is created with them (a few ms, nothing solved).
+    What IPOPT prints about a bad value (on the process's stdout) is taken as the reason."""
+    x = ca.MX.sym("x")
+    with _captured_stdout() as printed:
+        try:
+            ca.nlpsol("option_check", "ipopt", {"x": x, "f": x ** 2},
+                      {"ipopt": {"sb": "yes", "print_level": 0, **options}, "print_time": False})
+            why = None
+        except RuntimeError as exc:
+            lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+            why = lines[-1].split(": ", 1)[-1] if lines else str(exc)
+            if len(lines) > 1 and "failed" in lines[-2]:
+                why = "a value of the wrong type"
+    said = next((ln.strip() for ln in printed() if "not a valid" in ln), None)
+    return None if why is None else (said or why)
+
+
+@contextmanager
+def _captured_stdout():
+    """What is printed meanwhile, at Python's ``sys.stdout`` (where CasADi sends IPOPT's lines)
+    and at file descriptor 1; yields a function returning those lines."""
+    import contextlib
+    import ctypes
+    import io
+    import os
+    import tempfile
+
+    if sys.stdout is not None:
+        sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:   # no descriptor 1: only Python's stdout is captured
+        saved = None
+    text: list[str] = []
+    with tempfile.TemporaryFile(mode="w+b") as tmp, contextlib.redirect_stdout(io.StringIO()) as py:
+        if saved is not None:
+            os.dup2(tmp.fileno(), 1)
+        try:
+            yield lambda: text
+        finally:
+            if saved is not None:
+                ctypes.CDLL(None).fflush(None)
+                os.dup2(saved, 1)
+                os.close(saved)
+            tmp.seek(0)
+            text.extend(py.getvalue().splitlines() + tmp.read().decode("utf-8", "replace").splitlines())
+
+
+def check_ipopt_options(extra: dict, file=None) -> None:
+    """ConfigError naming ``solver.extra.<option>`` (and ``file``) when IPOPT does not know an
+    option of ``extra`` or refuses its value; checked before any problem is built. The
+    :data:`FILE_OPTIONS` are left out (checking them would create the file)."""
+    opts = {k: v for k, v in extra.items() if k not in FILE_OPTIONS}
+    if not opts or _ipopt_rejects(opts) is None:
+        return
+    for k, v in opts.items():
+        why = _ipopt_rejects({k: v})
+        if why is not None:
+            raise ConfigError(f"solver.extra.{k}", f"IPOPT refuses {k} = {v!r}: {why}", file)
+    raise ConfigError("solver.extra", f"IPOPT refuses these options together: {opts}", file)
 
 
 def _is_int(x) -> bool:

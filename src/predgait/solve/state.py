@@ -99,12 +99,18 @@ def _write(path: Path, *, fingerprint: str, w, lam_g, lam_x, iterations: int, st
            objective: float, hessian: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, w=np.asarray(w, dtype=float), lam_g=np.asarray(lam_g, dtype=float),
-             lam_x=np.asarray(lam_x, dtype=float), fingerprint=np.array(fingerprint),
-             iterations=np.array(int(iterations)), status=np.array(str(status)),
-             wall_time_s=np.array(float(wall_time_s)), objective=np.array(float(objective)),
-             hessian=np.array(str(hessian)), format=np.array(FORMAT))
-    os.replace(tmp, path)
+    try:
+        np.savez(tmp, w=np.asarray(w, dtype=float), lam_g=np.asarray(lam_g, dtype=float),
+                 lam_x=np.asarray(lam_x, dtype=float), fingerprint=np.array(fingerprint),
+                 iterations=np.array(int(iterations)), status=np.array(str(status)),
+                 wall_time_s=np.array(float(wall_time_s)), objective=np.array(float(objective)),
+                 hessian=np.array(str(hessian)), format=np.array(FORMAT))
+        os.replace(tmp, path)
+    except OSError as exc:   # a full disk: no half-written state left, the error names the state
+        tmp.unlink(missing_ok=True)
+        if exc.errno is not None and exc.filename is None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from exc
+        raise
     return path
 
 

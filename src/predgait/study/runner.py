@@ -39,9 +39,18 @@ SUMMARY_KEYS = ("status", "iterations", "wall_time_s", "objective", "cot_j_per_k
 
 
 def _write_json_atomic(path: Path, data) -> None:
-    from ..data.motion import atomic_write_text
+    _write_text(path, json.dumps(data, indent=2, default=float))
 
-    atomic_write_text(path, json.dumps(data, indent=2, default=float))
+
+def _write_text(path: Path, text: str) -> None:
+    """``text`` written atomically to ``path``; an OS error (a full disk) is a DataError naming the file."""
+    from ..data.motion import atomic_write_text
+    from ..errors import DataError
+
+    try:
+        atomic_write_text(path, text)
+    except OSError as e:
+        raise DataError(e.filename or path, f"cannot write it ({' '.join(str(e.strerror or e).split())})") from None
 
 
 #: IPOPT iterations between the progress lines a worker prints (its stderr is the terminal's)
@@ -201,9 +210,7 @@ def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
                                             "file": str(study.file), "runs": ordered,
                                             "conditions": [asdict(c) for c in study.conditions],
                                             "comparisons": [asdict(c) for c in study.comparisons]})
-    from ..data.motion import atomic_write_text
-
-    atomic_write_text(out / "study.md", f"# {study.name}\n\n{study.description}\n\n" + study_table(ordered))
+    _write_text(out / "study.md", f"# {study.name}\n\n{study.description}\n\n" + study_table(ordered))
 
 
 def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int | None = None,
@@ -219,8 +226,11 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, workers: int 
 
     from distributed import Client, LocalCluster, as_completed
 
+    from .outputs import check_run_folders
+
     log = log or (lambda m: None)
     out = Path(out_dir)
+    check_run_folders(study, out)   # every run writes inside OUT (no symbolic link out of it)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     records: dict[str, dict] = {}
     todo: list[tuple[StudyRun, str, object]] = []

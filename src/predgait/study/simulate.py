@@ -12,15 +12,16 @@ still written, with its IPOPT status, and :class:`~predgait.errors.SolverError` 
 """
 from __future__ import annotations
 
-import os
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from ..data.motion import atomic_write_text
 from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError, SolverError
 from ..problem.cp_child import data_guess, solution_guess
@@ -223,12 +224,6 @@ def _progress_fn(label: str, progress) -> Callable[[dict], None] | None:
     return show
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _resume(label, nlp, ws: WarmStart, opts, progress, checkpoint) -> SolveResult:
     """Continue the solve that left ``ws``; iterations, wall time and phases are the totals
     over the earlier run(s) and this one."""
@@ -327,6 +322,30 @@ def solve_guess(run, coarse: list, index: int, progress, out_dir=None) -> tuple[
     return label, res, st
 
 
+def write_viewer_page(folder, scenario) -> None:
+    """The results folder's ``viewer.html`` (:mod:`predgait.study.viewer`); a failure to draw it
+    is reported on stderr, never fatal: the result is already written."""
+    try:
+        from .prepare import viewer_model
+        from ..analysis.viewer import write_viewer
+        from .viewer import VIEWER_FILE
+
+        write_viewer([folder], [viewer_model(scenario)], Path(folder) / VIEWER_FILE, title=f"predgait: {scenario.name}")
+    except Exception as e:  # noqa: BLE001 - reported, the result is safe
+        sys.stderr.write(f"{Path(folder) / 'viewer.html'} not written: {type(e).__name__}: {e}\n")
+
+
+def write_report_page(folder, spec=None) -> None:
+    """The results folder's ``report.html`` (:func:`predgait.study.report.write_run_html`); a
+    failure to draw it is reported on stderr, never fatal: the result is already written."""
+    try:
+        from .report import write_run_html
+
+        write_run_html(folder, spec)
+    except Exception as e:  # noqa: BLE001 - reported, the result is safe
+        sys.stderr.write(f"{Path(folder) / 'report.html'} not written: {type(e).__name__}: {e}\n")
+
+
 def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = True, overwrite: bool = False) -> dict:
     """Solve ``scenario`` (a :class:`~predgait.scenario.Scenario` or a
     :class:`~predgait.scenario_gait2d.Gait2DScenario`) from each of its guesses and write the
@@ -344,15 +363,19 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     result is then moved into place as ``out_dir``, a failed one stays ``<out_dir>.partial``.
     ``out_dir`` holding a result is refused (ConfigError, before any work) unless ``overwrite``
     or a guess continues a saved solve; the earlier result stays until the new one converged.
+    Everything the run writes lies inside ``<out_dir>.partial`` (:mod:`predgait.study.outputs`);
+    a write that fails (a full disk) is a DataError naming the file, the earlier result untouched.
     """
     from ..analysis.folders import move_into_place, preflight_output
+    from .outputs import check_staging, run_targets
     from .prepare import prepare
 
     final = Path(out_dir)
     continuing = any(getattr(g, "state", None) is not None for g in getattr(scenario, "guesses", ()))
+    check_staging(final)
     out_dir = preflight_output(final, overwrite, continuing)
-    run = prepare(scenario)
-    from ..analysis.report import write_results   # after the data check: it pulls in matplotlib
+    solving = run_targets(scenario, out_dir)   # what the run writes, inside out_dir
+    run = prepare(solving)
     nlp, opts = run.nlp, run.solver
     if progress:
         sys.stderr.write(f"{run.name}: {nlp.n_variables} variables, {nlp.n_constraints} constraints, "
@@ -365,19 +388,54 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     if workers > 1 and parallel_allowed() and not callable(progress):
         if progress:
             sys.stderr.write(f"solving {len(run.guesses)} guesses in {workers} processes\n")
-        solved = solve_guesses(scenario, len(run.guesses), workers, bool(progress), out_dir)
+        solved = solve_guesses(solving, len(run.guesses), workers, bool(progress), out_dir)
     else:
-        coarse = coarse_runs(scenario, run)
+        coarse = coarse_runs(solving, run)
         solved = []
         for i in range(len(run.guesses)):
             solved.append(solve_guess(run, coarse, i, progress, out_dir))
             if solved[-1][1].interrupted:   # SIGINT/SIGTERM: write what there is, try no further guess
                 break
+    with _writing(out_dir, final):
+        summary, best_label, best = _write_run(scenario, run, solved, out_dir)
+    write_viewer_page(out_dir, scenario)
+    write_report_page(out_dir, run.report)
+    if not best.success:
+        tried = ", ".join(f"{o['guess']}: {o['status']}" for o in summary["guesses"])
+        kept = f"; {final} keeps the earlier result" if (final / "summary.json").is_file() else ""
+        raise SolverError(best.status, f"no guess converged ({tried}); best partial result ({best_label}) "
+                                       f"written to {out_dir}{kept}")
+    move_into_place(out_dir, final)
+    return summary
+
+
+@contextmanager
+def _writing(stage: Path, final: Path):
+    """Writing a run's files into ``stage``: an OS error (a full disk, a file-size limit) becomes a
+    DataError naming the file (else ``stage``); ``stage`` stays partial and ``final`` untouched."""
+    try:
+        yield
+    except OSError as e:
+        kept = f"; {final} keeps the earlier result" if (final / "summary.json").is_file() else ""
+        reason = " ".join(str(e.strerror or e).split())
+        raise DataError(e.filename or stage, f"cannot write the result ({reason}); the run's files stay in "
+                                             f"{stage}, marked partial{kept}") from None
+
+
+def _write_run(scenario, run, solved, out_dir: Path) -> tuple[dict, str, SolveResult]:
+    """Write the solver states of every guess, ``scenario.toml`` and the best guess's result
+    (:func:`~predgait.analysis.report.write_results`, ``summary.json`` last) into ``out_dir``;
+    returns (summary, the best guess's label, its result)."""
+    from ..analysis.report import write_results
+
+    nlp, opts = run.nlp, run.solver
     results = [(label, res) for label, res, _ in solved]
+    (out_dir / "summary.json").unlink(missing_ok=True)   # an earlier attempt's, never beside this one's files
     fp = nlp_fingerprint(nlp)   # once: it evaluates the NLP (0.6 s at N = 150)
     for label, res in results:   # first, so that a failure below loses no solve
         if len(res.w) == nlp.n_variables:
             save_state(state_file(out_dir, label), nlp, res, opts.hessian_approximation, fp)
+    atomic_write_text(out_dir / "scenario.toml", scenario.to_toml())
     stages = [st for _, _, st in solved]
     outcomes = [guess_outcome(lab, r) for lab, r in results]
     for o, st in zip(outcomes, stages):
@@ -393,11 +451,4 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     analysis = getattr(scenario, "analysis", None)
     summary = write_results(out_dir, run.gp, nlp, best, guesses=outcomes, extra=extra, report=run.report,
                             right_heel_strike_n=getattr(analysis, "right_heel_strike_threshold", None))
-    _write_text_atomic(out_dir / "scenario.toml", scenario.to_toml())
-    if not best.success:
-        tried = ", ".join(f"{o['guess']}: {o['status']}" for o in outcomes)
-        kept = f"; {final} keeps the earlier result" if (final / "summary.json").is_file() else ""
-        raise SolverError(best.status, f"no guess converged ({tried}); best partial result ({best_label}) "
-                                       f"written to {out_dir}{kept}")
-    move_into_place(out_dir, final)
-    return summary
+    return summary, best_label, best

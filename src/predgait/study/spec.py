@@ -25,6 +25,9 @@ A study TOML names one base scenario and the variants to run::
     candidates = ["slow", "td_tracking"]
 
 Keys of ``[grid]`` and the texts of ``set`` are the overrides of ``predgait simulate --set``.
+A run's name (given, made from its grid values, or the base scenario's file name) is its folder
+``OUT/runs/<name>``: letters, digits, '_', '.', '-', no leading dot, no ``.partial`` ending; a
+comparison's title names its figures folder ``OUT/figures/<title>`` (:func:`figures_folder`).
 A run whose guesses name other runs (``{run = "name"}``) starts when those have converged and is
 skipped when one did not; an unknown name or a dependency cycle is an error at load time.
 :func:`load_study` expands the grid and validates every variant's scenario before any work, so
@@ -39,11 +42,13 @@ import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from ..analysis.folders import PARTIAL_SUFFIX
 from ..errors import ConfigError
 from ..scenario import _toml_value, load_scenario, read_toml
 from ..solve.profiles import profile_overrides
 
-__all__ = ["StudyRun", "Study", "Condition", "Comparison", "load_study", "fingerprint", "dependency_order"]
+__all__ = ["StudyRun", "Study", "Condition", "Comparison", "load_study", "fingerprint", "dependency_order",
+           "figures_folder"]
 
 _NAME = re.compile(r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")   # no leading dot ("..", ".hidden")
 _KEYS = ("name", "description", "scenario", "profile", "set", "grid", "run", "condition", "comparison")
@@ -138,6 +143,25 @@ def _slug(key: str, value) -> str:
     return re.sub(r"[^A-Za-z0-9_.\-]+", "-", f"{leaf}-{text}").strip("-")
 
 
+def _folder_name(name: str, where: str, file, origin: str = "") -> str:
+    """``name`` as the name of a run's folder (``OUT/runs/<name>``, and ``<name>.partial`` while
+    it runs): ConfigError naming ``where`` unless it is letters, digits, '_', '.', '-' without a
+    leading dot (so no '/', '..' or hidden name) and does not end in ``.partial``."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ConfigError(where, f"run name {name!r}{origin} cannot name the run's folder OUT/runs/<name>: use "
+                                 "letters, digits, '_', '.', '-' (no '/', no leading '.')", file)
+    if name.endswith(PARTIAL_SUFFIX):
+        raise ConfigError(where, f"run name {name!r}{origin} ends in {PARTIAL_SUFFIX!r}: OUT/runs/{name} is the "
+                                 f"staging folder of a run {name[:-len(PARTIAL_SUFFIX)]!r}", file)
+    return name
+
+
+def figures_folder(title: str) -> str:
+    """The folder (under ``OUT/figures/``) of a comparison's figures: its title in lower case,
+    every run of other characters than letters and digits made one '_'."""
+    return re.sub(r"[^a-z0-9]+", "_", title.lower()).strip("_")
+
+
 def _strings(value, where: str, file) -> tuple[str, ...]:
     if not isinstance(value, list) or not all(isinstance(v, str) and "=" in v for v in value):
         raise ConfigError(where, f"expected an array of 'key=value' texts, got {value!r}", file)
@@ -173,14 +197,16 @@ def load_study(path) -> Study:
         keys = list(grid)
         for combo in itertools.product(*(grid[k] for k in keys)):
             sets = tuple(f"{k}={_toml_value(v)}" for k, v in zip(keys, combo))
-            rname = "__".join(_slug(k, v) for k, v in zip(keys, combo))
+            rname = _folder_name("__".join(_slug(k, v) for k, v in zip(keys, combo)), "grid", path,
+                                 f" (of {', '.join(sets)})")
             runs.append(StudyRun(rname, base, common + sets))
     extra = raw.get("run", [])
     if not isinstance(extra, list):
         raise ConfigError("run", "expected an array of tables ([[run]])", path)
     for i, r in enumerate(extra):
-        if not isinstance(r, dict) or not isinstance(r.get("name"), str) or not _NAME.match(r["name"]):
+        if not isinstance(r, dict) or "name" not in r:
             raise ConfigError(f"run[{i}].name", "each [[run]] needs a name (letters, digits, '_', '.', '-')", path)
+        _folder_name(r["name"], f"run[{i}].name", path)
         bad = set(r) - {"name", "set", "scenario"}
         if bad:
             raise ConfigError(f"run[{i}]", f"unknown keys {sorted(bad)} (allowed: name, set, scenario)", path)
@@ -191,7 +217,8 @@ def load_study(path) -> Study:
             if key in raw:
                 raise ConfigError(key, f"is empty and there is no {other}: nothing to run (leave out both [grid] "
                                        "and [[run]] to run the base scenario alone)", path)
-        runs.append(StudyRun(base.stem, base, common))
+        runs.append(StudyRun(_folder_name(base.stem, "scenario", path, " (the base scenario's file name)"), base,
+                             common))
     names = [r.name for r in runs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -230,6 +257,13 @@ def _comparisons(value, conditions: list[str], path: Path) -> tuple[Comparison, 
             raise ConfigError(where, f"unknown keys {sorted(bad)} (allowed: title, baseline, variants)", path)
         if not isinstance(c.get("title"), str) or not c["title"]:
             raise ConfigError(f"{where}.title", "a comparison needs a title", path)
+        folder = figures_folder(c["title"])
+        if not folder:
+            raise ConfigError(f"{where}.title", f"{c['title']!r} names no figures folder (OUT/figures/<title>): "
+                                                "it needs a letter or a digit", path)
+        if folder in [figures_folder(o.title) for o in out]:
+            raise ConfigError(f"{where}.title", f"{c['title']!r} shares its figures folder OUT/figures/{folder} "
+                                                "with an earlier comparison: give it another title", path)
         if c.get("baseline") not in conditions:
             raise ConfigError(f"{where}.baseline", f"expected one of the conditions {conditions}, got "
                                                    f"{c.get('baseline')!r}", path)
