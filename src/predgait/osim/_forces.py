@@ -6,6 +6,15 @@
   :class:`ContactForce`; everything else goes to ``Model.other_forces`` as (type, name).
 * Muscles with PathWrap entries get ``has_wrapping=True`` and an ``unsupported`` entry;
   disabled forces (``isDisabled`` true / ``appliesForce`` false) an ``unsupported`` entry too.
+* A muscle whose path is a ``FunctionBasedPath`` gets ``path_function`` (its
+  ``length_function`` of its ``coordinate_paths``) and no path points. Optional
+  ``moment_arm_functions`` / ``lengthening_speed_function`` are not read (an ``unsupported``
+  entry; moment arms are then -dL/dq of the length function).
+* ``ExpressionBasedCoordinateForce`` becomes a :class:`CoordinateForce` (its expression in the
+  variables ``q`` and ``qdot`` parsed by :mod:`.expression`); disabled ones are left out with
+  an ``unsupported`` entry.
+* Forces are read from the ForceSet and from the model's ``<components>`` (where OpenSim
+  writes forces added with ``Model.addComponent``).
 """
 from __future__ import annotations
 
@@ -13,10 +22,15 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from ._extra import model_forces
 from ._xml import Ctx, function_element, last_component, parse_function
-from .model import ContactForce, ContactGeometry, Marker, Muscle, PathPoint
+from .expression import parse_expression
+from .model import ContactForce, ContactGeometry, CoordinateForce, FunctionPath, Marker, Muscle, PathPoint
 
 CONTACT_FORCES = ("HuntCrossleyForce", "SmoothSphereHalfSpaceForce", "ElasticFoundationForce")
+EXPRESSION_FORCES = ("ExpressionBasedCoordinateForce",)
+#: the variables of an ExpressionBasedCoordinateForce expression: coordinate value and speed
+EXPRESSION_VARIABLES = ("q", "qdot")
 POINT_TYPES = {"PathPoint": "fixed", "ConditionalPathPoint": "conditional", "MovingPathPoint": "moving"}
 
 
@@ -77,14 +91,41 @@ def _disabled(ctx: Ctx, el: ET.Element) -> bool:
     return ctx.bool(el, "isDisabled", False) or not ctx.bool(el, "appliesForce", True)
 
 
+def _function_path(ctx: Ctx, fbp: ET.Element, coords, muscle: ET.Element, unsupported) -> FunctionPath:
+    """FunctionPath of a muscle's ``<FunctionBasedPath>`` element ``fbp``."""
+    names = ctx.names(fbp, "coordinate_paths")
+    if not names:
+        raise ctx.error("FunctionBasedPath without <coordinate_paths>", fbp, name=muscle.get("name"))
+    cnames = tuple(last_component(n) for n in names)
+    unknown = [n for n, c in zip(names, cnames) if c not in coords]
+    if unknown:
+        raise ctx.error(f"<coordinate_paths> names unknown coordinates {unknown}", fbp, name=muscle.get("name"))
+    f = parse_function(ctx, function_element(ctx, fbp, "length_function"), fbp)
+    if f.n_args not in (0, len(cnames)):
+        raise ctx.error(f"length_function {type(f).__name__} takes {f.n_args} argument(s) but "
+                        f"{len(cnames)} coordinate(s) are given", fbp, name=muscle.get("name"))
+    for opt in ("moment_arm_functions", "lengthening_speed_function"):
+        el = fbp.find(opt)
+        if el is not None and len(el) and (len(el) > 1 or len(el[0])):
+            unsupported.append((muscle.tag, muscle.get("name"), f"FunctionBasedPath <{opt}> not read; "
+                                "moment arms and speeds are derived from the length function"))
+    return FunctionPath(cnames, f)
+
+
 def _muscle(ctx: Ctx, el: ET.Element, bodies, coords, unsupported) -> Muscle:
+    fbp = el.find("FunctionBasedPath")
     gp = el.find("GeometryPath")
-    if gp is None:
-        raise ctx.error("muscle without <GeometryPath> (only GeometryPath muscles are supported)", el)
-    pts = tuple(_path_point(ctx, p, bodies, coords) for p in _objects(gp, "PathPointSet"))
-    if len(pts) < 2:
-        raise ctx.error(f"muscle path has {len(pts)} points, needs at least 2", el)
-    wraps = _objects(gp, "PathWrapSet")
+    path_function = None
+    if fbp is not None:
+        path_function = _function_path(ctx, fbp, coords, el, unsupported)
+        pts, wraps = (), []
+    elif gp is None:
+        raise ctx.error("muscle without <GeometryPath> or <FunctionBasedPath>", el)
+    else:
+        pts = tuple(_path_point(ctx, p, bodies, coords) for p in _objects(gp, "PathPointSet"))
+        if len(pts) < 2:
+            raise ctx.error(f"muscle path has {len(pts)} points, needs at least 2", el)
+        wraps = _objects(gp, "PathWrapSet")
     if wraps:
         unsupported.append((el.tag, el.get("name"), f"path wraps over {len(wraps)} wrap object(s); "
                             "the path points alone do not give its length (use the bridge)"))
@@ -94,12 +135,23 @@ def _muscle(ctx: Ctx, el: ET.Element, bodies, coords, unsupported) -> Muscle:
                tendon_slack_length=ctx.float(el, "tendon_slack_length"),
                pennation_angle=ctx.float(el, "pennation_angle_at_optimal", 0.0),
                max_contraction_velocity=ctx.float(el, "max_contraction_velocity", 10.0),
-               path=pts, has_wrapping=bool(wraps))
+               path=pts, has_wrapping=bool(wraps), path_function=path_function)
     for attr in ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
                  "max_contraction_velocity"):
         if getattr(m, attr) <= 0:
             raise ctx.error(f"{attr} must be positive, got {getattr(m, attr)}", el)
     return m
+
+
+def _coordinate_force(ctx: Ctx, el: ET.Element, coords) -> CoordinateForce:
+    """CoordinateForce of an ``ExpressionBasedCoordinateForce`` element."""
+    c = _coord_ref(ctx, el, ("coordinate",), coords)
+    text = ctx.text(el, "expression", "0.0")
+    try:
+        expr = parse_expression(text, EXPRESSION_VARIABLES)
+    except ValueError as exc:
+        raise ctx.error(f"<expression> {text!r}: {exc}", el) from None
+    return CoordinateForce(el.get("name"), el.tag, c, expr)
 
 
 def _numeric_children(ctx: Ctx, el: ET.Element) -> dict[str, float]:
@@ -133,11 +185,28 @@ def _contact_force(ctx: Ctx, el: ET.Element) -> ContactForce:
     return ContactForce(el.get("name"), el.tag, tuple(geoms), params)
 
 
+def _is_force(el: ET.Element) -> bool:
+    """Whether a ``<components>`` element is a force (by its OpenSim type name)."""
+    return el.tag.endswith(("Muscle", "Force", "Actuator")) or el.tag in CONTACT_FORCES + EXPRESSION_FORCES
+
+
 def read_forces(ctx: Ctx, m: ET.Element, bodies, coords, unsupported) -> dict:
-    muscles, other, cforces = [], [], []
-    for el in _objects(m, "ForceSet"):
+    muscles, other, cforces, coord_forces = [], [], [], []
+    comps = set(map(id, m.find("components") if m.find("components") is not None else []))
+    for el in model_forces(m):
         name = el.get("name")
-        if _disabled(ctx, el):
+        if id(el) in comps and not _is_force(el):
+            unsupported.append((el.tag, name, "model component not read"))
+            continue
+        disabled = _disabled(ctx, el)
+        if el.tag in EXPRESSION_FORCES:
+            f = _coordinate_force(ctx, el, coords)
+            if disabled:
+                unsupported.append((el.tag, name, "disabled in the file, not applied"))
+            else:
+                coord_forces.append(f)
+            continue
+        if disabled:
             unsupported.append((el.tag, name, "disabled in the file (still read)"))
         if el.tag.endswith("Muscle"):
             muscles.append(_muscle(ctx, el, bodies, coords, unsupported))
@@ -154,7 +223,8 @@ def read_forces(ctx: Ctx, m: ET.Element, bodies, coords, unsupported) -> dict:
                             element=f.type, name=f.name)
     _check_unique_muscles(ctx, muscles)
     return {"muscles": tuple(muscles), "other_forces": tuple(other),
-            "contact_geometry": geoms, "contact_forces": tuple(cforces)}
+            "contact_geometry": geoms, "contact_forces": tuple(cforces),
+            "coordinate_forces": tuple(coord_forces)}
 
 
 def _check_unique_muscles(ctx: Ctx, muscles) -> None:

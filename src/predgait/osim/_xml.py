@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +15,19 @@ _MISSING = object()
 
 @dataclass
 class Ctx:
-    """Reading context: the file (for error messages) and the OpenSim-4 rounding flag."""
+    """Reading context: the file (for error messages) and the OpenSim-4 rounding flag.
+
+    ``origins`` maps ``id(element)`` to the file an element came from when it was merged in
+    from an extra set file (``read_osim(..., extra_sets=...)``); errors name that file.
+    """
 
     file: Path
     round_v3: bool = False
+    origins: dict = field(default_factory=dict)
+
+    def file_of(self, el: ET.Element | None) -> Path:
+        """The file element ``el`` was read from."""
+        return self.origins.get(id(el), self.file) if el is not None else self.file
 
     def v3(self, a: np.ndarray) -> np.ndarray:
         """``a`` rounded to 6 significant digits if ``round_v3`` (see ``read_osim``)."""
@@ -31,7 +40,7 @@ class Ctx:
         if el is not None:
             element = element or el.tag
             name = name or el.get("name")
-        return ModelError(self.file, message, element=element, name=name)
+        return ModelError(self.file_of(el), message, element=element, name=name)
 
     # ------------------------------------------------------------------ fields
     def text(self, el: ET.Element, tag: str, default=_MISSING) -> str:
@@ -125,11 +134,23 @@ def parse_function(ctx: Ctx, el: ET.Element, owner: ET.Element) -> fn.Function:
             return fn.PolynomialFunction(tuple(ctx.floats(el, "coefficients")))
         if kind in ("SimmSpline", "NaturalCubicSpline", "PiecewiseLinearFunction"):
             return fn.FUNCTION_TYPES[kind](ctx.floats(el, "x"), ctx.floats(el, "y"))
+        if kind == "MultivariatePolynomialFunction":
+            return fn.MultivariatePolynomialFunction(tuple(ctx.floats(el, "coefficients")),
+                                                     _int(ctx, el, "dimension"), _int(ctx, el, "order"))
         if kind == "MultiplierFunction":
             inner = parse_function(ctx, function_element(ctx, el, "function"), owner)
             return fn.MultiplierFunction(inner, ctx.float(el, "scale", 1.0))
     except ValueError as exc:
-        raise ModelError(ctx.file, f"{kind} in {where}: {exc}", element=kind,
+        raise ModelError(ctx.file_of(owner), f"{kind} in {where}: {exc}", element=kind,
                          name=owner.get("name")) from None
-    raise ModelError(ctx.file, f"unknown function type '{kind}' in {where} (supported: "
+    raise ModelError(ctx.file_of(owner), f"unknown function type '{kind}' in {where} (supported: "
                      f"{', '.join(fn.FUNCTION_TYPES)})", element=kind, name=owner.get("name"))
+
+
+def _int(ctx: Ctx, el: ET.Element, tag: str) -> int:
+    """Required integer field ``tag`` of ``el``."""
+    raw = ctx.text(el, tag)
+    try:
+        return int(raw)
+    except ValueError:
+        raise ctx.error(f"field <{tag}> is not an integer: {raw!r}", el) from None

@@ -21,7 +21,7 @@ from .model import Body, FrameOffset, Joint, Model, TransformAxis
 
 __all__ = ["weld_joint", "lock_to_weld", "freeze_joint_translation", "remove_body",
            "merge_welded_body", "set_gravity", "reference_skeleton_model", "coordinate_values",
-           "joint_transform", "euler_xyz_from_matrix", "opensim4_rounding"]
+           "joint_transform", "euler_xyz_from_matrix", "opensim4_rounding", "shift_contact_spheres"]
 
 
 # ---------------------------------------------------------------------------- pose helpers
@@ -267,6 +267,23 @@ def opensim4_rounding(model: Model) -> Model:
                    for j in model.joints)
     bodies = {n: dataclasses.replace(b, inertia=_round_sig(b.inertia)) for n, b in model.bodies.items()}
     return dataclasses.replace(model, joints=joints, bodies=bodies)
+
+
+def shift_contact_spheres(model: Model, delta, names: Iterable[str] | None = None) -> Model:
+    """Move every ContactSphere (or those in ``names``) by ``delta`` (3,) [m] in its body frame.
+
+    Moco's 3D walking example raises its foot spheres with ``delta = (0, 0.02, 0)`` after adding
+    ``subject_walk_scaled_ContactGeometrySet.xml``. Unknown ``names`` raise ModelError.
+    """
+    d = np.asarray(delta, dtype=float).reshape(3)
+    wanted = None if names is None else set(names)
+    spheres = {g.name for g in model.contact_geometry if g.type == "ContactSphere"}
+    if wanted is not None and wanted - spheres:
+        raise ModelError(model.file, f"no ContactSphere named {sorted(wanted - spheres)}", element="ContactSphere")
+    geoms = tuple(dataclasses.replace(g, location=g.location + d)
+                  if g.type == "ContactSphere" and (wanted is None or g.name in wanted) else g
+                  for g in model.contact_geometry)
+    return dataclasses.replace(model, contact_geometry=geoms)
 
 
 def set_gravity(model: Model, g) -> Model:

@@ -26,9 +26,15 @@ Semantics follow OpenSim 4 (opensim-core ``OpenSim/Common``), re-derived from th
 * ``PolynomialFunction``: ``coefficients`` in order of *decreasing* power (SimTK convention).
 * ``LinearFunction``: ``coefficients = (slope, intercept)``.
 * ``MultiplierFunction``: ``scale * function(x)``.
+* ``MultivariatePolynomialFunction``: ``sum_k c_k prod_j x_j^(e_kj)`` over all exponent tuples
+  with ``sum_j e_kj <= order``, enumerated lexicographically with the *last* argument's
+  exponent varying fastest: (0,..,0,0), (0,..,0,1), .., (0,..,0,order), (0,..,1,0), ..
+  (OpenSim's "ascending powers starting from the last independent component").
 """
 from __future__ import annotations
 
+import itertools
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -331,6 +337,112 @@ class PiecewiseLinearFunction(_Piecewise):
         return b, z, z.copy()
 
 
+def polynomial_exponents(dimension: int, order: int) -> np.ndarray:
+    """Exponent tuples (n_terms, dimension) of a MultivariatePolynomialFunction, in coefficient order.
+
+    All tuples of non-negative integers with sum <= ``order``, lexicographic (last column
+    fastest); ``n_terms = C(order + dimension, dimension)``.
+    """
+    if dimension < 1 or order < 0:
+        raise ValueError(f"dimension must be >= 1 and order >= 0, got {dimension}, {order}")
+    rows = [e for e in itertools.product(range(order + 1), repeat=dimension) if sum(e) <= order]
+    return np.array(rows, dtype=int).reshape(-1, dimension)
+
+
+@dataclass(frozen=True, eq=False)
+class MultivariatePolynomialFunction(Function):
+    """OpenSim MultivariatePolynomialFunction of ``dimension`` arguments (see module doc).
+
+    ``coefficients`` must hold ``C(order + dimension, dimension)`` numbers. Called as
+    ``f(x1, .., xn)`` with numbers, numpy arrays (broadcast elementwise) or CasADi expressions.
+    """
+
+    coefficients: tuple[float, ...]
+    dimension: int
+    order: int
+    _exponents: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        c = tuple(float(v) for v in np.asarray(self.coefficients, dtype=float).reshape(-1))
+        object.__setattr__(self, "coefficients", c)
+        object.__setattr__(self, "dimension", int(self.dimension))
+        object.__setattr__(self, "order", int(self.order))
+        e = polynomial_exponents(self.dimension, self.order)
+        if len(c) != e.shape[0]:
+            raise ValueError(f"{self.dimension}-dimensional polynomial of order {self.order} needs "
+                             f"{e.shape[0]} coefficients, got {len(c)}")
+        if not all(math.isfinite(v) for v in c):
+            raise ValueError("coefficients must be finite")
+        e.setflags(write=False)
+        object.__setattr__(self, "_exponents", e)
+
+    def __eq__(self, other):
+        return (type(self) is type(other) and self.coefficients == other.coefficients
+                and (self.dimension, self.order) == (other.dimension, other.order))
+
+    def __hash__(self):
+        return hash((type(self).__name__, self.coefficients, self.dimension, self.order))
+
+    @property
+    def n_args(self) -> int:  # type: ignore[override]
+        return self.dimension
+
+    @property
+    def exponents(self) -> np.ndarray:
+        """(n_terms, dimension) exponents of the terms, in coefficient order."""
+        return self._exponents
+
+    def _powers(self, x, symbolic: bool):
+        """Per argument j: list of x_j^0 .. x_j^order (built by repeated products)."""
+        out = []
+        for xj in x:
+            p = [1.0 if not symbolic else 0 * xj + 1.0, xj]
+            for _ in range(2, self.order + 1):
+                p.append(p[-1] * xj)
+            out.append(p)
+        return out
+
+    def _sum(self, x, coefficients, exponents, symbolic: bool):
+        pw = self._powers(x, symbolic)
+        total = 0.0 * x[0]
+        for c, e in zip(coefficients, exponents):
+            if c == 0.0:
+                continue
+            term = c
+            for j, k in enumerate(e):
+                if k:
+                    term = term * pw[j][k]
+            total = total + term
+        return total
+
+    def __call__(self, *x):
+        if len(x) != self.dimension:
+            raise TypeError(f"MultivariatePolynomialFunction takes {self.dimension} arguments ({len(x)} given)")
+        symbolic = any(_is_casadi(v) for v in x)
+        if not symbolic:
+            x = tuple(np.asarray(v, dtype=float) if np.ndim(v) else float(v) for v in x)
+            out = self._sum(x, self.coefficients, self._exponents, False)
+            return out if np.ndim(out) else float(out)
+        return self._sum(x, self.coefficients, self._exponents, True)
+
+    def partial(self, j: int, *x):
+        """Numeric first partial derivative d f / d x_j (0-based ``j``) at numbers/arrays ``x``."""
+        if not 0 <= j < self.dimension:
+            raise ValueError(f"argument index {j} out of range for dimension {self.dimension}")
+        x = tuple(np.asarray(v, dtype=float) if np.ndim(v) else float(v) for v in x)
+        keep = self._exponents[:, j] > 0
+        coef = [c * e for c, e in zip(np.array(self.coefficients)[keep], self._exponents[keep, j])]
+        ex = self._exponents[keep].copy()
+        ex[:, j] -= 1
+        out = self._sum(x, coef, ex, False) + 0.0 * x[0]
+        return out if np.ndim(out) else float(out)
+
+    def derivative(self, x, order: int = 1):
+        if self.dimension != 1 or order != 1:
+            raise NotImplementedError("derivative() is for 1-D polynomials, order 1; use partial()")
+        return self.partial(0, x)
+
+
 FUNCTION_TYPES: dict[str, type] = {
     "Constant": Constant,
     "LinearFunction": LinearFunction,
@@ -339,6 +451,7 @@ FUNCTION_TYPES: dict[str, type] = {
     "SimmSpline": SimmSpline,
     "NaturalCubicSpline": NaturalCubicSpline,
     "PiecewiseLinearFunction": PiecewiseLinearFunction,
+    "MultivariatePolynomialFunction": MultivariatePolynomialFunction,
 }
 
 

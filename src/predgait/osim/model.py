@@ -54,7 +54,13 @@ from typing import TYPE_CHECKING, Mapping
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
+    from predgait.osim.expression import Expression
     from predgait.osim.functions import Function
+
+
+#: Joint types whose OpenSim speeds of the rotational coordinates are the angular velocity of
+#: M in F (in F components) rather than the coordinates' time derivatives
+ANGULAR_VELOCITY_SPEED_JOINTS = ("BallJoint", "FreeJoint")
 
 
 def _vec(x, n: int | None = None) -> np.ndarray:
@@ -140,9 +146,16 @@ class Joint:
     module docstring); ``coordinates`` the joint's own coordinates in file order;
     ``spatial_transform`` six TransformAxis in order rotation1..3, translation1..3.
 
-    Non-Custom joints are converted into the same SpatialTransform form: a PinJoint's single
-    coordinate drives rotation1 about (0, 0, 1) with identity function (OpenSim's pin rotates
-    about the common z axis of F and M); a WeldJoint has no coordinates and six inactive axes.
+    Non-Custom joints are converted into the same SpatialTransform form (coordinates in joint
+    order, identity functions; verified against OpenSim 4.6 poses, velocities, accelerations
+    and inverse dynamics in tests/test_joints_opensim.py): PinJoint = rotation about z;
+    SliderJoint = translation along x; UniversalJoint = rotation about x, then about the new y;
+    GimbalJoint and BallJoint = body-fixed X-Y-Z rotations; PlanarJoint = rotation about z and
+    translations along x, y (of F); FreeJoint = X-Y-Z rotations and x, y, z translations (of
+    F); a WeldJoint has no coordinates and six inactive axes. OpenSim's generalized *speeds*
+    of the BallJoint and FreeJoint rotations (:data:`ANGULAR_VELOCITY_SPEED_JOINTS`) are the
+    angular velocity of M in F, in F components, not the coordinates' derivatives (predgait's
+    speeds); see ``Skeleton.opensim_speeds``.
     """
 
     name: str
@@ -225,12 +238,33 @@ class PathPoint:
 
 
 @dataclass(frozen=True)
+class FunctionPath:
+    """OpenSim ``FunctionBasedPath``: the path length [m] is ``length_function(*q[coordinates])``.
+
+    ``coordinates`` the model coordinates (names) that are the function's arguments, in order
+    (rad or m). Moment arms are ``-d length / d q`` and the lengthening speed is
+    ``sum_i d length / d q_i * qdot_i`` (what OpenSim computes when the path has no
+    ``moment_arm_functions`` / ``lengthening_speed_function``)."""
+
+    coordinates: tuple[str, ...]
+    length_function: "Function"
+
+    def __post_init__(self):
+        object.__setattr__(self, "coordinates", tuple(self.coordinates))
+
+    def length(self, *q):
+        """Path length [m] at the values (numbers, arrays or casadi) of ``coordinates``."""
+        return self.length_function(*q)
+
+
+@dataclass(frozen=True)
 class Muscle:
     """Hill-type muscle. ``max_isometric_force`` [N], ``optimal_fiber_length`` [m],
     ``tendon_slack_length`` [m], ``pennation_angle`` [rad] at optimal fiber length,
     ``max_contraction_velocity`` [optimal fiber lengths / s]; ``path`` its path points in order;
     ``has_wrapping`` the path has PathWrap entries (the geometry is then not representable by
-    ``path`` alone; the bridge must be used for lengths)."""
+    ``path`` alone; the bridge must be used for lengths). ``path_function`` is set instead of
+    ``path`` (which is then empty) when the muscle's path is a ``FunctionBasedPath``."""
 
     name: str
     type: str
@@ -241,9 +275,27 @@ class Muscle:
     max_contraction_velocity: float
     path: tuple[PathPoint, ...]
     has_wrapping: bool = False
+    path_function: FunctionPath | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "path", tuple(self.path))
+
+
+@dataclass(frozen=True)
+class CoordinateForce:
+    """``ExpressionBasedCoordinateForce``: generalized force [N·m or N] ``expression(q, qdot)``
+    applied to ``coordinate`` (``q`` its value [rad | m], ``qdot`` its speed [rad/s | m/s]).
+    ``expression`` is the parsed :class:`~predgait.osim.expression.Expression`; call
+    :meth:`value` with numbers, arrays or casadi expressions."""
+
+    name: str
+    type: str
+    coordinate: str
+    expression: "Expression"
+
+    def value(self, q, qdot):
+        """Generalized force [N·m | N] at coordinate value ``q`` and speed ``qdot``."""
+        return self.expression(q=q, qdot=qdot)
 
 
 @dataclass(frozen=True)
@@ -301,7 +353,9 @@ class Model:
     parent-before-child (a tree rooted at ground, one joint per non-ground body);
     ``coordinates`` by name in model order (joint order, then file order within a joint);
     ``other_forces`` (type, name) of enabled force elements not modelled here;
-    ``unsupported`` (element_type, name, reason) of elements ignored with a reason."""
+    ``coordinate_forces`` the expression-based coordinate forces;
+    ``unsupported`` (element_type, name, reason) of elements ignored with a reason;
+    ``extra_sets`` the set files merged in by ``read_osim(..., extra_sets=...)``."""
 
     file: Path
     name: str
@@ -317,12 +371,15 @@ class Model:
     contact_forces: tuple[ContactForce, ...] = ()
     markers: tuple[Marker, ...] = ()
     unsupported: tuple[tuple[str, str, str], ...] = ()
+    coordinate_forces: tuple[CoordinateForce, ...] = ()
+    extra_sets: tuple[Path, ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "file", Path(self.file))
         object.__setattr__(self, "gravity", _vec(self.gravity, 3))
+        object.__setattr__(self, "extra_sets", tuple(Path(p) for p in self.extra_sets))
         for f in ("joints", "couplers", "muscles", "other_forces", "contact_geometry",
-                  "contact_forces", "markers", "unsupported"):
+                  "contact_forces", "markers", "unsupported", "coordinate_forces"):
             object.__setattr__(self, f, tuple(getattr(self, f)))
 
     def independent_coordinates(self) -> tuple[str, ...]:

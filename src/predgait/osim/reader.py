@@ -1,7 +1,10 @@
 """``read_osim(path) -> Model``: OpenSim 3 (Version 3xxxx) and 4 (4xxxx) .osim files, stdlib XML only.
 
-Bodies, joints (Custom, Pin, Weld), coordinates and CoordinateCouplerConstraints are read
-here; muscles, other forces, contact geometry/forces and markers in :mod:`._forces`.
+Bodies, joints (CustomJoint, and Pin, Slider, Universal, Gimbal, Ball, Planar, Free and Weld
+joints expressed as SpatialTransforms, see ``FIXED_JOINTS``), coordinates and
+CoordinateCouplerConstraints are read here; muscles (point or function-based paths), other
+forces, expression-based coordinate forces, contact geometry/forces and markers in
+:mod:`._forces`; extra set files merged in by :mod:`._extra`.
 Anything that cannot be represented raises :class:`predgait.errors.ModelError` naming the
 file, the element type and its name. Display geometry is ignored.
 
@@ -25,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ModelError
-from . import _forces
+from . import _extra, _forces
 from ._xml import Ctx, function_element, last_component, parse_function
 from .functions import LinearFunction
 from .model import Body, Coordinate, CoordinateCoupler, FrameOffset, Joint, Model, TransformAxis
@@ -36,8 +39,17 @@ AXIS_NAMES = ("rotation1", "rotation2", "rotation3", "translation1", "translatio
 DEFAULT_GRAVITY = (0.0, -9.80665, 0.0)
 
 
-def read_osim(path, *, opensim4_rounding: bool = False) -> Model:
+def read_osim(path, *, opensim4_rounding: bool = False, extra_sets=()) -> Model:
     """Read the .osim file at ``path`` into a :class:`~predgait.osim.model.Model`.
+
+    ``extra_sets``: paths of set files merged into the model before it is read, in order, as
+    OpenSim Moco's examples add them (ContactGeometrySet, ForceSet, Set<FunctionBasedPath>;
+    see :mod:`predgait.osim._extra`). E.g. Moco's 3D walking example::
+
+        read_osim("subject_walk_scaled.osim", extra_sets=[
+            "subject_walk_scaled_ContactGeometrySet.xml", "subject_walk_scaled_ContactForceSet.xml",
+            "subject_walk_scaled_ExpressionBasedCoordinateForceSet.xml",
+            "subject_walk_scaled_FunctionBasedPathSet.xml"])
 
     By default every number is the file's own value. OpenSim 4 loads an OpenSim 3 file
     (Version < 40000) by converting some fields through text with 6 significant digits (%g):
@@ -65,6 +77,7 @@ def read_osim(path, *, opensim4_rounding: bool = False) -> Model:
     if m is None:
         raise ModelError(path, "no <Model> element")
     unsupported: list[tuple[str, str, str]] = []
+    extra = _extra.merge_extra_sets(ctx, m, extra_sets, _parse_xml)
 
     bodies, v3_joints, ground = _read_bodies(ctx, m)
     if version >= 40000 or m.find("JointSet") is not None:
@@ -90,7 +103,8 @@ def read_osim(path, *, opensim4_rounding: bool = False) -> Model:
                  bodies=bodies, joints=tuple(joints), coordinates=coords, couplers=tuple(couplers),
                  muscles=parts["muscles"], other_forces=parts["other_forces"],
                  contact_geometry=parts["contact_geometry"], contact_forces=parts["contact_forces"],
-                 markers=_forces.read_markers(ctx, m, bodies), unsupported=tuple(unsupported))
+                 markers=_forces.read_markers(ctx, m, bodies), unsupported=tuple(unsupported),
+                 coordinate_forces=parts["coordinate_forces"], extra_sets=extra)
 
 
 def _parse_xml(path: Path) -> ET.Element:
@@ -253,28 +267,64 @@ def _read_joint(ctx: Ctx, el: ET.Element, child: str | None, bodies, ground):
         extra = sorted(set(celems) - set(order))
         if extra:
             raise ctx.error(f"coordinates {extra} are not used by any TransformAxis", el)
-    elif jtype == "PinJoint":
-        if len(celems) != 1:
-            raise ctx.error(f"a PinJoint needs exactly 1 coordinate, found {len(celems)}", el)
-        (cname,) = celems
-        lin = LinearFunction(1.0, 0.0)
-        axes = [TransformAxis("rotation1", "rotation", (0, 0, 1), (cname,), lin)]
-        axes += [TransformAxis(n, "rotation" if n.startswith("rot") else "translation",
-                               ax, (), None)
-                 for n, ax in zip(AXIS_NAMES[1:], ((1, 0, 0), (0, 1, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)))]
-        order = [cname]
-    elif jtype == "WeldJoint":
-        if celems:
-            raise ctx.error("a WeldJoint cannot have coordinates", el)
-        axes = [TransformAxis(n, "rotation" if n.startswith("rot") else "translation", ax, (), None)
-                for n, ax in zip(AXIS_NAMES, ((1, 0, 0), (0, 1, 0), (0, 0, 1)) * 2)]
-        order = []
+    elif jtype in FIXED_JOINTS:
+        axes, order = _fixed_joint_axes(ctx, el, jtype, celems)
     else:
-        raise ctx.error(f"unsupported joint type '{jtype}' (supported: CustomJoint, PinJoint, "
-                        "WeldJoint)", el)
+        raise ctx.error(f"unsupported joint type '{jtype}' (supported: CustomJoint, "
+                        f"{', '.join(FIXED_JOINTS)})", el)
     coords = [_coordinate(ctx, celems[n], jname, _motion_type(n, axes)) for n in order]
     joint = Joint(jname, jtype, parent, child, pofs, cofs, tuple(order), tuple(axes))
     return joint, coords
+
+
+_X, _Y, _Z = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+
+#: Joints other than CustomJoint as (rotation axes, translation axes) of their mobilities, in
+#: the order of the joint's coordinates (rotations first). Axes are in the frames of the
+#: model docstring: a rotation axis in the frame rotated by the previous rotations, translations
+#: in F. Verified against OpenSim 4.6 body poses (tests/test_joints_opensim.py):
+#: Universal = rotation about x, then about the new y; Gimbal and Ball = body-fixed X-Y-Z;
+#: Planar = rotation about z, translation along x and y of F; Free = X-Y-Z + translation in F.
+FIXED_JOINTS: dict[str, tuple[tuple, tuple]] = {
+    "WeldJoint": ((), ()),
+    "PinJoint": ((_Z,), ()),
+    "SliderJoint": ((), (_X,)),
+    "UniversalJoint": ((_X, _Y), ()),
+    "GimbalJoint": ((_X, _Y, _Z), ()),
+    "BallJoint": ((_X, _Y, _Z), ()),
+    "PlanarJoint": ((_Z,), (_X, _Y)),
+    "FreeJoint": ((_X, _Y, _Z), (_X, _Y, _Z)),
+}
+
+def _fill_axes(active) -> list[tuple]:
+    """``active`` axes followed by unused unit axes, cyclically after the last active one
+    (after z: x, y; none active: x, y, z), three in all."""
+    cycle = (_X, _Y, _Z)
+    start = cycle.index(active[-1]) + 1 if active else 0
+    out = list(active)
+    for k in range(3):
+        cand = cycle[(start + k) % 3]
+        if len(out) < 3 and cand not in out:
+            out.append(cand)
+    return out
+
+
+def _fixed_joint_axes(ctx: Ctx, el: ET.Element, jtype: str, celems: dict):
+    """SpatialTransform and coordinate order of a non-Custom joint (see FIXED_JOINTS)."""
+    rots, trans = FIXED_JOINTS[jtype]
+    need = len(rots) + len(trans)
+    if len(celems) != need:
+        raise ctx.error(f"a {jtype} needs exactly {need} coordinate(s), found {len(celems)}", el)
+    names = list(celems)
+    lin = LinearFunction(1.0, 0.0)
+    axes = []
+    for i, ax in enumerate(_fill_axes(rots)):
+        c = (names[i],) if i < len(rots) else ()
+        axes.append(TransformAxis(AXIS_NAMES[i], "rotation", ax, c, lin if c else None))
+    for i, ax in enumerate(_fill_axes(trans)):
+        c = (names[len(rots) + i],) if i < len(trans) else ()
+        axes.append(TransformAxis(AXIS_NAMES[3 + i], "translation", ax, c, lin if c else None))
+    return axes, names
 
 
 def _spatial_transform(ctx: Ctx, el: ET.Element, celems: dict) -> list[TransformAxis]:

@@ -32,8 +32,11 @@ def summarize(model: Model) -> dict:
         "n_muscles": len(model.muscles),
         "muscles_by_type": dict(Counter(m.type for m in model.muscles)),
         "muscles_with_wrapping": [m.name for m in model.muscles if m.has_wrapping],
+        "muscles_with_function_paths": [m.name for m in model.muscles if m.path_function is not None],
         "contact_geometry": {g.name: f"{g.type} on {g.body}" for g in model.contact_geometry},
         "contact_forces": {f.name: f"{f.type} ({', '.join(f.geometry)})" for f in model.contact_forces},
+        "coordinate_forces": {f.name: f"{f.coordinate}: {f.expression.text}" for f in model.coordinate_forces},
+        "extra_sets": [str(p) for p in model.extra_sets],
         "n_markers": len(model.markers),
         "other_forces": [list(t) for t in model.other_forces],
         "unsupported": [list(t) for t in model.unsupported],
@@ -56,27 +59,33 @@ def _names(xs, width: int = 96, indent: str = "    ") -> str:
 
 def format_summary(s: dict) -> str:
     """Human-readable multi-line text of a :func:`summarize` dict."""
-    out = [f"model '{s['name']}' (OpenSim document version {s['version']})", f"  file: {s['file']}",
-           f"  gravity: {s['gravity']} m/s^2, total mass {s['total_mass']:.5g} kg",
-           f"  bodies: {s['n_bodies']} incl. ground",
-           _names([f"{n} {m:.5g} kg" for n, m in s["bodies"].items()]),
-           f"  joints: {len(s['joints'])}",
-           _names([f"{n} ({t})" for n, t in s["joints"].items()]),
-           f"  coordinates: {s['n_coordinates']} ({len(s['independent_coordinates'])} independent, "
-           f"{len(s['dependent_coordinates'])} dependent, {len(s['locked_coordinates'])} locked)",
-           "   free:", _names(s["free_coordinates"]),
-           "   dependent:", _names(s["dependent_coordinates"]),
-           "   locked:", _names(s["locked_coordinates"]),
-           f"  coordinate couplers: {len(s['couplers'])}",
-           _names([f"{n}: {v}" for n, v in s["couplers"].items()]),
-           f"  muscles: {s['n_muscles']} " + ", ".join(f"{t} x{k}" for t, k in s["muscles_by_type"].items()),
-           f"  contact geometry: {len(s['contact_geometry'])}",
-           _names([f"{n}: {v}" for n, v in s["contact_geometry"].items()]),
-           f"  contact forces: {len(s['contact_forces'])}",
-           _names([f"{n}: {v}" for n, v in s["contact_forces"].items()]),
-           f"  markers: {s['n_markers']}",
-           f"  other forces (not modelled): {len(s['other_forces'])}",
-           _names([f"{t} '{n}'" for t, n in s["other_forces"]]),
-           f"  unsupported / ignored: {len(s['unsupported'])}",
-           _names([f"{t} '{n}': {r}" for t, n, r in s["unsupported"]])]
+    out = [f"model '{s['name']}' (OpenSim document version {s['version']})", f"  file: {s['file']}"]
+    out += [f"  merged: {p}" for p in s.get("extra_sets", [])]
+    out += [
+        f"  gravity: {s['gravity']} m/s^2, total mass {s['total_mass']:.5g} kg",
+        f"  bodies: {s['n_bodies']} incl. ground",
+        _names([f"{n} {m:.5g} kg" for n, m in s["bodies"].items()]),
+        f"  joints: {len(s['joints'])}",
+        _names([f"{n} ({t})" for n, t in s["joints"].items()]),
+        f"  coordinates: {s['n_coordinates']} ({len(s['independent_coordinates'])} independent, "
+        f"{len(s['dependent_coordinates'])} dependent, {len(s['locked_coordinates'])} locked)",
+        "   free:", _names(s["free_coordinates"]),
+        "   dependent:", _names(s["dependent_coordinates"]),
+        "   locked:", _names(s["locked_coordinates"]),
+        f"  coordinate couplers: {len(s['couplers'])}",
+        _names([f"{n}: {v}" for n, v in s["couplers"].items()]),
+        f"  muscles: {s['n_muscles']} " + ", ".join(f"{t} x{k}" for t, k in s["muscles_by_type"].items())
+        + (f"; {len(s['muscles_with_function_paths'])} with FunctionBasedPath"
+           if s.get("muscles_with_function_paths") else ""),
+        f"  contact geometry: {len(s['contact_geometry'])}",
+        _names([f"{n}: {v}" for n, v in s["contact_geometry"].items()]),
+        f"  contact forces: {len(s['contact_forces'])}",
+        _names([f"{n}: {v}" for n, v in s["contact_forces"].items()]),
+        f"  expression-based coordinate forces: {len(s.get('coordinate_forces', {}))}",
+        _names([f"{n} ({v})" for n, v in s.get("coordinate_forces", {}).items()]),
+        f"  markers: {s['n_markers']}",
+        f"  other forces (not modelled): {len(s['other_forces'])}",
+        _names([f"{t} '{n}'" for t, n in s["other_forces"]]),
+        f"  unsupported / ignored: {len(s['unsupported'])}",
+        _names([f"{t} '{n}': {r}" for t, n, r in s["unsupported"]])]
     return "\n".join(out)

@@ -12,6 +12,12 @@ How the caller uses it (the skeleton supplies kinematics)::
 
 ``contact_force`` also accepts ``v_star`` as a callable ``p_star -> v_star``.
 
+A model's own ``SmoothSphereHalfSpaceForce`` elements (e.g. Moco's 3D walking contact set):
+:func:`model_sphere_contacts` turns them into :class:`SphereContact` (sphere body, centre,
+parameters incl. the plane of the ground ``ContactHalfSpace``: normal = the half-space frame's
+-x axis, offset = normal · its origin) and :func:`contact_loads` into point forces for
+``Skeleton.inverse_dynamics(..., points_in="ground")``.
+
 Friction laws (``ContactParameters.friction_law``):
 
 - ``"reference"``: ``f_n*(min(v_r, 1)*(μd + 2(μs - μd)/(1 + v_r^2)) + μv*v_slip)``. This is the
@@ -31,10 +37,12 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, ModelError
 from .activation import xp
+from .spatial import cross, euler_xyz
 
-__all__ = ["ContactParameters", "contact_point", "contact_force", "contact_force_components"]
+__all__ = ["ContactParameters", "contact_point", "contact_force", "contact_force_components",
+           "SphereContact", "OPENSIM_SMOOTH_SPHERE_DEFAULTS", "model_sphere_contacts", "contact_loads"]
 
 
 @dataclass(frozen=True)
@@ -148,3 +156,80 @@ def contact_force(centre, v_star, params: ContactParameters = ContactParameters(
     fn, ff, vt, vslip = contact_force_components(depth, v_star, params)
     n = _vec(params.normal, m)
     return fn * n - ff * vt / vslip, p_star
+
+
+#: OpenSim 4.6 defaults of the SmoothSphereHalfSpaceForce properties a file may omit
+#: (stiffness N/m, dissipation s/m, transition_velocity m/s, ...; verified against OpenSim in
+#: tests/test_moco_opensim.py)
+OPENSIM_SMOOTH_SPHERE_DEFAULTS = {
+    "stiffness": 1.0, "dissipation": 0.0, "static_friction": 0.0, "dynamic_friction": 0.0,
+    "viscous_friction": 0.0, "transition_velocity": 0.01, "constant_contact_force": 1e-5,
+    "hertz_smoothing": 300.0, "hunt_crossley_smoothing": 50.0,
+}
+
+
+@dataclass(frozen=True)
+class SphereContact:
+    """One SmoothSphereHalfSpaceForce of a model: ``name`` of the force, ``body`` carrying the
+    sphere, ``centre`` (3,) [m] in that body's frame, ``params`` (radius, ground plane, OpenSim
+    parameters)."""
+
+    name: str
+    body: str
+    centre: np.ndarray
+    params: ContactParameters
+
+
+def _half_space_plane(model, g):
+    """(normal (3,), offset [m]) in ground of a ContactHalfSpace fixed on ground."""
+    if g.body != "ground":
+        raise ModelError(model.file, f"half-space on body '{g.body}': only ground half-spaces are supported",
+                         element=g.type, name=g.name)
+    n = euler_xyz(g.orientation) @ np.array([-1.0, 0.0, 0.0])
+    n = n / np.linalg.norm(n)
+    return n, float(n @ g.location)
+
+
+def model_sphere_contacts(model, friction_law: str = "reference") -> tuple[SphereContact, ...]:
+    """The model's SmoothSphereHalfSpaceForces as :class:`SphereContact` (file order).
+
+    Missing properties take :data:`OPENSIM_SMOOTH_SPHERE_DEFAULTS`. ``friction_law``
+    'reference' is OpenSim's law. Other contact force types are not returned. Raises
+    ModelError for a half-space on a moving body or parameters outside ContactParameters' ranges.
+    """
+    geoms = {g.name: g for g in model.contact_geometry}
+    out = []
+    for f in model.contact_forces:
+        if f.type != "SmoothSphereHalfSpaceForce":
+            continue
+        gs = [geoms[n] for n in f.geometry]
+        spheres = [g for g in gs if g.type == "ContactSphere"]
+        halves = [g for g in gs if g.type == "ContactHalfSpace"]
+        if len(spheres) != 1 or len(halves) != 1:
+            raise ModelError(model.file, f"needs one ContactSphere and one ContactHalfSpace, got "
+                             f"{[g.type for g in gs]}", element=f.type, name=f.name)
+        normal, offset = _half_space_plane(model, halves[0])
+        vals = dict(OPENSIM_SMOOTH_SPHERE_DEFAULTS)
+        vals.update({k: float(v) for k, v in f.parameters.items() if k in OPENSIM_SMOOTH_SPHERE_DEFAULTS})
+        try:
+            params = ContactParameters(radius=float(spheres[0].radius), normal=tuple(normal), offset=offset,
+                                       friction_law=friction_law, **vals)
+        except ConfigError as exc:
+            raise ModelError(model.file, str(exc), element=f.type, name=f.name) from None
+        out.append(SphereContact(f.name, spheres[0].body, np.array(spheres[0].location, float), params))
+    return tuple(out)
+
+
+def contact_loads(skeleton, contacts) -> list[tuple[str, ca.SX, ca.SX]]:
+    """Point forces ``(body, p_star, F)`` (ground position [m] and force [N], SX in the
+    skeleton's ``q, qd``) of ``contacts`` (:class:`SphereContact`), for
+    ``skeleton.inverse_dynamics(q, qd, qdd, loads, points_in="ground")`` (the skeleton's own
+    symbols as arguments)."""
+    out = []
+    for c in contacts:
+        centre = skeleton.point_position(c.body, c.centre)
+        o = skeleton.body_origin(c.body)
+        v, w = skeleton.body_velocity(c.body), skeleton.body_angular_velocity(c.body)
+        F, p_star = contact_force(centre, lambda p, v=v, w=w, o=o: v + cross(w, p - o), c.params)
+        out.append((c.body, p_star, F))
+    return out

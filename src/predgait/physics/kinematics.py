@@ -17,6 +17,15 @@ in F is ``sum_i u_i dt_i/dt`` with ``u_i = R_{<i} a_i`` (in F) and ``du_i/dt = w
 the relative velocity of M's origin is ``sum_i b_i ds_i/dt``. Time derivatives of the axis
 functions ``t_i(q)``, ``s_i(q)`` are taken by forward-mode AD (``casadi.jtimes``), so spline
 and coupled-coordinate functions need no special treatment.
+
+``bias="simbody"`` reproduces OpenSim's CustomJoint (Simbody ``MobilizedBody::FunctionBased``)
+instead of the exact derivative: Simbody builds the derivative of the rotation-axis columns
+W_i = R_{<i} a_i as ``V_i x W_i`` with V_1 the angular velocity due to the joint's first
+mobility only and V_2 that of all mobilities but the third (all of them when the joint has
+fewer than three), not the angular velocity ``w_{<i}`` of the preceding rotations. The two
+agree when rotation i is driven by mobility i alone (e.g. a hip with one coordinate per axis)
+and differ for joints such as the walker knee, whose three rotations are functions of one
+coordinate (see :func:`simbody_rotation_rates`). Velocities and poses are the same.
 """
 from __future__ import annotations
 
@@ -27,7 +36,11 @@ import numpy as np
 
 from .spatial import cross, euler_xyz, fold_constant as _folded, is_zero, rot_axis, sx, vec3
 
-__all__ = ["BodyState", "forward_pass"]
+__all__ = ["BodyState", "forward_pass", "simbody_rotation_rates", "BIASES"]
+
+#: bias-acceleration conventions: "exact" (time derivative of the joint velocity) and
+#: "simbody" (OpenSim's CustomJoint, see the module docstring)
+BIASES = ("exact", "simbody")
 
 
 @dataclass
@@ -51,13 +64,46 @@ def _mat(R) -> ca.SX:
     return sx(R)
 
 
-def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
+def simbody_rotation_rates(joint, coord_expr: dict, q: ca.SX, qd: ca.SX) -> dict | None:
+    """Rates Simbody uses for the axis-column derivatives of a CustomJoint, or None.
+
+    Returns ``{1: r1, 2: r2}``, ``r_i`` a list over the joint's three rotation rows k of
+    ``sum_{m in S_i} d t_k / d c_m * dc_m/dt`` (SX in ``q, qd``; 0.0 for constant rows) where
+    ``c_m`` are the joint's coordinates (its mobilities, in order), ``S_1 = {0}`` and
+    ``S_2`` = all but mobility 2 (all when the joint has fewer than 3). Simbody's
+    ``V_i = sum_k W_k r_i[k]``. None for joints other than CustomJoint (Simbody's native
+    mobilizers have the exact bias).
+    """
+    if joint.type != "CustomJoint" or not joint.coordinates:
+        return None
+    cs = ca.SX.sym("c", len(joint.coordinates))
+    local = {c: cs[m] for m, c in enumerate(joint.coordinates)}
+    rates = [ca.jtimes(coord_expr[c], q, qd) for c in joint.coordinates]
+    N = len(joint.coordinates)
+    subsets = {1: [0], 2: [m for m in range(N) if m != 2] if N > 2 else list(range(N))}
+    out = {1: [], 2: []}
+    for ta in joint.rotations:
+        t = ta.value(*[local[c] for c in ta.coordinates])
+        if not isinstance(t, ca.SX) or not ca.depends_on(t, cs):
+            out[1].append(0.0)
+            out[2].append(0.0)
+            continue
+        grad = ca.substitute(ca.jacobian(t, cs), cs, ca.vertcat(*[coord_expr[c] for c in joint.coordinates]))
+        for i, sub in subsets.items():
+            out[i].append(sum((grad[m] * rates[m] for m in sub), ca.SX(0)))
+    return out
+
+
+def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX, bias: str = "exact"):
     """Kinematics of every body of the tree ``joints`` (ordered parent before child).
 
     ``coord_expr`` maps every coordinate name used by the joints to its SX expression in the
     independent symbols ``q`` (a dependent coordinate is a coupler function of ``q``).
-    Returns a dict body name -> :class:`BodyState` (incl. 'ground').
+    ``bias``: 'exact' or 'simbody' (see module docstring). Returns a dict body name ->
+    :class:`BodyState` (incl. 'ground').
     """
+    if bias not in BIASES:
+        raise ValueError(f"bias must be one of {BIASES}, got {bias!r}")
 
     def d1(e):
         return ca.jtimes(e, q, qd)
@@ -77,18 +123,29 @@ def forward_pass(joints, coord_expr: dict, q: ca.SX, qd: ca.SX, qdd: ca.SX):
         R_J = sx(np.eye(3))
         w_rel = ca.SX.zeros(3, 1)   # angular velocity of the partial product, in F
         dw_rel = ca.SX.zeros(3, 1)  # its derivative (in F)
-        for ta in j.rotations:
+        sim = simbody_rotation_rates(j, coord_expr, q, qd) if bias == "simbody" else None
+        cols, terms = [], []        # W_k (in F) of every row; (i, W_i t_i') of moving rows
+        for i, ta in enumerate(j.rotations):
             args = [coord_expr[c] for c in ta.coordinates]
             t = _folded(ta.value(*args))
+            u = ca.mtimes(R_J, vec3(ta.axis))     # axis in F
+            cols.append(u)
             if is_zero(t):
                 continue
-            u = ca.mtimes(R_J, vec3(ta.axis))     # axis in F
             if isinstance(t, ca.SX) and ca.depends_on(t, q):
                 t_d = d1(t)
                 t_dd = d2(t, t_d)
-                dw_rel = dw_rel + u * t_dd + cross(w_rel, u) * t_d
+                dw_rel = dw_rel + u * t_dd
+                if sim is None:
+                    dw_rel = dw_rel + cross(w_rel, u) * t_d
+                else:
+                    terms.append((i, u * t_d))
                 w_rel = w_rel + u * t_d
             R_J = ca.mtimes(R_J, rot_axis(ta.axis, t))
+        for i, ut in terms:   # Simbody: d W_i/dt = V_i x W_i (V_0 unused: W_0 is fixed in F)
+            if i > 0:
+                V = sum((cols[k] * sim[i][k] for k in range(3) if not is_zero(sim[i][k])), ca.SX.zeros(3, 1))
+                dw_rel = dw_rel + cross(V, ut)
 
         # --- translations along b1, b2, b3 (in F)
         p_J = ca.SX.zeros(3, 1)

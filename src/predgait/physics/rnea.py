@@ -17,6 +17,8 @@ frame), the mobilizer X_FM(q) = (R_J, p_J) and R = R_c R_J, p = p_c + R_c p_J (c
     tau += (e_i . N_o) dt_i/dq + ((R_J^T b_i) . F) ds_i/dq
 
 (all in child M components; ``a_ground = -g``; ``N_o`` about M's origin). Units: SI.
+``bias="simbody"`` replaces ``sum_{l<i} e_l t_l'`` in the dw line by Simbody's V_i of
+CustomJoints (see :mod:`predgait.physics.kinematics`), to reproduce OpenSim exactly.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from ..osim.model import Model
+from .kinematics import simbody_rotation_rates
 from .spatial import cross, dot, euler_xyz, fold_constant as _folded, is_zero, rot_axis, sx, vec3
 
 __all__ = ["inverse_dynamics"]
@@ -33,35 +36,44 @@ def _pose(off):
     return euler_xyz(off.orientation), np.asarray(off.translation, float)
 
 
-def _joint_motion(j, coord_expr, q, qd, qdd):
+def _joint_motion(j, coord_expr, q, qd, qdd, bias="exact"):
     """R_J, p_J and (in M components) w_rel, dw_rel, plus F-frame p_J', p_J'' and the axes."""
     d1 = lambda e: ca.jtimes(e, q, qd)                                   # noqa: E731
     d2 = lambda e, ed: ca.jtimes(e, q, qdd) + ca.jtimes(ed, q, qd)       # noqa: E731
-    rots = []  # (axis a_i, angle, rate, accel) with rate None if constant
-    for ta in j.rotations:
+    rots = []  # (row, axis a_i, angle, rate, accel) with rate None if constant
+    for row, ta in enumerate(j.rotations):
         t = _folded(ta.value(*[coord_expr[c] for c in ta.coordinates]))
         if is_zero(t):
             continue
         if isinstance(t, ca.SX) and ca.depends_on(t, q):
             td = d1(t)
-            rots.append((ta.axis, t, td, d2(t, td)))
+            rots.append((row, ta.axis, t, td, d2(t, td)))
         else:
-            rots.append((ta.axis, t, None, None))
-    Rs = [rot_axis(a, t) for a, t, _, _ in rots]
+            rots.append((row, ta.axis, t, None, None))
+    Rs = [rot_axis(a, t) for _, a, t, _, _ in rots]
     R_J = sx(np.eye(3))
     for Ri in Rs:
         R_J = ca.mtimes(R_J, Ri)
+    sim = simbody_rotation_rates(j, coord_expr, q, qd) if bias == "simbody" else None
     # e_i = R_J^T R_{<i} a_i = (R_i ... R_last)^T a_i = R_{>i}^T a_i
-    w_rel, dw_rel, axes = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), []
-    for i, (a, t, td, tdd) in enumerate(rots):
-        if td is None:
-            continue
+    es = []
+    for i, (_, a, _, _, _) in enumerate(rots):
         R_after = sx(np.eye(3))
         for Rk in Rs[i + 1:]:
             R_after = ca.mtimes(R_after, Rk)
-        e = ca.mtimes(R_after.T, vec3(a))
+        es.append(ca.mtimes(R_after.T, vec3(a)))
+    w_rel, dw_rel, axes = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), []
+    for i, (row, a, t, td, tdd) in enumerate(rots):
+        if td is None:
+            continue
+        e = es[i]
         axes.append(("rotation", e, t))
-        dw_rel = dw_rel + e * tdd + cross(w_rel, e) * td
+        if sim is None:
+            partial = w_rel
+        else:   # Simbody's V_row in M components (rows with zero angle have no moving column)
+            partial = sum((es[k] * sim[row][r] for k, (r, *_rest) in enumerate(rots)
+                           if row > 0 and not is_zero(sim[row][r])), ca.SX.zeros(3, 1))
+        dw_rel = dw_rel + e * tdd + cross(partial, e) * td
         w_rel = w_rel + e * td
     p_J, v_J, a_J = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
     for ta in j.translations:
@@ -77,9 +89,11 @@ def _joint_motion(j, coord_expr, q, qd, qdd):
     return R_J, p_J, w_rel, dw_rel, v_J, a_J, axes
 
 
-def inverse_dynamics(model: Model, coord_expr: dict, q, qd, qdd, gravity, loads_M=None) -> ca.SX:
+def inverse_dynamics(model: Model, coord_expr: dict, q, qd, qdd, gravity, loads_M=None,
+                     bias: str = "exact") -> ca.SX:
     """tau (n, 1) [N·m | N] over the symbols ``q``.
 
+    ``bias``: 'exact' (default) or 'simbody' (OpenSim's CustomJoint bias acceleration).
     ``coord_expr``: coordinate name -> SX in ``q``; ``gravity`` (3,) [m/s²] in ground;
     ``loads_M``: optional dict body -> list of (F (3,), N_o (3,)) external force [N] and moment
     about the body's joint-M origin [N·m], both in M components, applied *to* the body.
@@ -97,7 +111,7 @@ def inverse_dynamics(model: Model, coord_expr: dict, q, qd, qdd, gravity, loads_
         R_pM, p_pM = M_of[j.parent]
         R_PF, p_PF = _pose(j.parent_offset)
         R_c, p_c = R_pM.T @ R_PF, R_pM.T @ (p_PF - p_pM)
-        R_J, p_J, w_rel, dw_rel, v_J, a_J, axes = _joint_motion(j, coord_expr, q, qd, qdd)
+        R_J, p_J, w_rel, dw_rel, v_J, a_J, axes = _joint_motion(j, coord_expr, q, qd, qdd, bias)
         R = ca.mtimes(sx(R_c), R_J)
         p = vec3(p_c) + ca.mtimes(sx(R_c), p_J)
         w_p, dw_p, a_p = state[j.parent]

@@ -1,7 +1,7 @@
 """Multibody skeleton dynamics of an osim :class:`~predgait.osim.model.Model` as CasADi SX.
 
-:class:`Skeleton` turns the joint tree (Custom, Pin, Weld and any joint the reader expresses
-as a SpatialTransform) into symbolic expressions of the *independent* generalized
+:class:`Skeleton` turns the joint tree (Custom, Pin, Weld and every other joint the reader
+expresses as a SpatialTransform) into symbolic expressions of the *independent* generalized
 coordinates ``q`` (every coordinate that is not the dependent of a CoordinateCouplerConstraint;
 locked coordinates stay coordinates). Dependent coordinates are replaced by their coupler
 functions of ``q``, so the reduced model is exactly the constrained OpenSim model.
@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ModelError
-from ..osim.model import Model
+from ..osim.model import ANGULAR_VELOCITY_SPEED_JOINTS, Model
 from . import rnea
 from .kinematics import BodyState, forward_pass
 from .spatial import cross, euler_xyz, sx, vec3
@@ -46,10 +46,14 @@ class Skeleton:
         Gravitational acceleration in ground [m/s²] (the model's unless overridden).
     """
 
-    def __init__(self, model: Model, coordinates: Sequence[str] | None = None, gravity=None):
+    def __init__(self, model: Model, coordinates: Sequence[str] | None = None, gravity=None,
+                 bias: str = "exact"):
         """``coordinates``: optional order of the independent coordinates (a permutation of
         ``model.independent_coordinates()``; default model order). ``gravity`` (3,) [m/s²]
-        overrides the model's."""
+        overrides the model's. ``bias``: 'exact' (default; accelerations are the exact time
+        derivatives of the velocities) or 'simbody' (OpenSim's CustomJoint bias acceleration,
+        which differs for joints whose rotations share a coordinate, e.g. the walker knee; see
+        :mod:`predgait.physics.kinematics`)."""
         self.model = model
         self.gravity = np.asarray(model.gravity if gravity is None else gravity, dtype=float).reshape(3)
         indep = model.independent_coordinates()
@@ -63,8 +67,9 @@ class Skeleton:
         self.q = ca.SX.sym("q", n)
         self.qd = ca.SX.sym("qd", n)
         self.qdd = ca.SX.sym("qdd", n)
+        self.bias = bias
         self._coord_expr = self._coordinate_expressions()
-        self._states = forward_pass(model.joints, self._coord_expr, self.q, self.qd, self.qdd)
+        self._states = forward_pass(model.joints, self._coord_expr, self.q, self.qd, self.qdd, bias)
         self._joint_by_name = {j.name: j for j in model.joints}
         self._id_cache: dict = {}
 
@@ -162,7 +167,8 @@ class Skeleton:
             rG = vec3(r) if in_ground else s.p + ca.mtimes(s.R, vec3(r))
             n = cross(rG - o_M, vec3(f)) + (vec3(m) if m is not None else 0)
             loads_M.setdefault(body, []).append((ca.mtimes(R_GM.T, vec3(f)), ca.mtimes(R_GM.T, n)))
-        return rnea.inverse_dynamics(self.model, self._coord_expr, self.q, self.qd, self.qdd, self.gravity, loads_M)
+        return rnea.inverse_dynamics(self.model, self._coord_expr, self.q, self.qd, self.qdd, self.gravity, loads_M,
+                                     self.bias)
 
     def _id_function_for(self, signature: tuple, points_in: str = "body") -> ca.Function:
         """Cached Function for a load signature: tuple of (body, has_moment)."""
@@ -219,3 +225,84 @@ class Skeleton:
     def total_mass(self) -> float:
         """Sum of the body masses [kg]."""
         return self.model.total_mass()
+
+    # ------------------------------------------------------------------ OpenSim speeds
+    def mobilizer_angular_velocity(self, joint: str) -> ca.SX:
+        """Angular velocity [rad/s] (3, 1) of the joint's child frame M relative to its parent
+        frame F, in F components, in ``q, qd``."""
+        j = self._joint_by_name[joint]
+        R_F = ca.mtimes(self._state(j.parent).R, sx(euler_xyz(j.parent_offset.orientation)))
+        return ca.mtimes(R_F.T, self._state(j.child).w - self._state(j.parent).w)
+
+    def _angular_speeds(self) -> dict:
+        """Coordinate name -> OpenSim speed (SX) of the rotational coordinates of Ball/Free joints."""
+        out = {}
+        for j in self.model.joints:
+            if j.type in ANGULAR_VELOCITY_SPEED_JOINTS:
+                w = self.mobilizer_angular_velocity(j.name)
+                out.update({c: w[k] for k, c in enumerate(j.coordinates[:3])})
+        return out
+
+    def opensim_speeds(self) -> ca.SX:
+        """OpenSim's generalized speeds U (n, 1) over :attr:`coordinate_names`, in ``q, qd``.
+
+        Equal to ``qd`` except for the rotational coordinates of BallJoint and FreeJoint,
+        whose OpenSim speeds are the components of :meth:`mobilizer_angular_velocity` (x, y, z
+        in coordinate order); predgait's ``qd`` are always coordinate derivatives. The
+        generalized forces conjugate to U follow from power: ``tau_q = (dU/dqd)^T tau_U``.
+        """
+        ang = self._angular_speeds()
+        u = [ang.get(c, self.qd[i]) for i, c in enumerate(self.coordinate_names)]
+        return ca.vertcat(*u) if u else ca.SX(0, 1)
+
+    def opensim_full_speeds(self) -> tuple[tuple[str, ...], ca.SX]:
+        """All model coordinates (model order) and OpenSim's speeds of them (m, 1) in ``q, qd``:
+        :meth:`opensim_speeds` for Ball/Free rotations, ``d q_c / dt`` for every other
+        coordinate (dependent ones through their couplers)."""
+        names, qfull = self.full_coordinates()
+        qd_full = ca.jtimes(qfull, self.q, self.qd)
+        ang = self._angular_speeds()
+        return names, ca.vertcat(*[ang.get(c, qd_full[k]) for k, c in enumerate(names)])
+
+    # ------------------------------------------------------------------ applied forces
+    def coordinate_speed(self, name: str) -> ca.SX:
+        """Time derivative [rad/s | m/s] of any model coordinate, in ``q, qd``."""
+        return ca.jtimes(self._coord_expr[name], self.q, self.qd)
+
+    def coordinate_forces(self, forces=None) -> ca.SX:
+        """Generalized forces (n, 1) [N·m | N] over :attr:`coordinate_names` of expression-based
+        coordinate forces (default: ``model.coordinate_forces``), in ``q, qd``.
+
+        A force f(q_c, qdot_c) on coordinate c contributes ``f * d q_c / d q`` (a dependent c
+        is projected onto the independent coordinates by the chain rule). These are *applied*
+        forces: inverse dynamics with them is ``tau - coordinate_forces()``.
+        """
+        forces = self.model.coordinate_forces if forces is None else forces
+        tau = ca.SX.zeros(self.n, 1)
+        for f in forces:
+            qc = self._coord_expr[f.coordinate]
+            val = f.value(qc, self.coordinate_speed(f.coordinate))
+            tau = tau + ca.jacobian(qc, self.q).T * val
+        return tau
+
+    # ------------------------------------------------------------------ function-based paths
+    def _function_path(self, muscle):
+        m = self.model.muscle(muscle) if isinstance(muscle, str) else muscle
+        if m.path_function is None:
+            raise ModelError(self.model.file, "the muscle's path is not a FunctionBasedPath",
+                             element=m.type, name=m.name)
+        return m.path_function
+
+    def path_length(self, muscle) -> ca.SX:
+        """Length [m] of a muscle's FunctionBasedPath (muscle name or Muscle) in ``q``."""
+        fp = self._function_path(muscle)
+        return sx(fp.length(*[self._coord_expr[c] for c in fp.coordinates]))
+
+    def path_moment_arms(self, muscle) -> ca.SX:
+        """Moment arms (n, 1) [m | -] of a FunctionBasedPath about :attr:`coordinate_names`:
+        ``-d length / d q`` (through the couplers for dependent coordinates), in ``q``."""
+        return -ca.jacobian(self.path_length(muscle), self.q).T
+
+    def path_lengthening_speed(self, muscle) -> ca.SX:
+        """Lengthening speed [m/s] of a FunctionBasedPath, in ``q, qd``."""
+        return ca.jtimes(self.path_length(muscle), self.q, self.qd)

@@ -5,6 +5,10 @@ what OpenSim 4 simulates (OpenSim rounds OpenSim-3 inertias and joint frames to 
 load). For models with coordinate couplers (the child's patellae), OpenSim gets the full
 coordinate state with consistent dependent coordinates, and its full-coordinate generalized
 forces are projected onto the independent coordinates: τ_ind = Jᵀ τ_full, J = ∂q_full/∂q_ind.
+More generally OpenSim gets its own speeds U (Euler-angle rates, except the angular velocity
+of Ball/Free joints, see ``Skeleton.opensim_speeds``) and J = ∂U/∂q̇_ind. The skeleton uses
+``bias="simbody"`` (OpenSim's CustomJoint bias acceleration; the same as the exact one unless
+a CustomJoint's rotations share a coordinate, as in the walker knee).
 
 OpenSim is reached only through :mod:`predgait.bridge` (a subprocess).
 """
@@ -49,17 +53,18 @@ class RandomStates:
     J: np.ndarray
 
 
-def random_states(path, n_states: int = 60, seed: int = 0) -> RandomStates:
+def random_states(path, n_states: int = 60, seed: int = 0, bias: str = "simbody") -> RandomStates:
     """``n_states`` states uniform within the coordinates' ranges (translations clipped, see
-    module constants), with their full-coordinate images for OpenSim."""
+    module constants), with their full-coordinate images for OpenSim. ``bias`` of the
+    skeleton (see :class:`~predgait.physics.skeleton.Skeleton`)."""
     path = Path(path)
     model = opensim4_rounding(read_osim(path))
-    sk = Skeleton(model)
+    sk = Skeleton(model, bias=bias)
     names, qfull = sk.full_coordinates()
-    J = ca.jacobian(qfull, sk.q)
-    qd_full = ca.mtimes(J, sk.qd)
-    qdd_full = ca.mtimes(J, sk.qdd) + ca.jtimes(qd_full, sk.q, sk.qd)
-    full = ca.Function("full", [sk.q, sk.qd, sk.qdd], [qfull, qd_full, qdd_full, J])
+    _, u_full = sk.opensim_full_speeds()
+    J = ca.jacobian(u_full, sk.qd)
+    udot_full = ca.jtimes(u_full, sk.q, sk.qd) + ca.jtimes(u_full, sk.qd, sk.qdd)
+    full = ca.Function("full", [sk.q, sk.qd, sk.qdd], [qfull, u_full, udot_full, J])
     rng = np.random.default_rng(seed)
     q, qd, qdd = (np.empty((n_states, sk.n)) for _ in range(3))
     for i, c in enumerate(sk.coordinate_names):
@@ -84,7 +89,7 @@ def inverse_dynamics_error(path, n_states: int = 60, seed: int = 0, states: Rand
 
     Returns ``id_max_abs_error``, ``id_worst_state``, ``id_worst_coordinate``,
     ``id_tau_max_abs`` (largest |τ_OpenSim|, to show the comparison is not between zeros),
-    ``id_n_states``, ``id_seed``. Needs OpenSim through the bridge (raises BridgeError otherwise).
+    ``id_n_states``, ``id_seed``, ``id_bias``. Needs OpenSim through the bridge (raises BridgeError otherwise).
     """
     from .. import bridge
 
@@ -98,4 +103,4 @@ def inverse_dynamics_error(path, n_states: int = 60, seed: int = 0, states: Rand
     s, i = np.unravel_index(int(np.argmax(err)), err.shape)
     return {"id_max_abs_error": float(err.max()), "id_worst_state": int(s),
             "id_worst_coordinate": st.skeleton.coordinate_names[i], "id_tau_max_abs": float(np.abs(tau_os).max()),
-            "id_n_states": int(st.q.shape[0]), "id_seed": int(seed)}
+            "id_n_states": int(st.q.shape[0]), "id_seed": int(seed), "id_bias": st.skeleton.bias}
