@@ -58,7 +58,7 @@ def test_reference_polynomials_match_opensim_on_child(cp_model_path, side):
 
 @pytest.fixture(scope="module")
 def gait2d_ranges():
-    """gait10dof18musc's ranges are hip ±120°, ankle ±90°: limited to a gait envelope."""
+    """The planar scenario's ranges_deg (hip -30..100°, ankle ±40°), given over the gait envelope."""
     d = np.deg2rad
     out = {}
     for s in "lr":
@@ -94,8 +94,8 @@ def test_fitted_polynomials_meet_thresholds(which, cp_model_path, gait2d_model_p
                  f"worst MA {summary['moment_arm_rmse_max_m'] * 1e3:.3f} mm "
                  f"({summary['worst_moment_arm_muscle']}); not met: {summary['not_met']}")
     assert summary["all_within_fallback"]
-    if which == "gait2d":
-        assert summary["all_met"]
+    assert summary["envelope"] == "gait"     # the child's coordinates within the gait envelope
+    assert summary["all_met"], summary["not_met_reasons"]
     assert summary["lmt_rmse_max_m"] <= LMT_TOL
 
 

@@ -7,7 +7,9 @@ Subcommands:
   muscles, contacts, unsupported elements). ``--against-opensim`` also compares predgait's
   inverse dynamics with OpenSim's over random states (``id_max_abs_error``, N·m or N);
   ``--samples N`` fits muscle-tendon length / moment-arm polynomials to N OpenSim path samples
-  and reports the worst muscle's held-out RMSE (``lmt_rmse_max_m``, ``moment_arm_rmse_max_m``, m).
+  within the gait envelope (docs/geometry.md; ``--range COORD=LO:HI`` overrides a coordinate,
+  ``--model-ranges`` samples the model's full ranges) and reports the worst muscle's held-out
+  RMSE (``lmt_rmse_max_m``, ``moment_arm_rmse_max_m``, m) and each muscle over tolerance with the reason.
   Both need OpenSim (reached through the bridge subprocess).
 * ``predgait simulate CONFIG.toml --out DIR [--set key=value ...]`` runs a scenario
   (:mod:`predgait.scenario`), printing IPOPT progress on stderr.
@@ -16,8 +18,11 @@ Subcommands:
   finished runs (:mod:`predgait.study.runner`); exit 3 unless every run converged.
 * ``predgait estimate spasticity [CONFIG.toml] --out DIR`` estimates the spasticity feedback gains
   from passive-stretch trials (:mod:`predgait.study.estimate`).
-* ``predgait report DIR`` rebuilds a study folder's ``report.md`` and ``conditions.json`` from its
-  ``study.json`` and the runs' result folders.
+* ``predgait estimate muscle-parameters [CONFIG.toml] --out DIR`` estimates optimal fiber and tendon
+  slack lengths from gait cycles (:mod:`predgait.study.muscle_parameters`).
+* ``predgait report DIR`` rebuilds a study folder's ``report.md``, ``report.html`` and
+  ``conditions.json`` from its ``study.json`` and the runs' result folders, or a run's results
+  folder's ``report.html`` and ``summary_schema.json`` from its files.
 * ``predgait view DIR [DIR ...] --out FILE.html`` writes a self-contained 3D viewer that plays
   the results side by side (:mod:`predgait.analysis.viewer`).
 * ``predgait fetch-data [GROUP ...]`` downloads the data files into the cache (:mod:`predgait.fetch`).
@@ -52,10 +57,12 @@ ID_STATES = 60  # random states of the inverse-dynamics comparison (>= 50)
 
 
 def check_model(model_path, against_opensim: bool = False, samples: int | None = None, seed: int = 0,
-                n_states: int = ID_STATES, log=None, ranges: dict | None = None) -> dict:
+                n_states: int = ID_STATES, log=None, ranges: dict | None = None, envelope: bool = True) -> dict:
     """Report on ``model_path``: the :func:`~predgait.osim.summary.summarize` dict plus
     ``id_max_abs_error`` (N·m or N; None unless ``against_opensim``) and ``lmt_rmse_max_m``,
-    ``moment_arm_rmse_max_m`` (m; None unless ``samples``). ``log`` receives the printed summary,
+    ``moment_arm_rmse_max_m`` (m; None unless ``samples``). The polynomials are fitted over the
+    gait envelope (docs/geometry.md; ``envelope=False``: the model's ranges), ``ranges``
+    (coordinate -> (min, max) rad) overriding it. ``log`` receives the printed summary,
     then each check's result line."""
     from .osim.reader import read_osim
     from .osim.summary import format_summary, summarize
@@ -84,18 +91,39 @@ def check_model(model_path, against_opensim: bool = False, samples: int | None =
                 f"{rep['id_max_abs_error']:.3g} (N·m or N) at coordinate {rep['id_worst_coordinate']}, "
                 f"largest |tau| {rep['id_tau_max_abs']:.4g}")
     if samples:
+        from .physics.geometry_envelope import GAIT_ENVELOPE
         from .physics.geometry_sampling import check_model_geometry
 
-        geo = check_model_geometry(model_path, samples=samples, seed=seed, **({"ranges": ranges} if ranges else {}))
+        geo = check_model_geometry(model_path, samples=samples, seed=seed, envelope=GAIT_ENVELOPE if envelope else None,
+                                   **({"ranges": ranges} if ranges else {}))
         rep["geometry"] = geo
         rep["lmt_rmse_max_m"] = geo["lmt_rmse_max_m"]
         rep["moment_arm_rmse_max_m"] = geo["moment_arm_rmse_max_m"]
         if log:
-            log(f"polynomial fit on {samples} OpenSim samples ({geo['held_out']} held out): worst lMT RMSE "
-                f"{geo['lmt_rmse_max_m'] * 1e3:.3f} mm ({geo['worst_lmt_muscle']}), worst moment-arm RMSE "
-                f"{geo['moment_arm_rmse_max_m'] * 1e3:.3f} mm ({geo['worst_moment_arm_muscle']}); "
-                f"all within tolerance: {geo['all_met']}")
+            for line in _geometry_lines(geo):
+                log(line)
     return rep
+
+
+def _geometry_lines(geo: dict) -> list[str]:
+    """The printed lines of a :func:`~predgait.physics.geometry_sampling.check_model_geometry` summary:
+    the sampled ranges (deg), the result line and one line per muscle over tolerance with its reason."""
+    src = {"given": "--range", "envelope": "gait envelope", "envelope_mirrored": "gait envelope, sign mirrored",
+           "model": "model range", "no_overlap": "model range, no overlap with the envelope"}
+    out = ["polynomial sample ranges (deg): " + "; ".join(
+        f"{r['coordinate']} {r['lo_deg']:.0f}..{r['hi_deg']:.0f} ({src.get(r['source'], r['source'])})"
+        for r in geo["ranges"])]
+    orders = ", ".join(f"{n}x{o}" for o, n in geo["orders"].items())
+    out.append(f"polynomial fit on {geo['samples']} OpenSim samples ({geo['held_out']} held out): worst lMT RMSE "
+               f"{geo['lmt_rmse_max_m'] * 1e3:.3f} mm ({geo['worst_lmt_muscle']}), worst moment-arm RMSE "
+               f"{geo['moment_arm_rmse_max_m'] * 1e3:.3f} mm ({geo['worst_moment_arm_muscle']}); orders {orders}; "
+               f"{geo['n_not_met']} of {geo['n_muscles']} muscles over tolerance "
+               f"({geo['lmt_tol_m'] * 1e3:g} mm lMT, {geo['ma_tol_m'] * 1e3:g} mm moment arm); {geo['wall_s']:.0f} s")
+    for r in geo["muscles"]:
+        if not r["met"]:
+            out.append(f"  {r['muscle']}: lMT {r['lmt_rmse_held_out'] * 1e3:.2f} mm, moment arm "
+                       f"{r['ma_rmse_held_out'] * 1e3:.2f} mm: {r['reason']}")
+    return out
 
 
 def _check_json_target(path: Path, option: str = "--json") -> None:
@@ -127,10 +155,15 @@ def _write_json(path: Path, data: dict, option: str = "--json") -> None:
 
 
 def _cmd_check_model(args) -> int:
+    # numpy is not imported yet: one BLAS thread per least-squares fit (threads spinning on a
+    # busy machine made the polynomial fits ~30x slower); PREDGAIT_BLAS_THREADS or
+    # OPENBLAS_NUM_THREADS set by the user win
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", os.environ.get("PREDGAIT_BLAS_THREADS", "1"))
     if args.json:
         _check_json_target(Path(args.json))   # before the (possibly long) checks
     rep = check_model(args.model, args.against_opensim, args.samples, seed=args.seed,
-                      log=lambda s: print(s, flush=True), ranges=dict(args.range or []) or None)
+                      log=lambda s: print(s, flush=True), ranges=dict(args.range or []) or None,
+                      envelope=not args.model_ranges)
     if args.json:
         _write_json(Path(args.json), rep)
         print(f"report written to {args.json}")
@@ -188,6 +221,14 @@ def _cmd_estimate(args) -> int:
 
     from .analysis.folders import check_writable
 
+    if args.what == "muscle-parameters":
+        from .study.muscle_parameters import estimate_muscle_parameters, load_parameter_config
+
+        cfg = load_parameter_config(args.config)
+        check_writable(Path(args.out))
+        estimate_muscle_parameters(cfg, args.out, log=lambda m: print(m, file=sys.stderr, flush=True))
+        print(f"parameters written to {Path(args.out) / 'MTParameters_estimated.mat'}")
+        return EXIT_OK
     cfg = load_estimation_config(args.config)
     check_writable(Path(args.out))
     estimate_spasticity(cfg["trials"], args.out, cfg["joints"], cfg["intervals_per_s"],
@@ -197,9 +238,17 @@ def _cmd_estimate(args) -> int:
 
 
 def _cmd_report(args) -> int:
+    from .study.report import rebuild_run_report
     from .study.runner import report_from_index
 
-    print(f"report written to {report_from_index(args.dir)}")
+    if (Path(args.dir) / "study.json").is_file() or not (Path(args.dir) / "summary.json").is_file():
+        t0 = time.time()
+        md = report_from_index(args.dir)
+        html = md.with_name("report.html")
+        print(f"report written to {md}" + (f" and {html}" if html.is_file() and html.stat().st_mtime >= t0 - 1
+                                           else ""))
+    else:
+        print(f"report written to {rebuild_run_report(args.dir)}")
     return EXIT_OK
 
 
@@ -286,8 +335,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fit path polynomials to N OpenSim samples and report held-out RMSE (m)")
     c.add_argument("--seed", type=int, default=0, help="random seed of states and samples (default 0)")
     c.add_argument("--range", type=_coordinate_range, action="append", metavar="COORD=LO:HI",
-                   help="sample COORD in [LO, HI] degrees instead of the model's range (repeatable), e.g. "
-                        "hip_flexion_r=-30:100 to stay clear of a conditional path point outside gait")
+                   help="sample COORD in [LO, HI] degrees instead of its gait-envelope range (repeatable), e.g. "
+                        "hip_flexion_r=-30:100")
+    c.add_argument("--model-ranges", action="store_true",
+                   help="sample the model's full coordinate ranges instead of the gait envelope "
+                        "(docs/geometry.md)")
     c.add_argument("--json", metavar="REPORT.json", help="also write the report as JSON")
     c.set_defaults(func=_cmd_check_model)
     s = sub.add_parser("simulate", help="run a TOML scenario", description="Solve a predictive-simulation scenario.")
@@ -319,14 +371,20 @@ def build_parser() -> argparse.ArgumentParser:
     st.set_defaults(func=_cmd_study)
     es = sub.add_parser("estimate", help="estimate subject parameters from data",
                         description="Estimate a subject's parameters from its data.")
-    es.add_argument("what", choices=("spasticity",), help="spasticity: feedback gains from passive stretches")
+    es.add_argument("what", choices=("spasticity", "muscle-parameters"),
+                    help="spasticity: feedback gains from passive stretches; muscle-parameters: optimal fiber and "
+                         "tendon slack lengths from gait cycles, EMG and joint torques")
     es.add_argument("config", nargs="?", metavar="CONFIG.toml", help="estimation config (default: the child's data)")
-    es.add_argument("--out", required=True, metavar="DIR", help="output folder (gains.json, comparison.json)")
+    es.add_argument("--out", required=True, metavar="DIR",
+                    help="output folder (spasticity: gains.json, comparison.json; muscle-parameters: "
+                         "MTParameters_estimated.mat, fit_report.*)")
     es.set_defaults(func=_cmd_estimate)
-    rp = sub.add_parser("report", help="rebuild a study folder's report from its records",
-                        description="Rebuild DIR/report.md, DIR/conditions.json and the figures of a study "
-                                    "folder from its study.json and the runs' result folders.")
-    rp.add_argument("dir", metavar="DIR", help="study folder (holding study.json)")
+    rp = sub.add_parser("report", help="rebuild the report of a study folder or of a run's results folder",
+                        description="Study folder (holding study.json): rebuild DIR/report.md, DIR/report.html, "
+                                    "DIR/conditions.json and the figures from its records and the runs' result "
+                                    "folders. Results folder (holding summary.json): rebuild DIR/report.html and "
+                                    "DIR/summary_schema.json from its files.")
+    rp.add_argument("dir", metavar="DIR", help="study folder (holding study.json) or results folder (summary.json)")
     rp.set_defaults(func=_cmd_report)
     vw = sub.add_parser("view", help="write a 3D viewer (one offline HTML file) of results folders",
                         description="Animate the predicted gait of one or more results folders side by side "

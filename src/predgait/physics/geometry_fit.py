@@ -4,19 +4,30 @@ This module is pure numpy: it fits one muscle from sampled poses (``q``, rad), l
 and moment arms (m). Sampling the model through the OpenSim bridge is in
 :mod:`predgait.physics.geometry_sampling`.
 
-Fit (spec §2.5, with held-out selection of the order): for order p = 3, 4, ... ``max_order``
-solve, with numpy's SVD least squares, the stacked system::
+Least squares (spec §2.5): for an order p, numpy's SVD least squares solves the stacked system::
 
     [ Phi(z)               ]       [ lMT  ]
     [ -dPhi/dq_1 (z)       ]  c  = [ MA_1 ]
     [   ...                ]       [ ...  ]
 
 where ``z = (q - center)/scale`` (the basis change of :mod:`predgait.physics.polynomials`;
-``dPhi/dq_i = dPhi/dz_i / scale_i``), and stop at the first order whose *held-out* length
-RMSE is <= ``lmt_tol`` and whose held-out moment-arm RMSE is <= ``ma_tol`` for every
-crossed coordinate. If no order meets both, the order with the smallest
-``max(lmt_rmse/lmt_tol, ma_rmse/ma_tol)`` on the held-out poses is kept and the report says why
-(see :func:`diagnose_residuals`).
+``dPhi/dq_i = dPhi/dz_i / scale_i``). Lengths and moment arms come from one coefficient vector,
+so the fitted moment arms are exactly ``-dlMT/dq`` of the fitted length.
+
+Order selection, per muscle, on three disjoint sets of poses:
+
+1. the training poses are split into a *fit* part and a *validation* part (the last
+   ``validation`` fraction, 20 % by default; the poses are random, so any split is);
+2. for p = ``min_order`` ... ``max_order`` the polynomial is fitted on the fit part; the first
+   p whose validation length RMSE is <= ``margin`` × ``lmt_tol`` and whose validation
+   moment-arm RMSE is <= ``margin`` × ``ma_tol`` for every crossed coordinate is selected
+   (``margin`` = 0.9 leaves room for the scatter of an RMSE estimated from a few hundred poses).
+   If none is, the p with the smallest ``max(lmt_rmse/lmt_tol, ma_rmse/ma_tol)`` is;
+3. the selected order is refitted on all training poses and tested on the *held-out* poses,
+   which played no part in the choice: the reported errors and ``met`` are the held-out ones.
+
+A muscle whose held-out errors exceed a threshold gets a ``reason`` (see
+:func:`diagnose_residuals`).
 """
 from __future__ import annotations
 
@@ -31,6 +42,8 @@ from .polynomials import MusclePolynomial, monomial_exponents
 LMT_TOL = 1.0e-3      #: m, held-out length RMSE threshold
 MA_TOL = 1.5e-3       #: m, held-out moment-arm RMSE threshold (each crossed coordinate)
 FALLBACK_TOL = 3.0e-3  #: m, the bound a muscle that cannot meet the thresholds must still satisfy
+VALIDATION = 0.2      #: fraction of the training poses that selects the order
+MARGIN = 0.9          #: an order is selected when its validation RMSE <= MARGIN x threshold
 
 
 @dataclass
@@ -49,8 +62,9 @@ class FitReport:
     ``lmt_rmse_*``: length RMSE on the training / held-out poses; ``ma_rmse_*``: worst
     moment-arm RMSE over the crossed coordinates; ``ma_rmse_held_out_per_dof``: held-out
     moment-arm RMSE per crossed coordinate; ``met``: both thresholds met on held-out poses;
-    ``reason``: why not (None when met); ``orders_tried``: held-out (lMT, worst MA) RMSE per
-    order tried.
+    ``reason``: why not (None when met); ``orders_tried``: validation (lMT, worst MA) RMSE per
+    order tried (fitted on the fit part of the training poses); ``n_fit``, ``n_validation``,
+    ``n_held_out``: pose counts of the three sets.
     """
 
     muscle: str
@@ -65,6 +79,9 @@ class FitReport:
     met: bool
     reason: str | None = None
     orders_tried: dict[int, tuple[float, float]] = field(default_factory=dict)
+    n_fit: int = 0
+    n_validation: int = 0
+    n_held_out: int = 0
 
     def to_dict(self) -> dict:
         """JSON-able dict (tuples become lists, order keys become str)."""
@@ -102,6 +119,59 @@ def _predict(c, z, order, scale):
     return phi @ c, np.stack([-d @ c for d in dphi], axis=1)
 
 
+def _solve(z, lmt, ma, order, scale) -> np.ndarray:
+    """Coefficients (z basis) of the stacked least-squares system at ``order`` (module docstring)."""
+    phi, dphi = design_matrices(z, order, scale)
+    a = np.vstack([phi] + [-d for d in dphi])
+    rhs = np.concatenate([lmt, ma.T.reshape(-1)])
+    return np.linalg.lstsq(a, rhs, rcond=None)[0]
+
+
+def _errors(c, z, lmt, ma, order, scale) -> tuple[float, list[float]]:
+    """(length RMSE, moment-arm RMSE per coordinate) in m of coefficients ``c`` on poses ``z``."""
+    lp, mp = _predict(c, z, order, scale)
+    return _rmse(lp - lmt), [_rmse(mp[:, i] - ma[:, i]) for i in range(ma.shape[1])]
+
+
+def _score(lmt_rmse: float, ma_rmse: float, lmt_tol: float, ma_tol: float) -> float:
+    """Worst RMSE relative to its threshold (<= 1: both met)."""
+    return max(lmt_rmse / lmt_tol, ma_rmse / ma_tol)
+
+
+def select_order(fit: tuple[np.ndarray, np.ndarray, np.ndarray], validation: tuple[np.ndarray, np.ndarray, np.ndarray],
+                 scale: np.ndarray, min_order: int = 3, max_order: int = 9, lmt_tol: float = LMT_TOL,
+                 ma_tol: float = MA_TOL, margin: float = MARGIN) -> tuple[int, bool, dict[int, tuple[float, float]]]:
+    """The lowest order meeting ``margin`` x the thresholds on the validation poses.
+
+    Args:
+        fit, validation: ``(z (S, n), lMT (S,) m, MA (S, n) m)`` with ``z`` the normalized poses.
+        scale: (n,) basis scale (rad).
+        min_order, max_order: orders tried, upwards; an order with more coefficients than the
+            fit part has equations ends the search.
+        lmt_tol, ma_tol: thresholds (m); margin: factor on them.
+    Returns:
+        ``(order, met, tried)``: the selected order, whether it meets ``margin`` x the
+        thresholds on the validation poses (if no order does: the one with the smallest
+        :func:`_score`), and the validation (lMT, worst MA) RMSE (m) of every order tried.
+    Raises:
+        ValueError if even ``min_order`` has more coefficients than equations.
+    """
+    zf, lf, mf = fit
+    n = zf.shape[1]
+    tried: dict[int, tuple[float, float]] = {}
+    for p in range(min_order, max_order + 1):
+        if comb(p + n, n) > (n + 1) * zf.shape[0]:
+            break
+        c = _solve(zf, lf, mf, p, scale)
+        l_v, ma_v = _errors(c, *validation, p, scale)
+        tried[p] = (l_v, max(ma_v))
+        if _score(*tried[p], lmt_tol, ma_tol) <= margin:
+            return p, True, tried
+    if not tried:
+        raise ValueError(f"too few poses ({zf.shape[0]}) for order {min_order} over {n} coordinates")
+    return min(tried, key=lambda k: _score(*tried[k], lmt_tol, ma_tol)), False, tried
+
+
 def _rmse(x) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if np.size(x) else 0.0
 
@@ -109,7 +179,7 @@ def _rmse(x) -> float:
 def diagnose_residuals(q: np.ndarray, coordinates: Sequence[str], lmt_res: np.ndarray,
                        ma_res: np.ndarray, ranges: np.ndarray,
                        conditional: Sequence[ConditionalPoint] = (), window: float = 0.1,
-                       ma: np.ndarray | None = None) -> str:
+                       ma: np.ndarray | None = None, n_wrap: int = 0) -> str:
     """Explain why a fit misses its thresholds.
 
     A ConditionalPathPoint switches on/off where its coordinate crosses an end of its
@@ -122,6 +192,8 @@ def diagnose_residuals(q: np.ndarray, coordinates: Sequence[str], lmt_res: np.nd
         q: (S, n) poses (rad); coordinates: their names; lmt_res (S,), ma_res (S, n): residuals (m);
         ranges: (n, 2) sampled ranges (rad); conditional: the muscle's conditional points;
         ma: (S, n) the observed moment arms (m), to tell a sign change (path through the axis).
+        n_wrap: the muscle's number of wrap objects, to name wrapping as the likely cause of an
+            abrupt change without a sign change (the path lands on or leaves a wrap surface).
 
     Otherwise the window (``window`` × range wide) of any coordinate holding the most squared
     residual is reported when it holds over a third of it and twice its share of poses.
@@ -159,9 +231,13 @@ def diagnose_residuals(q: np.ndarray, coordinates: Sequence[str], lmt_res: np.nd
             sel = (q[:, i] >= a) & (q[:, i] <= b)
             v = ma[sel, i]
             if v.size and v.max() > 5e-3 and v.min() < -5e-3:
+                path = ("the path crosses the joint axis" if n_wrap else
+                        "the straight-line path crosses the joint axis (no wrapping surface)")
                 msg += (f": the moment arm about {coordinates[i]} changes sign there "
-                        f"({v.max() * 1e3:.0f} to {v.min() * 1e3:.0f} mm), i.e. the straight-line path "
-                        "crosses the joint axis (no wrapping surface), too abrupt for the polynomial")
+                        f"({v.max() * 1e3:.0f} to {v.min() * 1e3:.0f} mm), i.e. {path}, too abrupt for the polynomial")
+            elif n_wrap:
+                msg += (f": the moment arm varies abruptly there; the path has {n_wrap} wrap object(s), "
+                        "so it likely lands on or leaves a wrapping surface there")
             else:
                 msg += ": the moment arm varies abruptly there"
         return msg
@@ -194,21 +270,30 @@ def fit_muscle(name: str, coordinates: Sequence[str], center: np.ndarray, scale:
                held_out: tuple[np.ndarray, np.ndarray, np.ndarray],
                ranges: np.ndarray | None = None, conditional: Sequence[ConditionalPoint] = (),
                min_order: int = 3, max_order: int = 9, lmt_tol: float = LMT_TOL,
-               ma_tol: float = MA_TOL) -> tuple[MusclePolynomial, FitReport]:
-    """Fit one muscle (see module docstring).
+               ma_tol: float = MA_TOL, validation: float = VALIDATION,
+               margin: float = MARGIN, n_wrap: int = 0) -> tuple[MusclePolynomial, FitReport]:
+    """Fit one muscle (order selection in the module docstring).
 
     Args:
         name: muscle name; coordinates: the n crossed coordinates (1..4).
         center, scale: (n,) basis change (rad) for these coordinates.
         train, held_out: ``(q (S, n) rad, lMT (S,) m, MA (S, n) m)``.
         ranges: (n, 2) sampled ranges (rad) for the diagnosis (default: min/max of train q).
-        conditional: the muscle's ConditionalPathPoints (for the diagnosis).
+        conditional: the muscle's ConditionalPathPoints, n_wrap: its number of wrap objects
+            (both for the diagnosis).
         min_order, max_order: orders tried; lmt_tol, ma_tol: thresholds (m).
+        validation: fraction (0..1) of the training poses that selects the order; margin: the
+            selection's factor on the thresholds.
     Returns:
-        The polynomial (coefficients in the z basis) and its :class:`FitReport`.
+        The polynomial (coefficients in the z basis, fitted on all training poses) and its
+        :class:`FitReport` (errors on the held-out poses).
+    Raises:
+        ValueError naming the muscle for a ``validation`` outside (0, 1) or too few poses.
     """
     coords = tuple(coordinates)
     n = len(coords)
+    if not 0.0 < validation < 1.0:
+        raise ValueError(f"muscle {name}: validation fraction must be in (0, 1), got {validation}")
     center = np.asarray(center, float).reshape(n)
     scale = np.asarray(scale, float).reshape(n)
     qt, lt, mt = (np.asarray(a, float) for a in train)
@@ -216,45 +301,34 @@ def fit_muscle(name: str, coordinates: Sequence[str], center: np.ndarray, scale:
     zt, zh = (qt - center) / scale, (qh - center) / scale
     if ranges is None:
         ranges = np.stack([qt.min(axis=0), qt.max(axis=0)], axis=1)
-    rhs = np.concatenate([lt, mt.T.reshape(-1)])
-    tried: dict[int, tuple[float, float]] = {}
-    fits = {}
-    for p in range(min_order, max_order + 1):
-        if comb(p + n, n) > (n + 1) * qt.shape[0]:
-            break
-        phi, dphi = design_matrices(zt, p, scale)
-        a = np.vstack([phi] + [-d for d in dphi])
-        c = np.linalg.lstsq(a, rhs, rcond=None)[0]
-        lp, mp = _predict(c, zh, p, scale)
-        l_ho = _rmse(lp - lh)
-        ma_dof = [_rmse(mp[:, i] - mh[:, i]) for i in range(n)]
-        tried[p] = (l_ho, max(ma_dof))
-        fits[p] = c
-        if l_ho <= lmt_tol and max(ma_dof) <= ma_tol:
-            break
-    if not fits:
-        raise ValueError(f"muscle {name}: too few training poses ({qt.shape[0]}) for order {min_order}")
-    met_orders = [p for p, (l, m) in tried.items() if l <= lmt_tol and m <= ma_tol]
-    if met_orders:
-        p = met_orders[0]
-    else:
-        p = min(tried, key=lambda k: max(tried[k][0] / lmt_tol, tried[k][1] / ma_tol))
-    c = fits[p]
-    lp_t, mp_t = _predict(c, zt, p, scale)
-    lp_h, mp_h = _predict(c, zh, p, scale)
-    ma_dof = {coords[i]: _rmse(mp_h[:, i] - mh[:, i]) for i in range(n)}
+    n_val = max(1, int(round(validation * qt.shape[0])))
+    n_fit = qt.shape[0] - n_val
+    fit, val = slice(0, n_fit), slice(n_fit, None)
+    try:
+        p, met_val, tried = select_order((zt[fit], lt[fit], mt[fit]), (zt[val], lt[val], mt[val]), scale, min_order,
+                                         max_order, lmt_tol, ma_tol, margin)
+    except ValueError as exc:
+        raise ValueError(f"muscle {name}: {exc}") from None
+    c = _solve(zt, lt, mt, p, scale)
+    l_tr, ma_tr = _errors(c, zt, lt, mt, p, scale)
+    l_ho, ma_ho = _errors(c, zh, lh, mh, p, scale)
+    ma_dof = {coords[i]: ma_ho[i] for i in range(n)}
+    met = l_ho <= lmt_tol and max(ma_ho) <= ma_tol
     reason = None
-    if not met_orders:
-        reason = diagnose_residuals(qh, coords, lp_h - lh, mp_h - mh, np.asarray(ranges), conditional,
-                                    ma=mh)
-        reason = (f"thresholds ({lmt_tol * 1e3:g} mm length, {ma_tol * 1e3:g} mm moment arm) not met "
-                  f"up to order {max(tried)}; best order {p}: " + reason)
+    if not met:
+        lp_h, mp_h = _predict(c, zh, p, scale)
+        why = diagnose_residuals(qh, coords, lp_h - lh, mp_h - mh, np.asarray(ranges), conditional, ma=mh,
+                                 n_wrap=n_wrap)
+        head = (f"thresholds ({lmt_tol * 1e3:g} mm length, {ma_tol * 1e3:g} mm moment arm) not met up to "
+                f"order {max(tried)}; best order {p}: ")
+        if met_val:
+            head = (f"order {p} met the thresholds on the {n_val} validation poses but not on the "
+                    f"{qh.shape[0]} held-out poses (more samples needed for its {c.size} coefficients?): ")
+        reason = head + why
     report = FitReport(
         muscle=name, coordinates=coords, order=p, n_coefficients=int(c.size),
-        lmt_rmse_train=_rmse(lp_t - lt), lmt_rmse_held_out=_rmse(lp_h - lh),
-        ma_rmse_train=max(_rmse(mp_t[:, i] - mt[:, i]) for i in range(n)),
-        ma_rmse_held_out=max(ma_dof.values()), ma_rmse_held_out_per_dof=ma_dof,
-        met=bool(met_orders), reason=reason, orders_tried=tried)
-    poly = MusclePolynomial(name, coords, p, c, report.lmt_rmse_held_out,
-                            tuple(ma_dof[k] for k in coords))
+        lmt_rmse_train=l_tr, lmt_rmse_held_out=l_ho, ma_rmse_train=max(ma_tr), ma_rmse_held_out=max(ma_ho),
+        ma_rmse_held_out_per_dof=ma_dof, met=bool(met), reason=reason, orders_tried=tried,
+        n_fit=n_fit, n_validation=n_val, n_held_out=int(qh.shape[0]))
+    poly = MusclePolynomial(name, coords, p, c, l_ho, tuple(ma_dof[c_] for c_ in coords))
     return poly, report
