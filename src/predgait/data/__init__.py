@@ -6,6 +6,7 @@ Modules:
     predictcpgait readers of the predictcpgait layout (MT parameters, experimental data, TD
                   reference, CP IK, bounds inputs); re-exports the neuro readers
     neuro         EMG envelopes, synergies, spasticity gains
+    gait_trials   gait cycles of one leg (angles, torques, EMG) for the muscle-parameter estimation
     subject       :class:`SubjectFiles` (every path of the subject layout, ``.check()``)
     processing    filtfilt low-pass, resampling, spline derivatives, §1.10 bounds, heel strike
     names         DOF / muscle name lists, body weight, unit tags

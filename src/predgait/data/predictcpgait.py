@@ -24,7 +24,7 @@ from .processing import GaitBounds, Kinematics, gait_bounds, preprocess_kinemati
 from .subject import CpChildData, SubjectFiles  # noqa: F401
 
 __all__ = [
-    "MTParameterTable", "load_mt_parameters", "TrialStats", "ScalarStats", "ExperimentalData",
+    "MTParameterTable", "load_mt_parameters", "write_mt_parameters", "TrialStats", "ScalarStats", "ExperimentalData",
     "load_experimental_data", "ReferenceTracking", "load_reference_tracking", "load_cp_ik",
     "motion_kinematics", "reference_kinematics", "load_gait_bounds", "EmgTrial", "load_emg",
     "Synergies", "load_synergies", "SpasticityGains", "load_spasticity_gains", "SubjectFiles", "CpChildData",
@@ -93,6 +93,25 @@ def load_mt_parameters(path: str | os.PathLike) -> MTParameterTable:
     if np.any(np.abs(table.alpha0) >= math.pi / 2):
         raise DataError(path, "pennation angle ≥ 90°: alpha0 is not in rad", field="MTParameters[alpha0]")
     return table
+
+
+def write_mt_parameters(path: str | os.PathLike, table: MTParameterTable) -> Path:
+    """Write ``table`` (the 86 muscles, left then right) as ``MTParameters`` (5×86, rows FMo N,
+    lMo m, lTs m, alpha0 rad, vmax m/s), the layout :func:`load_mt_parameters` reads."""
+    import io
+
+    import scipy.io as sio
+
+    from .motion import atomic_write_bytes
+
+    if tuple(table.names) != MUSCLE_NAMES:
+        raise DataError(path, "MTParameters must hold the 86 muscles, left then right", field="MTParameters")
+    m = table.as_matrix()
+    if not np.all(np.isfinite(m)):
+        raise DataError(path, "parameters hold NaN or infinity", field="MTParameters")
+    buf = io.BytesIO()
+    sio.savemat(buf, {"MTParameters": m})
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 # ---------------------------------------------------------------------------------- experimental data

@@ -222,7 +222,11 @@ def muscle_mass(fmax, lopt, specific_tension_mpa, density: float = MUSCLE_DENSIT
 
 
 def _col(p: np.ndarray, *like):
-    """Parameter vector shaped to broadcast with ``like`` (casadi column or numpy (n,)/(n,S))."""
+    """Parameter vector shaped to broadcast with ``like`` (casadi column or numpy (n,)/(n,S)).
+    A casadi ``p`` (a symbolic parameter column, as in the muscle-parameter estimation) is
+    returned as it is."""
+    if isinstance(p, (ca.SX, ca.MX)):
+        return p
     if xp(*like) is ca:
         return ca.DM(np.asarray(p, dtype=float).reshape(-1, 1))
     nd = max([np.ndim(x) for x in like if x is not None] + [1])
@@ -310,6 +314,10 @@ class HillState:
 def hill_equilibrium(params: MuscleParameters, a, lMT, vMT, FT_tilde=None, dFT_tilde=None,
                      options: MuscleOptions = MuscleOptions()) -> HillState:
     """Implicit Hill equilibrium of De Groote 2016 with the tendon force as state (spec §2.2).
+
+    ``params`` may hold casadi columns for ``fmax``, ``lopt``, ``ltslack`` and ``vmax`` (any
+    object with those attributes and ``alpha0``): the parameters are then unknowns of the program
+    (docs/muscle-parameter-estimation.md).
 
     Inputs (n-vectors): activation ``a`` (–), musculotendon length ``lMT`` (m) and velocity
     ``vMT`` (m/s), normalized tendon force ``FT_tilde`` (–) and its time derivative
