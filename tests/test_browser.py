@@ -87,8 +87,7 @@ def test_viewer_controls(browser, viewer_page):
     assert page.evaluate("window.__viewer.t") == t0
     page.fill("#scrub", "500")                # scrub to the middle of the loop
     page.dispatch_event("#scrub", "input")
-    page.wait_for_timeout(100)
-    assert page.evaluate("window.__viewer.t") != t0
+    page.wait_for_function(f"window.__viewer.t !== {t0!r}", timeout=20_000)   # the next frame shows it
     for cam in ("frontal", "free", "sagittal"):
         page.select_option("#camera", cam)
         page.wait_for_timeout(100)

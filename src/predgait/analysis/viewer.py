@@ -201,7 +201,8 @@ def viewer_scene(folder: str | os.PathLike, vm: ViewerModel, cache: _MeshCache) 
                       "color": [float(c) for c in ref.color]})
     counts, mpts = _path_points(model, traj.muscles, poses, qfull, coords)
     order = (np.arange(traj.n + 1) + start) % traj.n
-    act = traj["a"][order][:, [traj.muscles.index(n) for n, _ in counts]] if "a" in traj else \
+    act_name = "a_tot" if "a_tot" in traj else "a"    # the activation the EMG figures show
+    act = traj[act_name][order][:, [traj.muscles.index(n) for n, _ in counts]] if act_name in traj else \
         np.full((traj.n + 1, len(counts)), -1.0)
     sph = np.stack([np.einsum("fij,j->fi", poses[b][0], np.asarray(c)) + poses[b][1]
                     for b, c, _ in vm.spheres], axis=1) if vm.spheres else np.zeros((len(times), 0, 3))

@@ -10,6 +10,7 @@ fast-simplification library).
 from __future__ import annotations
 
 import base64
+import re
 import struct
 import xml.etree.ElementTree as ET
 import zlib
@@ -62,7 +63,7 @@ def _array(el: ET.Element, root: ET.Element, path: Path) -> np.ndarray:
 def _vtp(path: Path) -> tuple[np.ndarray, np.ndarray]:
     try:
         data = path.read_bytes()
-        if b"<!DOCTYPE" in data[:4096] or b"<!ENTITY" in data[:4096]:
+        if re.search(rb"<!\s*(DOCTYPE|ENTITY)", data, re.IGNORECASE):
             raise DataError(path, "declares a DOCTYPE or entities: not read", field="VTKFile")
         root = ET.fromstring(data)
     except ET.ParseError as exc:
@@ -73,6 +74,8 @@ def _vtp(path: Path) -> tuple[np.ndarray, np.ndarray]:
     pts = piece.find("Points/DataArray")
     conn = piece.find("Polys/DataArray[@Name='connectivity']")
     offs = piece.find("Polys/DataArray[@Name='offsets']")
+    if int(piece.get("NumberOfStrips", "0") or 0) > 0:
+        raise DataError(path, "triangle strips are not read (Polys only)", field="Strips")
     if pts is None or conn is None or offs is None:
         raise DataError(path, "needs Points and Polys (connectivity, offsets)", field="Piece")
     v = _array(pts, root, path).astype(float).reshape(-1, 3)

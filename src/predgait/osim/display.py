@@ -64,8 +64,11 @@ def _text(el: ET.Element, tag: str) -> str:
 
 
 def _locate(name: str, folder: Path) -> Path | None:
-    for cand in (folder / name, folder / "Geometry" / name):
-        if cand.is_file():
+    """The mesh file ``name`` beside the model or in its ``Geometry/`` folder, never elsewhere
+    (an absolute path or ``..`` that leaves those folders is not followed)."""
+    for base in (folder, folder / "Geometry"):
+        cand = (base / name).resolve()
+        if cand.is_file() and cand.is_relative_to(base.resolve()):
             return cand
     return None
 

@@ -83,6 +83,15 @@ class _Parser:
         return node
 
     def precedence(self, minimum: int):
+        self.depth = getattr(self, "depth", 0) + 1
+        try:
+            return self._precedence(minimum)
+        finally:
+            self.depth -= 1
+
+    def _precedence(self, minimum: int):
+        if self.depth > MAX_DEPTH:
+            raise ValueError(f"nested more than {MAX_DEPTH} levels deep")
         t = self.peek()
         if t[0] == "op" and t[1] == "-":
             self.take()
@@ -203,6 +212,10 @@ def _evaluate(node, values: Mapping, f: dict):
     if name == "cube":
         return args[0] * args[0] * args[0]
     return f[name](*args)
+
+
+#: Deepest nesting of parentheses, signs and operators an expression may have.
+MAX_DEPTH = 200
 
 
 def parse_expression(text: str, variables: tuple[str, ...] | list[str]) -> Expression:

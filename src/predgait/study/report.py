@@ -51,7 +51,7 @@ def _cp_child_files(folder: Path):
         sc = load_scenario(folder / "scenario.toml")
         kind, root = sc.kind, sc.data_root
     except (ConfigError, DataError, OSError, ValueError):
-        try:   # an older folder whose scenario.toml the loader no longer takes: the summary's record of it
+        try:   # a scenario.toml the loader refuses: the summary's record of the scenario
             sc = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("scenario") or {}
             kind, root = (sc.get("model") or {}).get("kind"), sc.get("data_root")
         except (OSError, ValueError, AttributeError):
