@@ -1,5 +1,6 @@
-"""The package is layered: each module imports only modules of its own layer or below
-(model → muscles → problem → solve → analysis → configuration → study → CLI)."""
+"""The package is layered: each module imports only modules of its own layer or below, in the
+order of ``LAYERS`` (errors, paths, fetch → osim → bridge → data → physics → problem → solve →
+analysis → configuration → study → CLI)."""
 from __future__ import annotations
 
 import ast

@@ -280,15 +280,16 @@ def _label(ax, title: str, ylabel: str) -> None:
     ax.tick_params(labelsize=7)
 
 
-def _legend(fig, axes, curves, measured: bool):
+def _legend(fig, axes, curves, measured: bool, band_label: str = "measured mean ± 2 SD",
+            measured_toe_off: bool = True):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     handles = [Line2D([], [], color=c.color, lw=1.6, label=c.label) for c in curves]
     if measured:
-        handles.append(Patch(color="0.82", label="measured mean ± 2 SD"))
+        handles.append(Patch(color="0.82", label=band_label))
     handles.append(Line2D([], [], color="0.3", ls="--", lw=0.9, label="toe-off, predicted"))
-    if measured:
+    if measured and measured_toe_off:
         handles.append(Line2D([], [], color="0.35", ls=":", lw=1.1, label="toe-off, measured"))
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6), fontsize=7, frameon=False)
 
@@ -499,7 +500,8 @@ def _lengths(curves, measured, stems):
                     ax.plot(c.cycle(s).percent, c.cycle(s).rotate(c.traj.column("lMT", name)), color=c.color, lw=1.5)
             _mark_toe_off(ax, curves, s, None)
             _label(ax, name, "length (m)")
-    _legend(fig, axes, curves, any_band)
+    _legend(fig, axes, curves, any_band, band_label="model paths at the measured angles, mean ± 2 SD",
+            measured_toe_off=False)
     fig.suptitle("Muscle-tendon lengths (grey: the model's muscle paths along the measured joint angles)", fontsize=10)
     return fig
 

@@ -63,7 +63,8 @@ class MeasureDef:
 MEASURES = (
     MeasureDef("speed_m_per_s", "walking speed", "m/s",
                "forward pelvis displacement over one gait cycle divided by the cycle duration (measured: mean "
-               "forward pelvis velocity over each cycle)"),
+               "forward pelvis velocity over each cycle); imposed by the problem when it sets a speed, so "
+               "not an outcome of the prediction there"),
     MeasureDef("stride_length_m", "stride length", "m",
                "horizontal distance the right calcaneus travels from one right heel strike to the next (measured: "
                "ExperimentalData StrideLength, the gait lab's value per cycle)"),
