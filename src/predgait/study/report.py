@@ -236,17 +236,20 @@ def _progress_line(records: list[dict]) -> str:
     from collections import Counter
 
     states = Counter(r.get("state", "pending") for r in records)
+    timed = [r for r in records if isinstance(r.get("elapsed_s"), (int, float))]
     spans = []
-    for r in records:
-        if r.get("started") and isinstance(r.get("elapsed_s"), (int, float)):
+    for r in timed:
+        if r.get("started"):
             t0 = dt.datetime.fromisoformat(r["started"])
             spans.append((t0, t0 + dt.timedelta(seconds=r["elapsed_s"])))
     text = f"Runs: {len(records)}; " + ", ".join(f"{n} {s}" for s, n in sorted(states.items())) + "."
-    if spans:
-        total = sum((b - a).total_seconds() for a, b in spans) / 3600
-        span = (max(b for _, b in spans) - min(a for a, _ in spans)).total_seconds() / 3600
-        text += (f" The finished runs took {total:.2f} h of wall time in all, {span:.2f} h from the first start "
-                 f"to the last end.")
+    if timed:
+        total = sum(r["elapsed_s"] for r in timed) / 3600
+        text += f" The finished runs took {total:.2f} h of wall time in all"
+        if len(spans) == len(timed):
+            span = (max(b for _, b in spans) - min(a for a, _ in spans)).total_seconds() / 3600
+            text += f", {span:.2f} h from the first start to the last end"
+        text += "."
     return text
 
 
