@@ -45,7 +45,7 @@ def test_kill_9_never_leaves_a_mixed_or_lost_result(tmp_path):
     for k in range(KILLS):
         proc = subprocess.Popen(_cmd(out, "--overwrite", "--set", f"problem.speed={1.1 + 0.005 * k}"), env=env,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        time.sleep(rng.uniform(0.2, 1.1) * duration)
+        time.sleep(rng.uniform(0.2, 1.6) * duration)   # in the solve, in the writing, or after the run
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         fp = _complete(out)      # never missing, never mixed: the old result or a new complete one
