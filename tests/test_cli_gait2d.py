@@ -1,5 +1,6 @@
 """The quick demo (configs/gait2d_predictive.toml): config errors name the field; a reduced-mesh
-solve through ``predgait simulate`` converges to walking at the imposed speed and writes every file."""
+solve through ``predgait simulate`` converges to a walk at the imposed speed that passes every
+plausibility check, and writes every file."""
 from __future__ import annotations
 
 import json
@@ -14,7 +15,8 @@ from predgait.scenario import load_scenario
 from predgait.scenario_gait2d import Gait2DScenario
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.toml"
-SMOKE_CAP_S = 150.0   # IPOPT wall-time cap of the smoke solve (s)
+SMOKE_N = 40          # mesh of the smoke solve: 285 iterations, 28 s of IPOPT on a busy 2-core machine
+SMOKE_CAP_S = 120.0   # IPOPT wall-time cap of the smoke solve (s)
 
 
 def _folder(out: Path) -> Path:
@@ -85,12 +87,12 @@ def test_names_missing_from_the_model_are_config_errors(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("gait2d") / "demo"
-    rc = main(["simulate", str(CONFIG), "--out", str(out), "--quiet", "--set", "mesh_intervals=20",
+    rc = main(["simulate", str(CONFIG), "--out", str(out), "--quiet", "--set", f"mesh_intervals={SMOKE_N}",
                "--set", 'guess.kinds=["data"]', "--set", f"solver.max_wall_time_s={SMOKE_CAP_S}"])
     return out, rc
 
 
-def test_quick_demo_converges_to_walking_at_the_imposed_speed(demo):
+def test_quick_demo_converges_to_a_plausible_walk_at_the_imposed_speed(demo):
     out, rc = demo
     s = json.loads((_folder(out) / "summary.json").read_text())
     assert rc == 0 and s["success"] is True, s["status"]
@@ -103,7 +105,13 @@ def test_quick_demo_converges_to_walking_at_the_imposed_speed(demo):
     assert all(h["found"] for h in s["heel_strike"].values()), s["heel_strike"]        # both feet strike
     assert s["cot_j_per_kg_m"] is None and "metabolic" in s["metric_errors"]["cot_j_per_kg_m"]
     assert s["contact_bodies"] == {"r": "calcn_r", "l": "calcn_l"}
-    assert s["nlp"]["mesh_intervals"] == 20 and [g["guess"] for g in s["guesses"]] == ["data"]
+    assert s["nlp"]["mesh_intervals"] == SMOKE_N and [g["guess"] for g in s["guesses"]] == ["data"]
+    # a walk, not only a converged optimum: no GRF spike above 3 BW, one stance phase per foot,
+    # no sliding foot, the cycle duration inside its bounds (predgait.analysis.plausibility)
+    assert s["warnings"] == [], s["warnings"]
+    for side in ("right", "left"):
+        assert 45 <= s["stance_percent"][side] <= 70, s["stance_percent"]
+        assert 1.0 <= s["peak_vertical_grf_bw"][side] <= 3.0, s["peak_vertical_grf_bw"]
 
 
 def test_quick_demo_writes_every_output(demo):
@@ -117,14 +125,14 @@ def test_quick_demo_writes_every_output(demo):
     cols = head[head.index("endheader") + 1].split("\t")
     assert cols[1:] == ["pelvis_tilt", "pelvis_tx", "pelvis_ty", "hip_flexion_r", "knee_angle_r", "ankle_angle_r",
                         "hip_flexion_l", "knee_angle_l", "ankle_angle_l", "lumbar_extension"]
-    assert int(re.search(r"nRows=(\d+)", "\n".join(head)).group(1)) == 40          # the full stride, 2N rows
+    assert int(re.search(r"nRows=(\d+)", "\n".join(head)).group(1)) == 2 * SMOKE_N   # the full stride, 2N rows
     xml = (out / "external_loads.xml").read_text()
     assert "<applied_to_body>calcn_r</applied_to_body>" in xml and "<applied_to_body>calcn_l</applied_to_body>" in xml
-    assert load_scenario(out / "scenario.toml").mesh_intervals == 20
+    assert load_scenario(out / "scenario.toml").mesh_intervals == SMOKE_N
 
 
 def test_mesh_continuation_solves_coarse_then_fine(tmp_path):
-    """solver.mesh_continuation=[10]: the data guess is solved at N = 10 (it converges in about 180
+    """solver.mesh_continuation=[10]: the data guess is solved at N = 10 (it converges in about 100
     iterations), its solution resampled onto N = 20 and solved again, here capped at 400
     iterations. The summary lists both stages, totals their iterations, and the capped fine stage
     makes the run a failure (exit 3) whose partial result is still written."""

@@ -1,4 +1,7 @@
-"""Smoke solve of the quick demo at a reduced mesh: a converged walking half cycle at 1.2 m/s."""
+"""Smoke solve of the quick demo at a reduced mesh (N = 20): a converged half cycle at 1.2 m/s whose
+hips swap and whose feet carry the body weight, and the solver's phases. At N = 20 (40 ms intervals)
+the optimum is not yet a plausible walk (its final time is at the upper bound); the plausible walk
+is checked through the CLI at N = 40 (tests/test_cli_gait2d.py)."""
 from __future__ import annotations
 
 import tomllib
@@ -35,7 +38,7 @@ def test_converged_walking_at_imposed_speed(solved):
     q = u["states"]["q"]
     x = q[s.coordinates.index("pelvis_tx")]
     assert abs((x[-1] - x[0]) / u["tf"] - 1.2) < 1e-6
-    assert 0.4 - 1e-9 <= u["tf"] <= 0.8 + 1e-9
+    assert 0.4 - 1e-8 <= u["tf"] <= 0.8 + 1e-8   # IPOPT relaxes bounds by 1e-8 (bound_relax_factor)
     # walking, not standing: the hips swap between the ends and move by > 15° over the half cycle
     ih, il = s.coordinates.index("hip_flexion_r"), s.coordinates.index("hip_flexion_l")
     assert abs(q[ih, -1] - q[il, 0]) < 1e-3
@@ -87,9 +90,11 @@ def test_lbfgs_restarts_continue_from_the_iterate():
     assert res.iterations == sum(p["iterations"] for p in res.phases)
     its = [h["iteration"] for h in res.history]
     assert its == sorted(its) and len(set(its)) == len(its)
-    # a restart starts at the iterate it was given: no jump in the objective across it
+    # a restart starts at the iterate it was given: iteration 25 is the first run's last iterate,
+    # 26 the second run's first step from it (from the data guess, objective 0.05, it would jump)
     f = {h["iteration"]: h["objective"] for h in res.history}
-    assert f[25] == pytest.approx(f[24], rel=0.2)
+    assert f[25] == res.phases[0]["objective"]
+    assert f[26] == pytest.approx(f[25], rel=0.2)
 
 
 def test_iteration_slowdown_compares_recent_iterations_with_the_start_of_the_run():

@@ -5,7 +5,9 @@
 * :func:`data_guess` ("data-informed"): a measured trajectory (an OpenSim .sto/.mot of
   coordinates), cut to the window that best satisfies the half-cycle symmetry (or a full
   cycle), resampled to the mesh, with the forward translation replaced by speed·t (the data
-  may be treadmill walking).
+  may be treadmill walking) and the vertical translation shifted so that the lowest contact
+  sphere of the window just touches the ground (the lab's floor need not be the model's y = 0:
+  gait10dof18musc's CMC kinematics hold the feet 7-8 cm above it).
 
 Both return a :class:`Guess`: the final time (s) and block overrides (labels × N+1) for
 :meth:`~predgait.problem.nlp.TranscribedNLP.initial_guess`, plus the mesh times, so another
@@ -48,12 +50,15 @@ def _muscle_blocks(system: GaitSystem, N: int, level: float) -> dict[str, np.nda
 
 
 def foot_clearance(system: GaitSystem, q: np.ndarray) -> float:
-    """Height (m) of the lowest contact-sphere bottom above the ground plane (y = 0) at pose ``q``."""
+    """Height (m) of the lowest contact-sphere bottom above the ground plane (y = 0) at pose
+    ``q`` (coordinates,), or over all the poses of ``q`` (coordinates × samples)."""
     skel = system.extras["skeleton"]
+    q = np.asarray(q, dtype=float)
+    poses = q.reshape(q.shape[0], -1)
     lows = []
     for s in system.extras.get("spheres", ()):
-        c = ca.Function("centre", [skel.q], [skel.point_position(s.body, s.center)])(q)
-        lows.append(float(c[1]) - s.params.radius)
+        c = ca.Function("centre", [skel.q], [skel.point_position(s.body, s.center)]).map(poses.shape[1])(poses)
+        lows.append(float(np.min(np.asarray(c)[1])) - s.params.radius)
     if not lows:
         raise ValueError("the system has no contact spheres")
     return min(lows)
@@ -112,8 +117,9 @@ def symmetric_window(time: np.ndarray, q: np.ndarray, names, exclude=(), t_range
 
 
 def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float = 0.05,
-               rate_hz: float = 200.0) -> Guess:
-    """Data-informed guess from the coordinates file ``path`` (see module docstring)."""
+               rate_hz: float = 200.0, penetration: float = 0.002) -> Guess:
+    """Data-informed guess from the coordinates file ``path`` (see module docstring); the
+    lowest contact sphere of the window penetrates the ground by ``penetration`` (m)."""
     model = system.extras["model"]
     mot = read_motion(path)
     missing = [c for c in system.coordinates if c not in mot.labels]
@@ -136,7 +142,11 @@ def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float =
     q[ix] = spec.speed * t
     qd = np.gradient(q, t, axis=1)
     qdd = np.gradient(qd, t, axis=1)
+    vertical, shift = _vertical_coordinate(system), 0.0
+    if vertical is not None and system.extras.get("spheres"):
+        shift = -(foot_clearance(system, q) + penetration)
+        q[system.coordinates.index(vertical)] += shift
     q = np.clip(q, spec.bounds.q[0][:, None], spec.bounds.q[1][:, None])
     blocks = {"q": q, "qd": qd, "qdd": qdd, **_muscle_blocks(system, N, level)}
     return Guess("data_informed", T, t, blocks, {"file": str(path), "t0_s": t0, "duration_s": T,
-                                                  "symmetry_rms": mis})
+                                                  "symmetry_rms": mis, "vertical_shift_m": shift})
