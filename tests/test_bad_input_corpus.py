@@ -68,25 +68,11 @@ def _edited(tmp: Path, base: Path, old: str, new: str, name: str = "scenario.tom
 
 
 # ====================================================================== .osim models
+from test_bad_inputs import MUSCLE, PIN, _pin  # noqa: E402 -- the minimal models of the bad-input tests
+
 BODY = ('<Body name="{n}"><mass>1</mass><mass_center>0 -0.1 0</mass_center>'
-        '<inertia>0.1 0.2 0.3 0 0 0</inertia></Body>')
-PIN = """<PinJoint name="{j}"><socket_parent_frame>{p}_offset</socket_parent_frame>
-<socket_child_frame>{c}_offset</socket_child_frame>
-<coordinates><Coordinate name="{q}"><default_value>0</default_value><range>-1 1</range></Coordinate></coordinates>
-<frames><PhysicalOffsetFrame name="{p}_offset"><socket_parent>{pp}</socket_parent><translation>0 0.5 0</translation>
-<orientation>0 0 0</orientation></PhysicalOffsetFrame>
-<PhysicalOffsetFrame name="{c}_offset"><socket_parent>/bodyset/{c}</socket_parent><translation>0 0 0</translation>
-<orientation>0 0 0</orientation></PhysicalOffsetFrame></frames></PinJoint>"""
-MUSCLE = """<Thelen2003Muscle name="{n}"><max_isometric_force>100</max_isometric_force>
-<optimal_fiber_length>0.1</optimal_fiber_length><tendon_slack_length>0.2</tendon_slack_length>
-<GeometryPath><PathPointSet><objects>
-<PathPoint name="{n}_1"><socket_parent_frame>/ground</socket_parent_frame><location>0 0 0</location></PathPoint>
-<PathPoint name="{n}_2"><socket_parent_frame>/bodyset/b1</socket_parent_frame><location>0 0.1 0</location></PathPoint>
-</objects></PathPointSet></GeometryPath></Thelen2003Muscle>"""
+        '<inertia>0.1 0.2 0.3 0 0 0</inertia></Body>')   # on one line: the malformed-XML case names its line
 
-
-def _pin(j, p, c, q=None):
-    return PIN.format(j=j, p=p, c=c, q=q or f"{j}_q", pp="/ground" if p == "ground" else f"/bodyset/{p}")
 
 
 def _osim(bodies: str = BODY.format(n="b1"), joints: str = _pin("j1", "ground", "b1"), forces: str = "") -> str:
