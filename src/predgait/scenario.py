@@ -41,7 +41,7 @@ except ImportError:  # Python 3.10
 from . import paths
 from .errors import ConfigError
 from .problem.settings import ProblemSettings, Weights
-from .solve.ipopt import FILE_OPTIONS, SolverOptions, check_ipopt_options
+from .solve.options import FILE_OPTIONS, SolverOptions, check_ipopt_options
 
 __all__ = ["Scenario", "ModelSpec", "GuessSpec", "load_scenario", "scenario_from_dict", "apply_overrides",
            "parse_override", "TRAJECTORIES_FILE"]

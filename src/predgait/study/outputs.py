@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..analysis.folders import staging_folder
 from ..errors import ConfigError
-from ..solve.ipopt import FILE_OPTIONS
+from ..solve.options import FILE_OPTIONS
 from ..solve.state import STATE_DIR
 
 __all__ = ["inside", "check_staging", "run_targets", "check_run_folders"]
@@ -51,7 +51,7 @@ def check_staging(out) -> Path:
 
 def run_targets(scenario, stage):
     """``scenario`` as the run into ``stage`` solves it: each IPOPT file option
-    (:data:`~predgait.solve.ipopt.FILE_OPTIONS`) made the path inside ``stage``, its folder
+    (:data:`~predgait.solve.options.FILE_OPTIONS`) made the path inside ``stage``, its folder
     created. ConfigError naming the scenario file and field when a target, or one of the
     run's folders (:data:`RUN_FOLDERS`), resolves outside ``stage`` (a symbolic link)."""
     file = getattr(scenario, "file", None)
