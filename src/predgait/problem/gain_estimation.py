@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.integrate import solve_ivp
+from .program import Program
 
 __all__ = ["GainProblem", "gain_estimation_problem", "radau_matrices", "GAIN_BOUNDS", "GAIN_GUESS"]
 
@@ -57,17 +58,11 @@ def _sigma(s, theta):
 
 
 @dataclass
-class GainProblem:
+class GainProblem(Program):
     """The program: ``nlp`` (x, f, g), bounds and initial guess; ``n`` spastic muscles, gains
     first in x ([gF (n), gdF (n)]); ``trial_slices`` the x-slice of each trial's states;
     ``grids`` each trial's (mesh times, collocation times) (s)."""
 
-    nlp: dict
-    x0: np.ndarray
-    lbx: np.ndarray
-    ubx: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
     n: int
     trial_slices: list
     grids: list

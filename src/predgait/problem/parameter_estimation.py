@@ -39,6 +39,7 @@ from scipy.interpolate import CubicSpline, PchipInterpolator
 from ..errors import ConfigError, DataError, SolverError
 from ..physics.activation import TAU_ACTIVATION, TAU_DEACTIVATION
 from ..physics.muscle import MuscleOptions, MuscleParameters, hill_equilibrium, static_equilibrium
+from .program import Program
 
 __all__ = ["EstimationWeights", "REFERENCE_WEIGHTS", "EmgPair", "LegData", "ParameterProblem",
            "parameter_estimation_problem", "extreme_lengths", "RATIO_BOUNDS", "SCALE_BOUNDS", "EMG_TOLERANCE",
@@ -203,17 +204,11 @@ class _Block:
 
 
 @dataclass
-class ParameterProblem:
+class ParameterProblem(Program):
     """The program: ``nlp`` (x, f, g), bounds and initial guess; ``blocks`` (name → x-slice and
     shape, column-major) for :meth:`unpack`; ``legs`` and per-leg ``trials`` data; ``outputs``
     a casadi Function x → fiber lengths at the extreme lengths (per leg, l̃M longest then shortest)."""
 
-    nlp: dict
-    x0: np.ndarray
-    lbx: np.ndarray
-    ubx: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
     legs: list
     trials: dict
     blocks: dict = field(default_factory=dict)
