@@ -24,7 +24,7 @@ import numpy as np
 
 from ..data.motion import atomic_write_text
 from ..data.stretch import load_stretch_trials, stored_estimate
-from ..errors import SolverError
+from ..errors import ConfigError, SolverError
 from ..problem.gain_estimation import gain_estimation_problem
 
 __all__ = ["estimate_joint", "estimate_spasticity", "GAIN_TOLERANCE", "IPOPT_TOL"]
@@ -124,22 +124,11 @@ def load_estimation_config(path=None) -> dict:
     ``intervals_per_s``. Without a config: the child's forceModel folder of the data root, both
     joints, 300 intervals per second."""
     from ..data.subject import SubjectFiles
-    from ..errors import ConfigError
-    from ..scenario import read_toml
 
     cfg = {"trials": None, "joints": ["knee", "ankle"], "intervals_per_s": 300.0}
     if path is not None:
         path = Path(path).resolve()
-        raw = read_toml(path, "estimation config")
-        bad = set(raw) - {"spasticity"}
-        if bad:
-            raise ConfigError(sorted(bad)[0], "unknown table (allowed: spasticity)", path)
-        t = raw.get("spasticity", {})
-        if not isinstance(t, dict):
-            raise ConfigError("spasticity", f"expected a table, got {t!r}", path)
-        for k in t:
-            if k not in _CONFIG_KEYS:
-                raise ConfigError(f"spasticity.{k}", f"unknown key (allowed: {', '.join(_CONFIG_KEYS)})", path)
+        t = estimation_table(path, "spasticity", _CONFIG_KEYS)
         if "joints" in t:
             j = t["joints"]
             if not isinstance(j, list) or not j or any(x not in ("knee", "ankle") for x in j):
@@ -168,3 +157,21 @@ def load_estimation_config(path=None) -> dict:
     if cfg["trials"] is None:
         cfg["trials"] = SubjectFiles.locate().check().spasticity_dir
     return cfg
+
+
+def estimation_table(path: Path, table: str, keys) -> dict:
+    """The one table ``[table]`` of the estimation config at ``path``, its keys among ``keys``;
+    ConfigError naming the file and the field otherwise."""
+    from ..scenario import read_toml
+
+    raw = read_toml(path, "estimation config")
+    bad = set(raw) - {table}
+    if bad:
+        raise ConfigError(sorted(bad)[0], f"unknown table (allowed: {table})", path)
+    t = raw.get(table, {})
+    if not isinstance(t, dict):
+        raise ConfigError(table, f"expected a table, got {t!r}", path)
+    for k in t:
+        if k not in keys:
+            raise ConfigError(f"{table}.{k}", f"unknown key (allowed: {', '.join(keys)})", path)
+    return t

@@ -160,22 +160,13 @@ def load_parameter_config(path=None) -> dict:
     (default 50, the reference's) and ``max_iterations`` (10000). Without a config, or for keys
     it leaves out: the child's files of the located data root."""
     from ..data.subject import SubjectFiles
-    from ..scenario import read_toml
+    from .estimate import estimation_table
 
     t, file, base = {}, None, Path.cwd()
     if path is not None:
         file = Path(path).resolve()
         base = file.parent
-        raw = read_toml(file, "estimation config")
-        bad = set(raw) - {"muscle_parameters"}
-        if bad:
-            raise ConfigError(sorted(bad)[0], "unknown table (allowed: muscle_parameters)", file)
-        t = raw.get("muscle_parameters", {})
-        if not isinstance(t, dict):
-            raise ConfigError("muscle_parameters", f"expected a table, got {t!r}", file)
-        for k in t:
-            if k not in _CONFIG_KEYS:
-                raise ConfigError(f"muscle_parameters.{k}", f"unknown key (allowed: {', '.join(_CONFIG_KEYS)})", file)
+        t = estimation_table(file, "muscle_parameters", _CONFIG_KEYS)
     root = _path_of(t["data_root"], "data_root", base, file) if "data_root" in t else None
     files = SubjectFiles.locate(root)
     cfg = {"data_root": files.root, "mesh_intervals": 50, "max_iterations": 10000}
