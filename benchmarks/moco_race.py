@@ -56,21 +56,26 @@ def predgait_run(setup, kind: str) -> tuple[dict, object]:
 
 
 def moco_problem(setup, guess, tol: float) -> dict:
-    s, sp, ms = setup.system, setup.spec, setup.model_spec
+    from predgait.problem.systems import model_file
+
+    s, sp, ms = setup.system, setup.spec, setup.description
     b = sp.bounds
-    c = ms.contact
+    c = ms.contact.parameters()
     return {
-        "model": str(ms.model), "coordinates": list(s.coordinates), "muscles": list(s.muscles),
+        "model": str(model_file(ms, None)), "coordinates": list(s.coordinates), "muscles": list(s.muscles),
         "forward_coordinate": s.forward_coordinate, "exclude": list(sp.exclude),
-        "spheres": [{"name": x.name, "body": x.body, "center": list(x.center), "radius": x.radius} for x in ms.spheres],
+        "spheres": [{"name": x.name, "body": x.body, "center": list(x.center), "radius": x.radius or c.radius}
+                    for x in ms.contact.spheres],
         "contact": {k: getattr(c, k) for k in ("stiffness", "dissipation", "static_friction", "dynamic_friction",
                                                "viscous_friction", "transition_velocity", "hertz_smoothing",
                                                "hunt_crossley_smoothing", "constant_contact_force")},
-        "actuators": dict(ms.actuators), "active_force_width_scale": ms.muscle_options.active_force_width_scale,
+        "actuators": dict(ms.actuators), "active_force_width_scale": ms.muscles.active_force_width_scale,
         "bounds": {n: [float(b.q[0][i]), float(b.q[1][i]), float(b.qd[0][i]), float(b.qd[1][i])]
                    for i, n in enumerate(s.coordinates)},
         "speed": sp.speed, "final_time": list(sp.final_time), "weight": sp.excitation_weight,
-        "exponent": sp.excitation_exponent, "mesh_intervals": sp.mesh_intervals, "tol": tol,
+        "exponent": sp.excitation_exponent, "acceleration_weight": sp.acceleration_weight,
+        "acceleration_scale": {n: float(max(abs(b.qdd[0][i]), abs(b.qdd[1][i]))) for i, n in enumerate(s.coordinates)},
+        "mesh_intervals": sp.mesh_intervals, "tol": tol,
         "guess": {"time": guess.time.tolist(),
                   "q": {n: guess.blocks["q"][i].tolist() for i, n in enumerate(s.coordinates)},
                   "qd": {n: guess.blocks["qd"][i].tolist() for i, n in enumerate(s.coordinates)},

@@ -129,6 +129,9 @@ def test_quick_demo_writes_every_output(demo):
     xml = (out / "external_loads.xml").read_text()
     assert "<applied_to_body>calcn_r</applied_to_body>" in xml and "<applied_to_body>calcn_l</applied_to_body>" in xml
     assert load_scenario(out / "scenario.toml").mesh_intervals == SMOKE_N
+    viewer, report = (out / "viewer.html").read_text(), (out / "report.html").read_text()
+    assert "<canvas" in viewer or "three" in viewer.lower()   # the 3D viewer of the converged result
+    assert '<iframe class="viewer" src="viewer.html"' in report   # and the report embeds it
 
 
 def test_mesh_continuation_solves_coarse_then_fine(tmp_path):

@@ -7,7 +7,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from predgait.osim import edit
 from predgait.osim.reader import read_osim
 from predgait.physics.skeleton import Skeleton
 from predgait.physics.spatial import euler_xyz
@@ -60,8 +59,12 @@ def full(cp_model_path):
 
 
 @pytest.fixture(scope="module")
-def ref(full):
-    return edit.reference_skeleton_model(full)
+def ref(cp_model_path):
+    """The skeleton the child's model description (predgait/models/cp_child.toml) declares."""
+    from predgait.problem.model_description import packaged_description
+    from predgait.problem.systems import skeleton_model
+
+    return skeleton_model(packaged_description("cp_child").with_updates(osim=str(cp_model_path)), None)
 
 
 def test_bodies_and_masses(ref):

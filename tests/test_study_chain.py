@@ -195,7 +195,7 @@ def test_conditions_select_the_lowest_converged_objective_and_say_where_candidat
                                Condition("t", ("case_05",))], recs)
     p, g, t = conds
     assert (p["case"], p["objective"]) == (2, 0.155) and [c["case"] for c in p["candidates"]] == [1, 2]
-    assert len(p["disagreement"]) == 1 and "right stance knee flexion 30.0° against 20.0°" in p["disagreement"][0]
+    assert len(p["disagreement"]) == 1 and "right mean stance knee flexion 30.0° against 20.0°" in p["disagreement"][0]
     assert "objective 3.2 % higher" in p["disagreement"][0]   # above the 2 % of DISAGREEMENT: named
     assert g["case"] == 4 and g["disagreement"] == []      # the lower, unconverged case 3 is never chosen
     assert t["case"] is None and t["status"] is None and t["candidates"][0]["state"] == "error"

@@ -22,6 +22,7 @@ fetched from ``<base>/<owner>/<repo>/<commit>/<path>``.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import logging
 import os
@@ -112,6 +113,13 @@ def resolve_base_url(base: str | None = None) -> str:
 
 
 def _sha256(path: Path) -> str:
+    """The file's sha256, hashed once per (path, size, modification time) in a process."""
+    st = path.stat()
+    return _sha256_of(str(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=4096)
+def _sha256_of(path: str, size: int, mtime_ns: int) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):

@@ -19,13 +19,13 @@ import numpy as np
 
 from . import paths
 from .errors import ConfigError
-from .physics.contact import ContactParameters
-from .physics.muscle import OPENSIM_CURVES, SPEC_CURVES, MuscleOptions
 from .solve.ipopt import SolverOptions
 from .problem.gait import GaitProblem
 from .problem.guesses_planar import Guess, data_guess, standing_guess
 from .problem.pieces import JointBounds
-from .problem.planar import PlanarModelSpec, PlanarProblemSpec, SphereSpec, planar_problem, planar_system
+from .problem.model_description import ModelDescription, description_from_dict
+from .problem.planar import PlanarProblemSpec, planar_problem
+from .problem.systems import build_system
 from .problem.system import GaitSystem
 
 CONTACT_KEYS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
@@ -41,7 +41,7 @@ class PlanarSetup:
     problem: GaitProblem
     system: GaitSystem
     spec: PlanarProblemSpec
-    model_spec: PlanarModelSpec
+    description: ModelDescription
     guess: Guess
     solver: SolverOptions
     scenario: dict
@@ -62,33 +62,23 @@ def _path(p: str, root) -> Path:
     return paths.data_file(p, root)
 
 
-def model_spec(sec: dict, root=None) -> PlanarModelSpec:
-    """``[model]`` → :class:`PlanarModelSpec`."""
+def model_description(sec: dict, root=None) -> ModelDescription:
+    """``[model]`` (file, forward_coordinate, muscles, geometry, contact, actuators) → the
+    :class:`ModelDescription` of a rigid-tendon model with fitted geometry and declared contact."""
     if "file" not in sec:
         raise ConfigError("model.file", "missing")
-    mus = dict(sec.get("muscles", {}))
-    curves = {"opensim": OPENSIM_CURVES, "spec": SPEC_CURVES}.get(mus.pop("curves", "opensim"))
-    if curves is None:
-        raise ConfigError("model.muscles.curves", "must be 'opensim' or 'spec'")
-    try:
-        opts = MuscleOptions(curves=curves, **mus)
-    except TypeError as exc:
-        raise ConfigError("model.muscles", str(exc)) from None
+    model = _path(sec["file"], root)
     con = dict(sec.get("contact", {}))
-    spheres = con.pop("spheres", [])
-    unknown = set(con) - set(CONTACT_KEYS)
+    unknown = set(con) - set(CONTACT_KEYS) - {"spheres"}
     if unknown:
         raise ConfigError("model.contact", f"unknown keys {sorted(unknown)}")
-    if not spheres:
+    if not con.get("spheres"):
         raise ConfigError("model.contact.spheres", "declare at least one contact sphere")
-    sph = tuple(SphereSpec(s["name"], s["body"], tuple(float(x) for x in s["center"]), float(s["radius"]))
-                for s in spheres)
-    geo = sec.get("geometry", {})
-    ranges = {k: tuple(np.deg2rad(v)) for k, v in geo.get("ranges_deg", {}).items()} or None
-    return PlanarModelSpec(_path(sec["file"], root), sph, ContactParameters(**con),
-                           {k: float(v) for k, v in sec.get("actuators", {}).items()}, opts, ranges,
-                           int(geo.get("samples", 2000)), int(geo.get("seed", 0)),
-                           sec.get("forward_coordinate", "pelvis_tx"))
+    raw = {"name": model.stem, "osim": str(model), "opensim4_rounding": True,
+           "muscles": {"parameters": "osim", "curves": "opensim", "tendon": "rigid", **sec.get("muscles", {})},
+           "geometry": {"source": "fit", **sec.get("geometry", {})}, "contact": con,
+           "actuators": sec.get("actuators", {}), "forward_coordinate": sec.get("forward_coordinate", "pelvis_tx")}
+    return description_from_dict(raw, prefix="model")
 
 
 def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
@@ -145,8 +135,8 @@ def gait2d_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | N
     ``[guess]`` and ``[solver]`` sections (module docstring). ``mesh_intervals`` and ``guess``
     ('data' | 'quasi_random') override the file; without them the guess is ``guess.kind``, else
     the first of ``guess.kinds``."""
-    ms = model_spec(scenario.get("model", {}), data_root)
-    system = planar_system(ms)
+    ms = model_description(scenario.get("model", {}), data_root)
+    system = build_system(ms, data_root)
     spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals)
     gsec = scenario.get("guess", {})
     data_file = _path(gsec["file"], data_root) if gsec.get("file") else None

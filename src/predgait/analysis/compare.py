@@ -20,8 +20,8 @@ COLUMNS = (
     ("cycle (s)", ("gait_cycle_s",), "{:.3f}"),
     ("knee RMSE R (deg)", ("knee_rmse_deg", "right"), "{:.1f}"),
     ("knee RMSE L (deg)", ("knee_rmse_deg", "left"), "{:.1f}"),
-    ("stance knee flex R (deg)", ("stance_knee_flexion_deg", "right"), "{:.1f}"),
-    ("stance knee flex L (deg)", ("stance_knee_flexion_deg", "left"), "{:.1f}"),
+    ("mean stance knee flex R (deg)", ("stance_knee_flexion_deg", "right"), "{:.1f}"),
+    ("mean stance knee flex L (deg)", ("stance_knee_flexion_deg", "left"), "{:.1f}"),
 )
 
 

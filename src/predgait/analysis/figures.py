@@ -20,7 +20,6 @@ EMG with on/off bars and Pearson r, muscle-tendon lengths (m) and the cost-term 
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
@@ -55,22 +54,12 @@ def _label_axis(ax, title: str, ylabel: str | None) -> None:
     if ylabel:
         ax.set_ylabel(ylabel, fontsize=8)
 
-def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
-    """Save ``fig`` as PNG through a temporary file and ``os.replace``; closes the figure."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=".png", dir=p.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=dpi)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    finally:
-        plt.close(fig)
-    return p
+def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
+    """Save ``fig`` as PNG (``dpi`` dots per inch), atomically (a reader sees the old file or the
+    new one); closes the figure."""
+    from ..data.motion import atomic_write_bytes
+
+    return atomic_write_bytes(path, figure_png(fig, dpi))
 
 
 def _band(ax, mean, std, label="measured mean ± 2 SD"):
@@ -185,12 +174,12 @@ def plot_gait_figures(traj: GaitTrajectory, experimental: dict | None, out_dir: 
 # ====================================================================== report panels (report.html)
 #: titles of the midline (unsided) rotational coordinates: pelvis and trunk (the lumbar
 #: coordinates are the trunk relative to the pelvis); the panels follow this order
-AXIAL_TITLES = {"lower_torso_RZ": "pelvis tilt", "lower_torso_RX": "pelvis list", "lower_torso_RY": "pelvis rotation",
-                "pelvis_tilt": "pelvis tilt", "pelvis_list": "pelvis list", "pelvis_rotation": "pelvis rotation",
-                "lumbar_pitch": "trunk flexion (lumbar pitch)", "lumbar_roll": "trunk bending (lumbar roll)",
-                "lumbar_yaw": "trunk rotation (lumbar yaw)", "lumbar_extension": "trunk extension",
+AXIAL_TITLES = {"lower_torso_RZ": "pelvis tilt (+ posterior)", "lower_torso_RX": "pelvis list", "lower_torso_RY": "pelvis rotation",
+                "pelvis_tilt": "pelvis tilt (+ posterior)", "pelvis_list": "pelvis list", "pelvis_rotation": "pelvis rotation",
+                "lumbar_pitch": "trunk pitch (lumbar pitch, + backward)", "lumbar_roll": "trunk bending (lumbar roll)",
+                "lumbar_yaw": "trunk rotation (lumbar yaw)", "lumbar_extension": "trunk extension (+ backward)",
                 "lumbar_bending": "trunk bending", "lumbar_rotation": "trunk rotation"}
-REPORT_DPI = 80
+REPORT_DPI = 100
 G = 9.81
 
 

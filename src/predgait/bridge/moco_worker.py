@@ -5,7 +5,9 @@ Usage: ``python -m predgait.bridge.moco_worker problem.json result.json`` (used 
 
 ``problem.json`` (written by ``moco_race.py``) holds the model path, contact spheres and
 parameters, the lumbar actuator, muscle options, bounds (SI, rad), speed, final-time bounds,
-cost weight/exponent, mesh intervals, tolerance and the initial guess (time (s), q, q̇ (per
+cost weight/exponent, the joint-acceleration weight and per-coordinate scales (the q̈ bounds:
+w/n·Σ∫(q̈/s)² dt / distance, one MocoOutputGoal per coordinate), mesh intervals, tolerance and
+the initial guess (time (s), q, q̇ (per
 coordinate), activations and excitations (per muscle), actuator controls) on a time grid.
 The result holds status, success, iterations, solver and wall time (s), half-cycle duration
 (s), distance (m), speed (m/s), and the objective.
@@ -100,12 +102,30 @@ def build_study(p: dict):
     effort.setExponent(int(p["exponent"]))
     effort.setDivideByDisplacement(True)
     prob.addGoal(effort)
+    add_acceleration_goals(prob, p, cpath)
     solver = study.initCasADiSolver()
     solver.set_num_mesh_intervals(p["mesh_intervals"])
     solver.set_optim_convergence_tolerance(p["tol"])
     solver.set_optim_constraint_tolerance(p["tol"])
     solver.set_optim_max_iterations(p.get("max_iterations", 20000))
     return study, solver, model, cpath
+
+
+def add_acceleration_goals(prob, p: dict, cpath: dict) -> None:
+    """predgait's joint-acceleration term w·mean_i((q̈_i/s_i)²) integrated and divided by the
+    distance: per coordinate a MocoOutputGoal on its ``acceleration`` output, exponent 2, weight
+    w/(n·s_i²), divided by the centre-of-mass displacement (= the pelvis's over a periodic cycle)."""
+    w = float(p.get("acceleration_weight", 0.0))
+    if w <= 0.0:
+        return
+    scale = p["acceleration_scale"]
+    n = len(p["coordinates"])
+    for name in p["coordinates"]:
+        g = osim.MocoOutputGoal(f"acceleration_{name}", w / (n * scale[name] ** 2))
+        g.setOutputPath(f"{cpath[name]}|acceleration")
+        g.setExponent(2)
+        g.setDivideByDisplacement(True)
+        prob.addGoal(g)
 
 
 def set_guess(solver, p: dict, cpath: dict):

@@ -227,6 +227,13 @@ def read_motion(path: str | os.PathLike, in_degrees: bool | None = None, allow_n
                   in_degrees=hdr.get("indegrees", in_degrees), source=src, name=str(hdr.get("name", "")))
 
 
+def _umask() -> int:
+    """The process's file-creation mask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder, ``fsync`` and
     ``os.replace``: ``path`` holds its old content or the new one, never a part. An OS error
@@ -240,6 +247,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+            os.fchmod(fh.fileno(), 0o666 & ~_umask())   # a new file's usual mode, not mkstemp's 0600
         os.replace(tmp, p)
     except BaseException as exc:
         try:

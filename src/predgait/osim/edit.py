@@ -20,7 +20,7 @@ from ..errors import ModelError
 from .model import Body, FrameOffset, Joint, Model, TransformAxis
 
 __all__ = ["weld_joint", "lock_to_weld", "freeze_joint_translation", "remove_body",
-           "merge_welded_body", "set_gravity", "reference_skeleton_model", "coordinate_values",
+           "merge_welded_body", "set_gravity", "coordinate_values",
            "joint_transform", "euler_xyz_from_matrix", "opensim4_rounding", "shift_contact_spheres"]
 
 
@@ -292,24 +292,3 @@ def set_gravity(model: Model, g) -> Model:
     return dataclasses.replace(model, gravity=vec)
 
 
-def reference_skeleton_model(model: Model, sides: Iterable[str] = ("r", "l"), gravity: float = 9.81) -> Model:
-    """The skeleton of the reference external function (spec §2.7) from ``subject1_MRI.osim``.
-
-    Per side s: drop ``patella_s`` (and its tib_pat coordinates' couplers), freeze the
-    ``knee_flexion_s`` translation at knee angle 0 (a pin at the 0-rad SimmSpline values),
-    weld the locked toes at their default, merge the massless ``foot_marker_s`` into the foot;
-    gravity ``(0, -gravity, 0)``. The result has 12 bodies + ground and the 21 coordinates of
-    spec §1.2 (in model order, not §1.2's order; pass ``coordinates=`` to :class:`Skeleton` to
-    reorder). Muscles with a path point on a patella (rectus femoris, vasti, pat_lig) are
-    dropped with it: the reference takes muscle geometry from polynomials fitted on the full
-    model (§2.5), not from this skeleton. Body names stay the .osim ones (HeadArmsTrunk =
-    §2.7 torso, foot_s = calcn_s).
-    """
-    out = model
-    for s in sides:
-        knee = out.joint_of(f"tibia_{s}")
-        out = remove_body(out, f"patella_{s}")
-        out = freeze_joint_translation(out, knee.name, at={c: 0.0 for c in knee.coordinates})
-        out = weld_joint(out, out.joint_of(f"toes_{s}").name)
-        out = merge_welded_body(out, f"foot_marker_{s}")
-    return set_gravity(out, gravity)

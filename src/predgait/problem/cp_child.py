@@ -1,8 +1,9 @@
-"""The predictcpgait child: system, bounds, guesses and impairment inputs from its data.
+"""The predictcpgait child: its model description, bounds, guesses and impairment inputs from its data.
 
-Everything is read from the subject's files (:class:`~predgait.data.subject.SubjectFiles`),
-in the repository's own layout; nothing is typed in but the reference's model choices of
-spec §2.7 (contact spheres, separations) and §1.14 (which muscles are spastic).
+The model is the packaged description ``predgait/models/cp_child.toml`` built by
+:func:`~predgait.problem.systems.build_system` (docs/model-description.md); everything else is
+read from the subject's files (:class:`~predgait.data.subject.SubjectFiles`), in the
+repository's own layout.
 """
 from __future__ import annotations
 
@@ -13,50 +14,43 @@ import numpy as np
 
 from ..data.names import DOF_NAMES, MUSCLE_NAMES, TRUNK_DOFS
 from ..data.motion import read_motion
-from ..data.predictcpgait import load_gait_bounds, load_mt_parameters, motion_kinematics, reference_kinematics
+from ..data.predictcpgait import load_gait_bounds, motion_kinematics, reference_kinematics
 from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError
-from ..osim.edit import reference_skeleton_model
-from ..osim.reader import read_osim
 from ..physics.contact import ContactParameters
 from ..physics.muscle import MuscleParameters
-from ..physics.passive import passive_torques
-from ..physics.polynomials import load_reference_polynomials
-from ..physics.skeleton import Skeleton
 from .gait import GaitProblem, SpasticitySpec, TrackingSpec, build_gait_problem
-from .musculoskeletal import ContactSphere, GeometryBlock, polynomial_muscle_model, skeleton_with_contact
+from .model_description import ContactSection, ModelDescription, packaged_description
 from .pieces import JointBounds
 from .settings import ProblemSettings
-from .system import GaitSystem, Separation
+from .system import GaitSystem
+from .systems import build_system, muscle_parameters_of
 
-SIDES = ("l", "r")
-LEG_DOFS = ("hip_flex", "hip_add", "hip_rot", "knee_flex", "ankle_flex", "subt_angle")
-PELVIS_DOFS = tuple(n for n in DOF_NAMES if n.startswith("lower_torso"))
-FORWARD = "lower_torso_TX"
-TRUNK_TORQUE = 150.0  # N·m, optimal torque of the trunk actuators (§2.3)
 #: Data trajectories are preprocessed on the reference's 150-sample grid (§1.10), then
 #: resampled to the mesh when it differs, so bounds do not depend on the mesh size.
 REFERENCE_SAMPLES = 150
 
-#: Sphere centres on the right calcaneus (m, calcn frame; spec §2.7); the left mirrors z.
-CALCN_SPHERES_R = ((-0.023098, -0.021859, -0.0029017), (0.16997, -0.021859, -0.0038755),
-                   (0.10809, -0.021859, 0.055221), (0.0912, -0.021859, 0.051336))
-
-
-def contact_spheres(params: ContactParameters, foot: str = "foot_{s}") -> list[ContactSphere]:
-    """The 8 calcaneus spheres of the reference (4 per foot, left mirrored in z)."""
-    out = []
-    for s in SIDES:
-        for i, (x, y, z) in enumerate(CALCN_SPHERES_R):
-            out.append(ContactSphere(f"s{i + 1}_{s}", foot.format(s=s), (x, y, z if s == "r" else -z), s, params))
-    return out
-
 
 def mt_parameters(files: SubjectFiles, variant: str) -> MuscleParameters:
     """MT parameters: 'generic', 'personalized' or a path to an MTParameters .mat file."""
-    path = Path(variant) if variant not in ("generic", "personalized") else files.mt_parameters(variant)
-    t = load_mt_parameters(path)
-    return MuscleParameters(t.names, t.FMo, t.lMo, t.lTs, t.alpha0, t.vmax)
+    desc = packaged_description("cp_child").with_updates(muscles={"parameters": str(variant)})
+    return muscle_parameters_of(desc, None, files.root)
+
+
+def cp_child_description(mt_variant: str = "personalized", contact: ContactParameters | None = None,
+                         min_separation_calcn: float = 0.09, min_separation_tibia: float = 0.11,
+                         muscle_edits=None) -> ModelDescription:
+    """The child's packaged description (``predgait/models/cp_child.toml``) with a scenario's
+    choices: MT parameters ``mt_variant`` ('personalized', 'generic' or a .mat path), the contact
+    parameters, the minimum separations (m) and the muscle edits."""
+    desc = packaged_description("cp_child")
+    seps = [s.model_copy(update={"min_distance": d}) for s, d in
+            zip(desc.separations, (min_separation_calcn, min_separation_tibia))]
+    update = {"muscles": {"parameters": str(mt_variant), "edits": dict(muscle_edits or {})}, "separations": seps}
+    if contact is not None:
+        update["contact"] = {k: getattr(contact, k) for k in ContactSection.model_fields
+                             if k not in ("spheres", "points") and hasattr(contact, k)}
+    return desc.with_updates(**update)
 
 
 def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
@@ -66,39 +60,11 @@ def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
     with the reference polynomials (§2.5), passive torques (§2.4), trunk actuators (§2.3);
     calcaneus and tibia origins kept ``min_separation_*`` (m) apart in the transverse plane.
     ``muscle_edits``: parameter factors per muscle (:meth:`MuscleParameters.edited`)."""
-    model = reference_skeleton_model(read_osim(files.model))
-    skel = Skeleton(model)
-    coords = skel.coordinate_names
-    if set(coords) != set(DOF_NAMES):
-        raise ConfigError("model", f"reference skeleton has coordinates {coords}, expected the 21 of spec §1.2")
-    points = {f"calcn_{s}": (f"foot_{s}", (0.0, 0.0, 0.0)) for s in SIDES}
-    points.update({f"tibia_{s}": (f"tibia_{s}", (0.0, 0.0, 0.0)) for s in SIDES})
-    sk = skeleton_with_contact(skel, contact_spheres(contact or ContactParameters()), points)
-
-    params = mt_parameters(files, mt_variant).edited(muscle_edits)
-    if tuple(params.names) != MUSCLE_NAMES:
+    desc = cp_child_description(mt_variant, contact, min_separation_calcn, min_separation_tibia, muscle_edits)
+    system = build_system(desc, files.root, name=f"cp_child_{mt_variant}")
+    if tuple(system.muscles) != MUSCLE_NAMES:
         raise ConfigError("muscle_parameters", "MTParameters must hold the 86 muscles, left then right")
-    blocks, legs = [], {}
-    for s in SIDES:
-        poly = load_reference_polynomials(s, files.root)
-        idx = tuple(params.names.index(m) for m in poly.muscle_names)
-        legs[s] = idx
-        blocks.append(GeometryBlock(poly, idx, tuple(coords.index(c) for c in poly.coordinates)))
-    muscles = polynomial_muscle_model(params, blocks, len(coords))
-    passive_coords = tuple(f"{d}_{s}" for d in LEG_DOFS for s in SIDES) + TRUNK_DOFS
-    pidx = [coords.index(c) for c in passive_coords]
-
-    def passive(q, qd):
-        return passive_torques(q[pidx], qd[pidx], passive_coords)
-
-    return GaitSystem(
-        name=f"cp_child_{mt_variant}", coordinates=coords, muscles=tuple(params.names),
-        mass=skel.total_mass(), skeleton=sk, muscle_model=muscles, passive_torques=passive,
-        passive_coordinates=passive_coords, residual_coordinates=PELVIS_DOFS,
-        muscle_coordinates=tuple(f"{d}_{s}" for d in LEG_DOFS for s in SIDES),
-        torque_actuators={c: TRUNK_TORQUE for c in TRUNK_DOFS}, forward_coordinate=FORWARD, legs=legs,
-        separations=(Separation("calcn_r", "calcn_l", min_separation_calcn),
-                     Separation("tibia_r", "tibia_l", min_separation_tibia)))
+    return system
 
 
 def _on_mesh(kin, N: int):

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..physics import contact as contact_law
 from ..physics.metabolics import bhargava2004_smooth, slow_twitch_fractions, specific_tensions
+from ..errors import ConfigError
 from ..physics.muscle import MuscleOptions, MuscleParameters, hill_equilibrium
 from ..physics.polynomials import MusclePolynomials
 from ..physics.skeleton import Skeleton
@@ -123,6 +124,39 @@ def polynomial_muscle_model(params: MuscleParameters, geometry: Sequence[Geometr
         r = fn(av, ftv, dftv, qv, qdv)
         return MuscleOutputs(residual=r[0], tendon_force=r[1], moments=r[2], metabolic_rate=r[3],
                              extra=dict(zip(names, r[4:])))
+
+    evaluate.function = fn
+    return evaluate
+
+
+def rigid_muscle_model(params: MuscleParameters, polys: MusclePolynomials, coordinates: Sequence[str],
+                       options: MuscleOptions) -> Callable:
+    """``(a, q, qd) -> MuscleOutputs`` for rigid-tendon De Groote muscles with polynomial geometry.
+
+    ``a`` activation (muscles of ``params``), ``q`` rad|m and ``qd`` over ``coordinates``.
+    ``moments`` (n_coordinates,) = MAᵀ·F_T in N·m; ``residual`` is empty (no equilibrium).
+    """
+    if options.tendon != "rigid":
+        raise ConfigError("muscles.tendon", "this builder has no tendon state: use tendon = 'rigid'")
+    M, n = len(params), len(coordinates)
+    order = [polys.muscle_names.index(m) for m in params.names]
+    a, q, qd = ca.SX.sym("a", M), ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    ci = [list(coordinates).index(c) for c in polys.coordinates]
+    lmt, vmt, ma = polys.casadi_function()(q[ci], qd[ci])
+    lmt, vmt, ma = lmt[order], vmt[order], ma[order, :]
+    hs = hill_equilibrium(params, a, lmt, vmt, options=options)
+    moments = ca.SX(n, 1)
+    mom = ca.mtimes(ma.T, hs.FT)
+    for k, c in enumerate(ci):
+        moments[c] = mom[k]
+    extra = {"lMT": lmt, "vMT": vmt, "lM_tilde": hs.lM_tilde, "vM_tilde": hs.vM_tilde, "f_L": hs.f_L}
+    names = list(extra)
+    fn = ca.Function("rigid_muscles", [a, q, qd], [hs.FT, moments] + [extra[k] for k in names], {"cse": True})
+
+    def evaluate(av, qv, qdv) -> MuscleOutputs:
+        r = fn(av, qv, qdv)
+        return MuscleOutputs(residual=ca.SX(0, 1), tendon_force=r[0], moments=r[1], metabolic_rate=ca.SX(0, 1),
+                             extra=dict(zip(names, r[2:])))
 
     evaluate.function = fn
     return evaluate

@@ -51,7 +51,7 @@ def _disagreement(selected: dict, others: list[dict]) -> list[str]:
         for side in ("right", "left"):
             if _finite(ks.get(side)) and _finite(kc.get(side)) and \
                     abs(kc[side] - ks[side]) > DISAGREEMENT["stance_knee_flexion_deg"]:
-                notes.append(f"{side} stance knee flexion {kc[side]:.1f}° against {ks[side]:.1f}°")
+                notes.append(f"{side} mean stance knee flexion {kc[side]:.1f}° against {ks[side]:.1f}°")
         if notes:
             out.append(f"case {c['case']} converged elsewhere: " + ", ".join(notes))
     return out

@@ -2,7 +2,7 @@
 
 Each :class:`~predgait.study.spec.Comparison` sets variant conditions against a baseline
 condition. :func:`comparison_findings` states, per variant, the change of the gait measures
-(cost of transport, stride length, cycle duration, stance knee flexion, knee RMSE against the
+(cost of transport, stride length, cycle duration, mean stance knee flexion, knee RMSE against the
 child) and of the optimal cost and each cost-term contribution, or why it cannot.
 """
 from __future__ import annotations
@@ -17,8 +17,8 @@ __all__ = ["comparison_findings", "changes", "synergy_table", "plot_cost_term_ch
 MEASURES = (("COT", "cot_j_per_kg_m", None, "J/kg/m", "{:.2f}"),
             ("stride length", "stride_length_m", None, "m", "{:.3f}"),
             ("gait cycle", "gait_cycle_s", None, "s", "{:.3f}"),
-            ("stance knee flexion right", "stance_knee_flexion_deg", "right", "°", "{:.1f}"),
-            ("stance knee flexion left", "stance_knee_flexion_deg", "left", "°", "{:.1f}"),
+            ("mean stance knee flexion right", "stance_knee_flexion_deg", "right", "°", "{:.1f}"),
+            ("mean stance knee flexion left", "stance_knee_flexion_deg", "left", "°", "{:.1f}"),
             ("knee RMSE right", "knee_rmse_deg", "right", "°", "{:.1f}"),
             ("knee RMSE left", "knee_rmse_deg", "left", "°", "{:.1f}"))
 

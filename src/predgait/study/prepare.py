@@ -97,11 +97,12 @@ def prepare(scenario) -> PreparedRun:
 def _cp_child_display(sc):
     from ..analysis.viewer import ViewerModel
     from ..data.subject import SubjectFiles
-    from ..physics.contact import ContactParameters
-    from ..problem.cp_child import contact_spheres
+    from ..problem.model_description import packaged_description
 
     files = SubjectFiles.locate(sc.data_root)
-    spheres = tuple((s.body, tuple(s.center), s.params.radius) for s in contact_spheres(ContactParameters()))
+    contact = packaged_description("cp_child").contact
+    radius = contact.parameters().radius
+    spheres = tuple((s.body, tuple(s.center), s.radius or radius) for s in contact.spheres)
     return ViewerModel(files.model, spheres, sc.name)
 
 

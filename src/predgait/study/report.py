@@ -170,7 +170,7 @@ def _conditions_table(conds: list[dict]) -> str:
                      _cell(c.get("iterations"), "{}"), _cell(c.get("wall_time_s"), "{:.0f}")])
     return markdown_table(["condition", "case", "candidates (case: state objective)", "status", "objective",
                            "COT (J/kg/m)", "stride (m)", "cycle (s)", "step width (m)", "knee RMSE R / L (°)",
-                           "stance knee flexion R / L (°)", "iterations", "wall time (s)"], rows)
+                           "mean stance knee flexion R / L (°)", "iterations", "wall time (s)"], rows)
 
 
 def _conditions_section(conditions, comparisons, records: list[dict], out: Path) -> list[str]:
@@ -188,7 +188,8 @@ def _conditions_section(conditions, comparisons, records: list[dict], out: Path)
     write_conditions(conditions, by_run, out)
     lines = ["## Conditions", "",
              "Each condition is its converged candidate case with the lowest optimal cost. Knee RMSE and "
-             "stance knee flexion are against the child's measured mean cycle.", "", _conditions_table(conds),
+             "mean stance knee flexion (knee flexion averaged over the stance phase, vertical GRF ≥ 30 N) are "
+             "against the child's measured mean cycle.", "", _conditions_table(conds),
              "Objective contributions of the cost terms of the selected cases (–):", "",
              _cost_table([{"run": c["condition"], "summary": {"cost_terms": c.get("cost_terms") or {}}}
                           for c in conds])]

@@ -398,14 +398,15 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
                 break
     with _writing(out_dir, final):
         summary, best_label, best = _write_run(scenario, run, solved, out_dir)
-    write_viewer_page(out_dir, scenario)
-    write_report_page(out_dir, run.report)
-    if not best.success:
+    if not best.success:   # the partial result's report says what it is; no viewer for it
+        write_report_page(out_dir, run.report)
         tried = ", ".join(f"{o['guess']}: {o['status']}" for o in summary["guesses"])
         kept = f"; {final} keeps the earlier result" if (final / "summary.json").is_file() else ""
         raise SolverError(best.status, f"no guess converged ({tried}); best partial result ({best_label}) "
                                        f"written to {out_dir}{kept}")
     move_into_place(out_dir, final)
+    write_viewer_page(final, scenario)
+    write_report_page(final, run.report)
     return summary
 
 

@@ -1,0 +1,215 @@
+"""A subject's model declared in TOML: the ``.osim`` file and what predgait builds from it.
+
+A model description (docs/model-description.md) is a table with the keys below; every value is
+checked (pydantic), and an error names the file and the dotted field. Units: SI (m, N, N·m,
+N/m), angles of ``geometry.ranges_deg`` in degrees.
+
+* ``name``, ``osim`` (the model file, relative to the data root), ``opensim4_rounding``;
+* ``[skeleton]``: model operators applied to the ``.osim`` skeleton, per side in turn
+  (``per_side``, ``{s}`` stands for the side), then ``gravity`` (m/s²);
+* ``[contact]``: the shared sphere–half-space parameters and ``[[contact.spheres]]`` (``body``,
+  ``center`` in the body frame, ``radius``, ``side``); ``points``: named body points for the
+  ``[[separations]]``;
+* ``[muscles]``: where the Hill parameters come from (``"osim"``: the model's; ``"personalized"``
+  / ``"generic"``: the subject's MTParameters files; or a path to one), the tendon (compliant or
+  rigid), the curve constants and their options;
+* ``[geometry]``: the muscle-path surrogate, fitted by predgait (``"fit"``) or read from the
+  subject's polynomial files (``"subject_polynomials"``);
+* ``[passive]``: passive joint torques (``"none"`` or the ``"predictcpgait"`` table) on the
+  listed coordinates;
+* ``actuators`` (coordinate → optimal torque, N·m or N), ``residual_coordinates`` (must carry
+  zero generalized force: the floating base), ``muscle_coordinates``, ``forward_coordinate``,
+  ``joint_damping`` (N·m·s/rad on the muscle-driven coordinates).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from ..errors import ConfigError
+
+__all__ = ["ModelDescription", "SkeletonStep", "SphereDeclaration", "load_description", "packaged_description",
+           "description_from_dict", "PACKAGED"]
+
+#: folder of the model descriptions shipped with predgait (``models/<name>.toml``)
+PACKAGED = Path(__file__).resolve().parents[1] / "models"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SkeletonStep(_Strict):
+    """One model operator: exactly one of ``remove_body`` (a body, its joint and what hangs on it),
+    ``freeze_translation`` (the joint of this body keeps its translations at the coordinates'
+    value 0), ``weld`` (the joint of this body welded at its default) or ``merge_welded`` (a body
+    welded to its parent merged into it)."""
+
+    remove_body: str | None = None
+    freeze_translation: str | None = None
+    weld: str | None = None
+    merge_welded: str | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        set_ = [k for k, v in self.model_dump().items() if v is not None]
+        if len(set_) != 1:
+            raise ValueError("each step names exactly one of remove_body, freeze_translation, weld, merge_welded")
+        return self
+
+    def on_side(self, side: str) -> tuple[str, str]:
+        (op, body), = ((k, v) for k, v in self.model_dump().items() if v is not None)
+        return op, body.replace("{s}", side)
+
+
+class SkeletonSection(_Strict):
+    sides: tuple[str, ...] = ("r", "l")
+    per_side: tuple[SkeletonStep, ...] = ()
+    gravity: float | None = Field(None, gt=0)   # m/s², downward along y; None = the model's
+
+
+class SphereDeclaration(_Strict):
+    """A contact sphere: ``body``, ``center`` (m, body frame), ``radius`` (m; None = the
+    contact's shared radius), ``side`` (``"r"``, ``"l"``; None = from the body's name)."""
+
+    name: str
+    body: str
+    center: tuple[float, float, float]
+    radius: float | None = Field(None, gt=0)
+    side: str | None = None
+
+
+class PointDeclaration(_Strict):
+    body: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class ContactSection(_Strict):
+    """Shared contact parameters (physics/contact.py, ``ContactParameters``; unset = its defaults)."""
+
+    radius: float | None = Field(None, gt=0)
+    stiffness: float | None = Field(None, gt=0)
+    dissipation: float | None = Field(None, ge=0)
+    static_friction: float | None = Field(None, ge=0)
+    dynamic_friction: float | None = Field(None, ge=0)
+    viscous_friction: float | None = Field(None, ge=0)
+    transition_velocity: float | None = Field(None, gt=0)
+    hertz_smoothing: float | None = Field(None, gt=0)
+    hunt_crossley_smoothing: float | None = Field(None, gt=0)
+    constant_contact_force: float | None = Field(None, gt=0)
+    friction_law: Literal["reference", "smooth"] | None = None
+    friction_smoothing: float | None = Field(None, gt=0)
+    spheres: tuple[SphereDeclaration, ...] = Field(min_length=1)
+    points: dict[str, PointDeclaration] = {}
+
+    @field_validator("spheres")
+    @classmethod
+    def _unique(cls, v):
+        names = [s.name for s in v]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"spheres {dup} are declared twice")
+        return v
+
+    def parameters(self):
+        """The shared :class:`~predgait.physics.contact.ContactParameters`."""
+        from ..physics.contact import ContactParameters
+
+        kw = {k: v for k, v in self.model_dump(exclude={"spheres", "points"}).items() if v is not None}
+        return ContactParameters(**kw)
+
+
+class MuscleSection(_Strict):
+    parameters: str = "osim"
+    tendon: Literal["compliant", "rigid"] = "compliant"
+    curves: Literal["spec", "opensim"] = "spec"
+    ignore_passive_fiber_force: bool = False
+    active_force_width_scale: float = Field(1.0, gt=0)
+    fiber_damping: float = Field(0.01, ge=0)
+    tendon_stiffness: float = Field(35.0, gt=0)
+    edits: dict[str, dict[str, float]] = {}
+
+
+class GeometrySection(_Strict):
+    source: Literal["fit", "subject_polynomials"] = "fit"
+    sides: tuple[str, ...] = ("l", "r")
+    samples: int = Field(2000, ge=8)
+    seed: int = Field(0, ge=0)
+    ranges_deg: dict[str, tuple[float, float]] = {}
+
+
+class PassiveSection(_Strict):
+    table: Literal["none", "predictcpgait"] = "none"
+    coordinates: tuple[str, ...] = ()
+
+
+class SeparationDeclaration(_Strict):
+    point_a: str
+    point_b: str
+    min_distance: float = Field(ge=0)
+    max_distance: float = Field(2.0, gt=0)
+
+
+class ModelDescription(_Strict):
+    """A validated model description (module docstring)."""
+
+    name: str
+    osim: str
+    opensim4_rounding: bool = False
+    skeleton: SkeletonSection = SkeletonSection()
+    coordinates: tuple[str, ...] | None = None
+    contact: ContactSection
+    muscles: MuscleSection = MuscleSection()
+    geometry: GeometrySection = GeometrySection()
+    passive: PassiveSection = PassiveSection()
+    actuators: dict[str, float] = {}
+    residual_coordinates: tuple[str, ...] | None = None
+    muscle_coordinates: tuple[str, ...] | None = None
+    forward_coordinate: str = "pelvis_tx"
+    separations: tuple[SeparationDeclaration, ...] = ()
+    joint_damping: float = Field(0.0, ge=0)
+
+    def with_updates(self, **sections) -> "ModelDescription":
+        """A copy with the given sections' fields replaced, e.g.
+        ``with_updates(muscles={"parameters": "generic"})``; the result is validated again."""
+        d = self.model_dump()
+        for k, v in sections.items():
+            d[k] = {**d[k], **v} if isinstance(v, dict) and isinstance(d.get(k), dict) else v
+        return ModelDescription.model_validate(d)
+
+
+def _field(loc) -> str:
+    out = ""
+    for p in loc:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out
+
+
+def description_from_dict(raw: dict, file=None, prefix: str = "") -> ModelDescription:
+    """Validate a parsed description; ConfigError naming ``file`` and the dotted field (under
+    ``prefix``, e.g. ``model``) of the first problem."""
+    try:
+        return ModelDescription.model_validate(raw)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        where = _field(e["loc"]) or "(table)"
+        raise ConfigError(f"{prefix}.{where}" if prefix else where, e["msg"], file) from None
+
+
+def load_description(path: str | Path) -> ModelDescription:
+    """The model description of the TOML file ``path``."""
+    from ..tomlfile import read_toml
+
+    path = Path(path)
+    return description_from_dict(read_toml(path, "model description"), path)
+
+
+def packaged_description(name: str) -> ModelDescription:
+    """A description shipped with predgait (``predgait/models/<name>.toml``)."""
+    path = PACKAGED / f"{name}.toml"
+    if not path.is_file():
+        have = sorted(p.stem for p in PACKAGED.glob("*.toml"))
+        raise ConfigError("model.kind", f"no packaged model description {name!r} (have: {', '.join(have)})")
+    return load_description(path)

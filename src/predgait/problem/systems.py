@@ -1,0 +1,206 @@
+"""The :class:`~predgait.problem.system.GaitSystem` of a model description, whatever the model.
+
+:func:`build_system` reads the ``.osim`` file, applies the description's skeleton operators,
+adds the contact spheres, builds the muscles (compliant or rigid tendon, geometry fitted or read
+from the subject's polynomials), the passive torques and the actuators
+(docs/model-description.md). The child of predictcpgait and the planar gait10dof18musc are two
+descriptions of this one path.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .. import paths
+from ..errors import ConfigError
+from ..osim import edit
+from ..osim.reader import read_osim
+from ..physics.muscle import OPENSIM_CURVES, SPEC_CURVES, MuscleOptions, MuscleParameters
+from ..physics.passive import passive_torques
+from ..physics.skeleton import Skeleton
+from .model_description import ModelDescription
+from .musculoskeletal import ContactSphere, GeometryBlock, polynomial_muscle_model, rigid_muscle_model, \
+    skeleton_with_contact
+from .symmetry import side_of
+from .system import GaitSystem, Separation
+
+__all__ = ["build_system", "skeleton_model", "muscle_parameters_of"]
+
+_OPERATORS = {
+    "remove_body": lambda m, body: edit.remove_body(m, body),
+    "freeze_translation": lambda m, body: edit.freeze_joint_translation(
+        m, m.joint_of(body).name, at={c: 0.0 for c in m.joint_of(body).coordinates}),
+    "weld": lambda m, body: edit.weld_joint(m, m.joint_of(body).name),
+    "merge_welded": lambda m, body: edit.merge_welded_body(m, body),
+}
+
+
+def model_file(desc: ModelDescription, data_root) -> Path:
+    """The description's ``.osim`` file (relative to the data root unless absolute)."""
+    rel = Path(desc.osim).expanduser()
+    p = paths.data_file(rel, data_root)
+    repos = {"predictcpgait": paths.predictcpgait_root, "opensim-models": paths.opensim_models_root}
+    if not p.is_file() and not rel.is_absolute() and rel.parts[0] in repos:   # a root that is the repository
+        p = repos[rel.parts[0]](data_root).joinpath(*rel.parts[1:])
+    if not p.is_file():
+        raise ConfigError("model.osim", f"{p} is not a file (relative paths are relative to the data root)")
+    return p
+
+
+def skeleton_model(desc: ModelDescription, data_root):
+    """The ``.osim`` model after the description's skeleton operators, with its gravity."""
+    model = read_osim(model_file(desc, data_root), opensim4_rounding=desc.opensim4_rounding)
+    for side in desc.skeleton.sides:
+        for step in desc.skeleton.per_side:
+            op, body = step.on_side(side)
+            try:
+                model = _OPERATORS[op](model, body)
+            except (KeyError, ValueError) as exc:
+                raise ConfigError("model.skeleton.per_side", f"{op} {body!r}: {exc}") from None
+    if desc.skeleton.gravity is not None:
+        model = edit.set_gravity(model, desc.skeleton.gravity)
+    return model
+
+
+def muscle_parameters_of(desc: ModelDescription, model, data_root) -> MuscleParameters:
+    """Hill parameters (N, m, m, rad, m/s): the model's own (``"osim"``; vmax =
+    max_contraction_velocity·lopt) or an MTParameters file of the subject."""
+    src = desc.muscles.parameters
+    if src == "osim":
+        ms = model.muscles
+        lopt = np.array([m.optimal_fiber_length for m in ms])
+        params = MuscleParameters(tuple(m.name for m in ms), np.array([m.max_isometric_force for m in ms]), lopt,
+                                  np.array([m.tendon_slack_length for m in ms]),
+                                  np.array([m.pennation_angle for m in ms]),
+                                  np.array([m.max_contraction_velocity for m in ms]) * lopt)
+    else:
+        from ..data.predictcpgait import load_mt_parameters
+        from ..data.subject import SubjectFiles
+
+        path = Path(src) if src not in ("generic", "personalized") else \
+            SubjectFiles.locate(data_root).mt_parameters(src)
+        t = load_mt_parameters(path)
+        params = MuscleParameters(t.names, t.FMo, t.lMo, t.lTs, t.alpha0, t.vmax)
+    return params.edited(desc.muscles.edits or None)
+
+
+def _options(desc: ModelDescription) -> MuscleOptions:
+    m = desc.muscles
+    return MuscleOptions(curves=OPENSIM_CURVES if m.curves == "opensim" else SPEC_CURVES, tendon=m.tendon,
+                         ignore_passive_fiber_force=m.ignore_passive_fiber_force,
+                         active_force_width_scale=m.active_force_width_scale, fiber_damping=m.fiber_damping,
+                         tendon_stiffness=m.tendon_stiffness)
+
+
+def _spheres(desc: ModelDescription, skel: Skeleton) -> list[ContactSphere]:
+    shared = desc.contact.parameters()
+    out = []
+    for i, s in enumerate(desc.contact.spheres):
+        if s.body not in skel.body_names:
+            raise ConfigError(f"model.contact.spheres[{i}].body", f"no body {s.body!r} in the model")
+        params = shared if s.radius is None else replace(shared, radius=float(s.radius))
+        out.append(ContactSphere(s.name, s.body, tuple(float(x) for x in s.center), s.side or side_of(s.body) or "c",
+                                 params))
+    return out
+
+
+def _check_coordinates(desc: ModelDescription, coords) -> None:
+    if desc.coordinates is not None and set(coords) != set(desc.coordinates):
+        raise ConfigError("model.coordinates", f"the model has coordinates {list(coords)}, the description "
+                                               f"declares {list(desc.coordinates)}")
+    for where, names in (("actuators", desc.actuators), ("forward_coordinate", [desc.forward_coordinate]),
+                         ("residual_coordinates", desc.residual_coordinates or ()),
+                         ("muscle_coordinates", desc.muscle_coordinates or ()),
+                         ("passive.coordinates", desc.passive.coordinates)):
+        bad = [c for c in names if c not in coords]
+        if bad:
+            raise ConfigError(f"model.{where}", f"unknown coordinates {bad} (model has {list(coords)})")
+
+
+def _subject_geometry(desc: ModelDescription, params: MuscleParameters, coords, data_root):
+    """Compliant-tendon muscles on the subject's polynomial files, one block per side."""
+    from ..physics.polynomials import load_reference_polynomials
+
+    blocks, legs = [], {}
+    for s in desc.geometry.sides:
+        poly = load_reference_polynomials(s, data_root)
+        missing = [m for m in poly.muscle_names if m not in params.names]
+        if missing:
+            raise ConfigError("model.muscles.parameters", f"the parameters lack muscles {missing[:5]} of the "
+                                                          f"{s} polynomials")
+        idx = tuple(params.names.index(m) for m in poly.muscle_names)
+        legs[s] = idx
+        blocks.append(GeometryBlock(poly, idx, tuple(coords.index(c) for c in poly.coordinates)))
+    covered = sorted(i for v in legs.values() for i in v)
+    if covered != list(range(len(params))):
+        raise ConfigError("model.muscles.parameters", f"{len(params)} muscles, of which the polynomials cover "
+                                                      f"{len(covered)}")
+    return polynomial_muscle_model(params, blocks, len(coords), _options(desc)), legs, None
+
+
+def _fitted_geometry(desc: ModelDescription, params: MuscleParameters, coords, model_path: Path, polys=None):
+    """Rigid-tendon muscles on polynomials fitted to OpenSim's paths (through the bridge, cached;
+    ``polys``: already fitted ones)."""
+    from ..physics.geometry_sampling import fit_polynomials
+
+    g = desc.geometry
+    if polys is None:
+        ranges = {k: tuple(np.deg2rad(v)) for k, v in g.ranges_deg.items()} or None
+        polys, _ = fit_polynomials(model_path, samples=g.samples, seed=g.seed, muscles=list(params.names),
+                                   ranges=ranges)
+    legs: dict[str, list[int]] = {}
+    for i, m in enumerate(params.names):
+        s = side_of(m)
+        if s:
+            legs.setdefault(s, []).append(i)
+    return rigid_muscle_model(params, polys, coords, _options(desc)), {s: tuple(v) for s, v in legs.items()}, polys
+
+
+def _passive(desc: ModelDescription, coords):
+    pc = tuple(desc.passive.coordinates)
+    if desc.passive.table == "none" or not pc:
+        return (lambda q, qd: ca.SX(0, 1)), ()
+    pidx = [coords.index(c) for c in pc]
+    return (lambda q, qd: passive_torques(q[pidx], qd[pidx], pc)), pc
+
+
+def ground_coordinates(model) -> tuple[str, ...]:
+    """Coordinates of the joints whose parent is ground (the floating base)."""
+    return tuple(c for j in model.joints if j.parent == "ground" for c in j.coordinates)
+
+
+def build_system(desc: ModelDescription, data_root=None, name: str | None = None, polynomials=None) -> GaitSystem:
+    """The :class:`GaitSystem` of ``desc`` (module docstring); ``name`` defaults to the description's;
+    ``polynomials``: fitted path polynomials to use instead of fitting (fitted geometry only)."""
+    model = skeleton_model(desc, data_root)
+    skel = Skeleton(model)
+    coords = skel.coordinate_names
+    _check_coordinates(desc, coords)
+    points = {k: (p.body, p.offset) for k, p in desc.contact.points.items()}
+    spheres = _spheres(desc, skel)
+    sk = skeleton_with_contact(skel, spheres, points)
+    params = muscle_parameters_of(desc, model, data_root)
+    if desc.geometry.source == "subject_polynomials":
+        if desc.muscles.tendon != "compliant":
+            raise ConfigError("model.muscles.tendon", "the subject's polynomials drive compliant-tendon muscles")
+        muscles, legs, polys = _subject_geometry(desc, params, coords, data_root)
+    else:
+        if desc.muscles.tendon != "rigid":
+            raise ConfigError("model.muscles.tendon", "fitted geometry drives rigid-tendon muscles here")
+        muscles, legs, polys = _fitted_geometry(desc, params, coords, model_file(desc, data_root), polynomials)
+    passive, passive_coords = _passive(desc, coords)
+    system = GaitSystem(
+        name=name or desc.name, coordinates=coords, muscles=tuple(params.names), mass=skel.total_mass(),
+        skeleton=sk, muscle_model=muscles, passive_torques=passive, passive_coordinates=passive_coords,
+        residual_coordinates=tuple(desc.residual_coordinates or ground_coordinates(model)),
+        muscle_coordinates=tuple(desc.muscle_coordinates or (polys.coordinates if polys is not None else ())),
+        torque_actuators={c: float(f) for c, f in desc.actuators.items()}, forward_coordinate=desc.forward_coordinate,
+        legs=legs, separations=tuple(Separation(s.point_a, s.point_b, s.min_distance, s.max_distance)
+                                     for s in desc.separations),
+        joint_damping=desc.joint_damping, tendon_stiffness=desc.muscles.tendon_stiffness)
+    system.extras = {"skeleton": skel, "model": model, "polynomials": polys, "muscle_parameters": params,
+                     "spheres": tuple(spheres), "description": desc}
+    return system
