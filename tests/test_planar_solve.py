@@ -236,7 +236,7 @@ def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypa
     from dataclasses import replace
 
     from predgait.planar_config import gait2d_from_scenario
-    from predgait.study import simulate
+    from predgait.study import solving
 
     sc = tomllib.loads(CONFIG.read_text())
     coarse, fine = (gait2d_from_scenario(sc, mesh_intervals=n, guess="data") for n in (6, 12))
@@ -245,11 +245,11 @@ def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypa
 
     def fake(label, nlp, w0, opts, progress):
         calls.append(nlp.layout.N)
-        return simulate.SolveResult("User_Requested_Stop", False, 7, 1.0, w0, 2.0, 0.1, {}, 1.0, interrupted=True)
+        return solving.SolveResult("User_Requested_Stop", False, 7, 1.0, w0, 2.0, 0.1, {}, 1.0, interrupted=True)
 
-    monkeypatch.setattr(simulate, "_solve_logged", fake)
+    monkeypatch.setattr(solving, "_solve_logged", fake)
     g6 = ("data", coarse.guess.overrides(), coarse.guess.tf)
-    res, stages = simulate._solve_from("data", nlp12, fine.guess.overrides(), fine.guess.tf, replace(fine.solver),
-                                       [(6, nlp6, g6)], progress=False)
+    res, stages = solving._solve_from("data", nlp12, fine.guess.overrides(), fine.guess.tf, replace(fine.solver),
+                                      [(6, nlp6, g6)], progress=False)
     assert calls == [6] and res.interrupted and res.status == "User_Requested_Stop"
     assert res.w.shape == (nlp12.n_variables,) and res.iterations == 7 and len(stages) == 1

@@ -1,4 +1,4 @@
-"""study.simulate: guesses from a previous result, choice of the best solve, data checks."""
+"""study.prepare and study.simulate: guesses from a previous result, choice of the best solve, data checks."""
 
 import numpy as np
 import pytest
@@ -12,7 +12,8 @@ from predgait.problem.settings import ProblemSettings
 from predgait.problem.transcribed import COLLOCATION
 from predgait.scenario import TRAJECTORIES_FILE, scenario_from_dict
 from predgait.solve.ipopt import SolveResult
-from predgait.study.simulate import _best, previous_guess, run_scenario
+from predgait.study.prepare import previous_guess
+from predgait.study.simulate import _best, run_scenario
 
 
 def _problem(N):

@@ -4,19 +4,21 @@ A model description (docs/model-description.md) is a table with the keys below; 
 checked (pydantic), and an error names the file and the dotted field. Units: SI (m, N, N·m,
 N/m), angles of ``geometry.ranges_deg`` in degrees.
 
-* ``name``, ``osim`` (the model file, relative to the data root), ``opensim4_rounding``;
+* ``name``, ``osim`` (the model file, relative to the data root), ``extra_sets`` (set files
+  merged into it, as Moco's examples add contact and path sets), ``opensim4_rounding``;
 * ``[skeleton]``: model operators applied to the ``.osim`` skeleton, per side in turn
   (``per_side``, ``{s}`` stands for the side), then ``gravity`` (m/s²);
 * ``[contact]``: the shared sphere–half-space parameters and ``[[contact.spheres]]`` (``body``,
-  ``center`` in the body frame, ``radius``, ``side``); ``points``: named body points for the
-  ``[[separations]]``;
+  ``center`` in the body frame, ``radius``, ``side``), or ``from_model``: the model's own
+  SmoothSphereHalfSpaceForces; ``points``: named body points for the ``[[separations]]``;
 * ``[muscles]``: where the Hill parameters come from (``"osim"``: the model's; ``"personalized"``
-  / ``"generic"``: the subject's MTParameters files; or a path to one), the tendon (compliant or
-  rigid), the curve constants and their options;
+  / ``"generic"``: the subject's MTParameters files; a path to one; ``"none"``: a torque-driven
+  model), the tendon (compliant or rigid), the curve constants and their options;
 * ``[geometry]``: the muscle-path surrogate, fitted by predgait (``"fit"``) or read from the
-  subject's polynomial files (``"subject_polynomials"``);
-* ``[passive]``: passive joint torques (``"none"`` or the ``"predictcpgait"`` table) on the
-  listed coordinates;
+  subject's polynomial files (``"subject_polynomials"``), the model's own FunctionBasedPaths
+  (``"model_paths"``), or ``"none"`` without muscles;
+* ``[passive]``: passive joint torques: ``"none"``, the ``"predictcpgait"`` table on the listed
+  coordinates, or the ``"model"``'s own ExpressionBasedCoordinateForces;
 * ``actuators`` (coordinate → optimal torque, N·m or N), ``residual_coordinates`` (must carry
   zero generalized force: the floating base), ``muscle_coordinates``, ``forward_coordinate``,
   ``joint_damping`` (N·m·s/rad on the muscle-driven coordinates).
@@ -101,7 +103,8 @@ class ContactSection(_Strict):
     constant_contact_force: float | None = Field(None, gt=0)
     friction_law: Literal["reference", "smooth"] | None = None
     friction_smoothing: float | None = Field(None, gt=0)
-    spheres: tuple[SphereDeclaration, ...] = Field(min_length=1)
+    from_model: bool = False
+    spheres: tuple[SphereDeclaration, ...] = ()
     points: dict[str, PointDeclaration] = {}
 
     @field_validator("spheres")
@@ -113,11 +116,18 @@ class ContactSection(_Strict):
             raise ValueError(f"spheres {dup} are declared twice")
         return v
 
+    @model_validator(mode="after")
+    def _some(self):
+        if not self.spheres and not self.from_model:
+            raise ValueError("declare [[contact.spheres]], or from_model = true to take the model's "
+                             "SmoothSphereHalfSpaceForces")
+        return self
+
     def parameters(self):
         """The shared :class:`~predgait.physics.contact.ContactParameters`."""
         from ..physics.contact import ContactParameters
 
-        kw = {k: v for k, v in self.model_dump(exclude={"spheres", "points"}).items() if v is not None}
+        kw = {k: v for k, v in self.model_dump(exclude={"spheres", "points", "from_model"}).items() if v is not None}
         return ContactParameters(**kw)
 
 
@@ -133,7 +143,7 @@ class MuscleSection(_Strict):
 
 
 class GeometrySection(_Strict):
-    source: Literal["fit", "subject_polynomials"] = "fit"
+    source: Literal["fit", "subject_polynomials", "model_paths", "none"] = "fit"
     sides: tuple[str, ...] = ("l", "r")
     samples: int = Field(2000, ge=8)
     seed: int = Field(0, ge=0)
@@ -141,7 +151,7 @@ class GeometrySection(_Strict):
 
 
 class PassiveSection(_Strict):
-    table: Literal["none", "predictcpgait"] = "none"
+    table: Literal["none", "predictcpgait", "model"] = "none"
     coordinates: tuple[str, ...] = ()
 
 
@@ -157,6 +167,7 @@ class ModelDescription(_Strict):
 
     name: str
     osim: str
+    extra_sets: tuple[str, ...] = ()
     opensim4_rounding: bool = False
     skeleton: SkeletonSection = SkeletonSection()
     coordinates: tuple[str, ...] | None = None

@@ -11,7 +11,7 @@ compliant tendons) with the formulation of OpenSim Moco's DeGrooteFregly2016Musc
 * :class:`CoordinateActuators`: ideal actuators τ = T_opt·e with e ∈ [−1, 1] and no dynamics
   (OpenSim's CoordinateActuator); cost w·Σ |e|ᵖ;
 * :class:`JointEquilibrium`: the skeleton's generalized forces equal muscle moments plus
-  actuator torques on every coordinate that is not a residual (unactuated) one.
+  actuator and passive torques on every coordinate that is not a residual (unactuated) one.
 
 Shared quantities: ``a_ff`` (activation), ``muscle`` (:class:`~predgait.problem.system.MuscleOutputs`),
 ``actuator_torque`` (n_coordinates,) in N·m.
@@ -132,7 +132,11 @@ class JointEquilibrium(Piece):
     def path(self, ctx):
         idx = self.system.index(self.coords)
         tau = ctx["skeleton"].tau
-        drive = ctx["muscle"].moments
+        drive = ctx["muscle"].moments if ctx.has("muscle") else ca.SX.zeros(len(self.system.coordinates))
         if ctx.has("actuator_torque"):
             drive = drive + ctx["actuator_torque"]
+        if self.system.passive_coordinates:   # the model's passive joint torques (e.g. toe stiffness)
+            tau_p = self.system.passive_torques(ctx["q"], ctx["qd"])
+            for k, c in enumerate(self.system.passive_coordinates):
+                drive[self.system.coordinates.index(c)] += tau_p[k]
         return [Constraint("joint_equilibrium", (tau[idx] - drive[idx]) / self.scale)]

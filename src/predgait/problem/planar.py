@@ -64,8 +64,9 @@ def planar_problem(system: GaitSystem, spec: PlanarProblemSpec) -> GaitProblem:
             raise ConfigError(f"problem.bounds.{name}", f"need {n} lower and upper values")
     ex = spec.exclude
     skel = SkeletonPiece(system, spec.bounds, spec.acceleration_weight, periodic_exclude=ex)
-    pieces = [skel, ExcitationActivations(system, spec.excitation_weight, spec.excitation_exponent),
-              RigidTendonMuscles(system), CoordinateActuators(system, spec.excitation_weight, spec.excitation_exponent),
+    muscles = [ExcitationActivations(system, spec.excitation_weight, spec.excitation_exponent),
+               RigidTendonMuscles(system)] if system.muscles else []   # none in a torque-driven model
+    pieces = [skel, *muscles, CoordinateActuators(system, spec.excitation_weight, spec.excitation_exponent),
               JointEquilibrium(system)]
     if spec.symmetric:
         pieces = [WithoutPeriodicity(p) for p in pieces]

@@ -40,19 +40,24 @@ _OPERATORS = {
 
 def model_file(desc: ModelDescription, data_root) -> Path:
     """The description's ``.osim`` file (relative to the data root unless absolute)."""
-    rel = Path(desc.osim).expanduser()
+    return _data_path(desc.osim, data_root, "model.osim")
+
+
+def _data_path(name: str, data_root, where: str) -> Path:
+    rel = Path(name).expanduser()
     p = paths.data_file(rel, data_root)
     repos = {"predictcpgait": paths.predictcpgait_root, "opensim-models": paths.opensim_models_root}
     if not p.is_file() and not rel.is_absolute() and rel.parts[0] in repos:   # a root that is the repository
         p = repos[rel.parts[0]](data_root).joinpath(*rel.parts[1:])
     if not p.is_file():
-        raise ConfigError("model.osim", f"{p} is not a file (relative paths are relative to the data root)")
+        raise ConfigError(where, f"{p} is not a file (relative paths are relative to the data root)")
     return p
 
 
 def skeleton_model(desc: ModelDescription, data_root):
     """The ``.osim`` model after the description's skeleton operators, with its gravity."""
-    model = read_osim(model_file(desc, data_root), opensim4_rounding=desc.opensim4_rounding)
+    extra = [_data_path(x, data_root, f"model.extra_sets[{i}]") for i, x in enumerate(desc.extra_sets)]
+    model = read_osim(model_file(desc, data_root), opensim4_rounding=desc.opensim4_rounding, extra_sets=extra)
     for side in desc.skeleton.sides:
         for step in desc.skeleton.per_side:
             op, body = step.on_side(side)
@@ -69,6 +74,9 @@ def muscle_parameters_of(desc: ModelDescription, model, data_root) -> MusclePara
     """Hill parameters (N, m, m, rad, m/s): the model's own (``"osim"``; vmax =
     max_contraction_velocity·lopt) or an MTParameters file of the subject."""
     src = desc.muscles.parameters
+    if src == "none":
+        z = np.zeros(0)
+        return MuscleParameters((), z, z, z, z, z)
     if src == "osim":
         ms = model.muscles
         lopt = np.array([m.optimal_fiber_length for m in ms])
@@ -95,9 +103,15 @@ def _options(desc: ModelDescription) -> MuscleOptions:
                          tendon_stiffness=m.tendon_stiffness)
 
 
-def _spheres(desc: ModelDescription, skel: Skeleton) -> list[ContactSphere]:
+def _spheres(desc: ModelDescription, skel: Skeleton, model) -> list[ContactSphere]:
     shared = desc.contact.parameters()
     out = []
+    if desc.contact.from_model:
+        from ..physics.contact import model_sphere_contacts
+
+        for c in model_sphere_contacts(model, desc.contact.friction_law or "reference"):
+            out.append(ContactSphere(c.name, c.body, tuple(float(x) for x in c.centre), side_of(c.body) or "c",
+                                     c.params))
     for i, s in enumerate(desc.contact.spheres):
         if s.body not in skel.body_names:
             raise ConfigError(f"model.contact.spheres[{i}].body", f"no body {s.body!r} in the model")
@@ -141,9 +155,9 @@ def _subject_geometry(desc: ModelDescription, params: MuscleParameters, coords, 
     return polynomial_muscle_model(params, blocks, len(coords), _options(desc)), legs, None
 
 
-def _fitted_geometry(desc: ModelDescription, params: MuscleParameters, coords, model_path: Path, polys=None):
-    """Rigid-tendon muscles on polynomials fitted to OpenSim's paths (through the bridge, cached;
-    ``polys``: already fitted ones)."""
+def _rigid_muscles(desc: ModelDescription, params: MuscleParameters, coords, model_path: Path, polys=None):
+    """Rigid-tendon muscles on the geometry ``polys`` (the model's paths, or fitted polynomials), or
+    on polynomials fitted here to OpenSim's paths (through the bridge, cached) when it is None."""
     from ..physics.geometry_sampling import fit_polynomials
 
     g = desc.geometry
@@ -159,7 +173,18 @@ def _fitted_geometry(desc: ModelDescription, params: MuscleParameters, coords, m
     return rigid_muscle_model(params, polys, coords, _options(desc)), {s: tuple(v) for s, v in legs.items()}, polys
 
 
-def _passive(desc: ModelDescription, coords):
+def _passive(desc: ModelDescription, coords, model=None):
+    if desc.passive.table == "model":   # the model's ExpressionBasedCoordinateForces, summed per coordinate
+        forces = tuple(f for f in model.coordinate_forces if f.coordinate in coords)   # not on welded joints
+        pc = tuple(dict.fromkeys(f.coordinate for f in forces))
+
+        def from_model(q, qd):
+            out = [ca.SX(0)] * len(pc)
+            for f in forces:
+                i, j = pc.index(f.coordinate), coords.index(f.coordinate)
+                out[i] = out[i] + f.value(q[j], qd[j])
+            return ca.vertcat(*out) if out else ca.SX(0, 1)
+        return from_model, pc
     pc = tuple(desc.passive.coordinates)
     if desc.passive.table == "none" or not pc:
         return (lambda q, qd: ca.SX(0, 1)), ()
@@ -180,18 +205,30 @@ def build_system(desc: ModelDescription, data_root=None, name: str | None = None
     coords = skel.coordinate_names
     _check_coordinates(desc, coords)
     points = {k: (p.body, p.offset) for k, p in desc.contact.points.items()}
-    spheres = _spheres(desc, skel)
+    spheres = _spheres(desc, skel, model)
     sk = skeleton_with_contact(skel, spheres, points)
     params = muscle_parameters_of(desc, model, data_root)
-    if desc.geometry.source == "subject_polynomials":
+    if desc.geometry.source == "none" or not len(params):
+        if len(params):
+            raise ConfigError("model.geometry.source", f"'none', but the model has {len(params)} muscles: set "
+                                                       "muscles.parameters = 'none' for a torque-driven model")
+        muscles, legs, polys = None, {}, None
+    elif desc.geometry.source == "model_paths":
+        if desc.muscles.tendon != "rigid":
+            raise ConfigError("model.muscles.tendon", "the model's FunctionBasedPaths drive rigid-tendon muscles here")
+        from ..physics.function_paths import FunctionPathGeometry
+
+        polys = FunctionPathGeometry(model, params.names)
+        muscles, legs, polys = _rigid_muscles(desc, params, coords, None, polys)
+    elif desc.geometry.source == "subject_polynomials":
         if desc.muscles.tendon != "compliant":
             raise ConfigError("model.muscles.tendon", "the subject's polynomials drive compliant-tendon muscles")
         muscles, legs, polys = _subject_geometry(desc, params, coords, data_root)
     else:
         if desc.muscles.tendon != "rigid":
             raise ConfigError("model.muscles.tendon", "fitted geometry drives rigid-tendon muscles here")
-        muscles, legs, polys = _fitted_geometry(desc, params, coords, model_file(desc, data_root), polynomials)
-    passive, passive_coords = _passive(desc, coords)
+        muscles, legs, polys = _rigid_muscles(desc, params, coords, model_file(desc, data_root), polynomials)
+    passive, passive_coords = _passive(desc, coords, model)
     system = GaitSystem(
         name=name or desc.name, coordinates=coords, muscles=tuple(params.names), mass=skel.total_mass(),
         skeleton=sk, muscle_model=muscles, passive_torques=passive, passive_coordinates=passive_coords,

@@ -1,0 +1,188 @@
+"""A new subject is a TOML file: a model description written as a user would, with no code of the
+subject's own, builds a system whose problem transcribes and evaluates at a guess
+(docs/model-description.md). Moco's 3D walking model, stripped down to a torque-driven legs-and-
+trunk model (arms and toes welded), with the contact spheres of its own contact sets."""
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from predgait.errors import ConfigError
+from predgait.problem.model_description import load_description, packaged_description
+from predgait.problem.nlp import transcribe
+from predgait.problem.pieces import JointBounds
+from predgait.problem.planar import PlanarProblemSpec, planar_problem
+from predgait.problem.systems import build_system
+
+MOCO = "opensim-core/OpenSim/Examples/Moco/example3DWalking"
+DESCRIPTION = f'''
+name = "walk3d_torque"
+osim = "{MOCO}/subject_walk_scaled.osim"
+extra_sets = ["{MOCO}/subject_walk_scaled_ContactGeometrySet.xml", "{MOCO}/subject_walk_scaled_ContactForceSet.xml"]
+forward_coordinate = "pelvis_tx"
+
+[actuators]   # N·m
+hip_flexion_r = 200.0
+hip_adduction_r = 200.0
+hip_rotation_r = 100.0
+knee_angle_r = 200.0
+ankle_angle_r = 200.0
+hip_flexion_l = 200.0
+hip_adduction_l = 200.0
+hip_rotation_l = 100.0
+knee_angle_l = 200.0
+ankle_angle_l = 200.0
+lumbar_extension = 100.0
+lumbar_bending = 100.0
+lumbar_rotation = 100.0
+
+[skeleton]
+sides = ["r", "l"]
+per_side = [{{ weld = "hand_{{s}}" }}, {{ weld = "radius_{{s}}" }}, {{ weld = "ulna_{{s}}" }}, {{ weld = "humerus_{{s}}" }},
+            {{ weld = "toes_{{s}}" }}]
+
+[muscles]
+parameters = "none"
+
+[geometry]
+source = "none"
+
+[contact]
+from_model = true
+'''
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory):
+    f = tmp_path_factory.mktemp("subject") / "walk3d.toml"
+    f.write_text(DESCRIPTION)
+    return build_system(load_description(f))
+
+
+def test_the_description_alone_builds_the_3d_system(system):
+    assert len(system.coordinates) == 19 and system.muscles == ()
+    assert system.residual_coordinates == ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty",
+                                           "pelvis_tz")
+    spheres = system.extras["spheres"]
+    assert len(spheres) == 12 and {s.body for s in spheres} == {"calcn_r", "calcn_l", "toes_r", "toes_l"}
+    assert {s.side for s in spheres} == {"r", "l"}
+    assert 60.0 < system.mass < 90.0   # kg, the scaled subject
+
+
+def _at_a_guess(system):
+    """The full-cycle excitation-driven problem of ``system`` (N = 6) at a gliding guess: the NLP
+    and its objective and constraints there."""
+    model = system.extras["model"]
+    n = len(system.coordinates)
+    rot = np.array([model.coordinates[c].motion_type == "rotational" for c in system.coordinates])
+    q = (np.array([model.coordinates[c].range[0] for c in system.coordinates]),
+         np.array([model.coordinates[c].range[1] for c in system.coordinates]))
+    q[0][system.coordinates.index("pelvis_tx")], q[1][system.coordinates.index("pelvis_tx")] = -1.0, 3.0
+    q[0][system.coordinates.index("pelvis_ty")], q[1][system.coordinates.index("pelvis_ty")] = 0.7, 1.2
+    qd = (np.where(rot, -15.0, -3.0), np.where(rot, 15.0, 3.0))
+    qdd = (np.where(rot, -500.0, -50.0), np.where(rot, 500.0, 50.0))
+    spec = PlanarProblemSpec(JointBounds(q, qd, qdd), mesh_intervals=6, speed=1.2, final_time=(0.8, 1.4, 1.1),
+                             symmetric=False, excitation_weight=1.0, excitation_exponent=2.0, acceleration_weight=1.0)
+    nlp = transcribe(planar_problem(system, spec).ocp, spec.mesh_intervals)
+    glide = np.zeros((n, spec.mesh_intervals + 1))
+    glide[system.coordinates.index("pelvis_ty")] = 0.95
+    glide[system.coordinates.index("pelvis_tx")] = np.linspace(0.0, 1.2 * 1.1, spec.mesh_intervals + 1)   # the
+    # costs are per distance walked
+    w0 = np.asarray(nlp.initial_guess({"q": glide}, tf=1.1)).ravel()
+    f, g = ca.Function("fg", [nlp.w], [nlp.f, nlp.g])(w0)
+    return nlp, float(f), np.asarray(g).ravel()
+
+
+def test_its_problem_transcribes_and_evaluates_at_a_guess(system):
+    nlp, f, g = _at_a_guess(system)
+    assert math.isfinite(f) and np.all(np.isfinite(g))
+    names = [b for b, _ in nlp.constraint_blocks]
+    assert "joint_equilibrium" in " ".join(names) and "residual_forces" in " ".join(names)
+    # 95 cm up, gliding, the feet off the ground: the pelvis residuals carry the weight
+    res = dict(nlp.constraint_blocks)[[b for b in names if "residual_forces" in b][0]]
+    assert np.max(np.abs(g[res])) * 150.0 > 0.5 * system.mass * 9.8
+
+
+MUSCLES = f'''
+name = "walk3d_muscles"
+osim = "{MOCO}/subject_walk_scaled.osim"
+extra_sets = ["{MOCO}/subject_walk_scaled_ContactGeometrySet.xml", "{MOCO}/subject_walk_scaled_ContactForceSet.xml",
+              "{MOCO}/subject_walk_scaled_ExpressionBasedCoordinateForceSet.xml",
+              "{MOCO}/subject_walk_scaled_FunctionBasedPathSet.xml"]
+forward_coordinate = "pelvis_tx"
+
+[actuators]   # reserves, N·m
+lumbar_extension = 100.0
+lumbar_bending = 100.0
+lumbar_rotation = 100.0
+
+[skeleton]
+sides = ["r", "l"]
+per_side = [{{ weld = "hand_{{s}}" }}, {{ weld = "radius_{{s}}" }}, {{ weld = "ulna_{{s}}" }}, {{ weld = "humerus_{{s}}" }}]
+
+[muscles]   # as Moco's example3DWalking: DeGrooteFregly2016, rigid tendon, no passive fiber force, width 1.5
+parameters = "osim"
+tendon = "rigid"
+curves = "opensim"
+ignore_passive_fiber_force = true
+active_force_width_scale = 1.5
+fiber_damping = 0.0
+
+[geometry]
+source = "model_paths"
+
+[passive]
+table = "model"
+
+[contact]
+from_model = true
+'''
+
+
+def test_a_muscle_driven_3d_model_from_its_own_sets(tmp_path):
+    """80 muscles on the model's FunctionBasedPaths, its expression-based joint torques: the moment
+    arms are −∂lMT/∂q and the toe torque is the file's expression."""
+    f = tmp_path / "walk3d_muscles.toml"
+    f.write_text(MUSCLES)
+    system = build_system(load_description(f))
+    assert len(system.muscles) == 80 and set(system.legs) == {"r", "l"}
+    legs = {f"{c}_{s}" for c in ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
+                                 "mtp_angle") for s in "rl"}
+    assert set(system.passive_coordinates) == legs   # the arms' forces went with their welded joints
+    geo = system.extras["polynomials"]
+    n = len(geo.coordinates)
+    q = np.full(n, 0.1)
+    lmt, vmt, ma = (np.asarray(x) for x in geo.casadi_function()(q, np.zeros(n)))
+    assert np.all((lmt > 0.05) & (lmt < 0.8)) and np.allclose(vmt, 0.0)
+    i, k = geo.muscle_names.index("soleus_r"), geo.coordinates.index("ankle_angle_r")
+    dq = np.zeros(n)
+    dq[k] = 1e-6
+    l2 = np.asarray(geo.casadi_function()(q + dq, np.zeros(n))[0])
+    assert ma[i, k] == pytest.approx(-(l2[i, 0] - lmt[i, 0]) / 1e-6, rel=1e-4)
+    model = system.extras["model"]
+    mtp = [c for c in model.coordinate_forces if c.coordinate == "mtp_angle_r"][0]
+    qv = np.zeros(len(system.coordinates))
+    qv[system.coordinates.index("mtp_angle_r")] = 0.2
+    tau = np.asarray(ca.Function("p", [], [system.passive_torques(ca.DM(qv), ca.DM.zeros(len(qv)))])()["o0"]).ravel()
+    assert tau[system.passive_coordinates.index("mtp_angle_r")] == pytest.approx(float(mtp.value(0.2, 0.0)))
+    nlp, f, g = _at_a_guess(system)
+    assert math.isfinite(f) and np.all(np.isfinite(g)) and "muscle_excitation" in nlp.cost_names
+
+
+def test_a_bad_description_names_the_file_and_field(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text(DESCRIPTION.replace("from_model = true", "from_model = true\nradius = -0.01"))
+    with pytest.raises(ConfigError) as e:
+        load_description(f)
+    assert e.value.field == "contact.radius" and str(f) in str(e.value)
+    f.write_text(DESCRIPTION.replace('weld = "toes_{s}"', 'weld = "toes_{s}", merge_welded = "x"'))
+    with pytest.raises(ConfigError) as e:
+        load_description(f)
+    assert e.value.field.startswith("skeleton.per_side[4]")
+
+
+def test_the_child_is_a_packaged_description():
+    d = packaged_description("cp_child")
+    assert d.muscles.tendon == "compliant" and d.geometry.source == "subject_polynomials"
+    assert len(d.contact.spheres) == 8 and [s.min_distance for s in d.separations] == [0.09, 0.11]
