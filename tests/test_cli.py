@@ -147,7 +147,7 @@ def test_simulate_keeps_the_converged_guess_and_exits_0(tmp_path, monkeypatch, c
     import numpy as np
 
     from predgait.solve.ipopt import SolveResult
-    from predgait.study import simulate
+    from predgait.study import solving
 
     calls = []
 
@@ -160,7 +160,7 @@ def test_simulate_keeps_the_converged_guess_and_exits_0(tmp_path, monkeypatch, c
                            iterations=7, objective=2.0 if ok else 1.0, w=np.asarray(w0), wall_time_s=0.1,
                            build_time_s=0.0, timing={}, max_infeasibility=0.0)
 
-    monkeypatch.setattr(simulate, "solve_nlp", fake_solve)
+    monkeypatch.setattr(solving, "solve_nlp", fake_solve)
     out = tmp_path / "run"
     assert main(["simulate", str(CONFIG), "--out", str(out), "--set", "mesh_intervals=10",
                  "--set", "solver.guess_workers=1"]) == 0   # in this process, where the stub is

@@ -23,6 +23,7 @@ import pytest
 from predgait import bridge, paths
 from predgait.osim import read_osim
 from predgait.osim.edit import shift_contact_spheres
+from predgait.physics.verification import force_set_errors
 from predgait.osim.expression import parse_expression
 from predgait.osim.functions import MultivariatePolynomialFunction, polynomial_exponents
 from predgait.physics import contact as C
@@ -45,16 +46,7 @@ pytestmark = [pytest.mark.opensim,
 
 def combined_model_file() -> os.PathLike:
     """The .osim OpenSim writes for base + extra sets (made once, kept in the cache by content)."""
-    params = dict(force_sets=[SETS[2], SETS[1]], contact_geometry_sets=[SETS[0]],
-                  function_based_paths=SETS[3], sphere_shift=list(SHIFT))
-    key = bridge.cache_key("moco_combine_model", BASE, params, bridge.handler_versions()["moco_combine_model"])
-    out = paths.cache_dir() / "moco" / f"subject_walk_scaled_combined_{key[:16]}.osim"
-    if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(f".{os.getpid()}.tmp.osim")
-        bridge.call("moco_combine_model", model=BASE, cache=False, out=str(tmp), **params)
-        os.replace(tmp, out)
-    return out
+    return bridge.combined_model(BASE, [SETS[2], SETS[1], SETS[0], SETS[3]], sphere_shift=SHIFT)
 
 
 def _coordinates_table():
@@ -121,69 +113,37 @@ def test_opensim_combined_file_reads_like_extra_sets(moco):
         assert (a.max_isometric_force, a.tendon_slack_length) == (b.max_isometric_force, b.tendon_slack_length)
 
 
-def test_inverse_dynamics_with_contact_and_expression_forces(moco):
+def test_the_extra_sets_forces_match_opensim():
+    """``predgait check-model``'s check of a combined model (physics/verification.py,
+    ``force_set_errors``): inverse dynamics with contact and expression forces, the
+    FunctionBasedPaths' lengths and moment arms, and every force's record, at gait states with
+    the feet in the floor."""
+    rep = force_set_errors(combined_model_file(), n_states=N_STATES)
+    assert rep["forces_id_max_abs_error"] <= TOL_ID
+    assert rep["path_length_max_abs_error_m"] < 1e-12 and rep["path_moment_arm_max_abs_error_m"] < 1e-12   # the
+    # same polynomials: round-off only (tolerances {TOL_LENGTH} m, {TOL_ARM} m)
+    assert rep["contact_force_max_abs_error"] <= 1e-8 and rep["contact_force_max_abs"] > 100.0   # N: really in contact
+    assert rep["expression_force_max_abs_error"] <= 1e-10
+
+
+def test_walker_knees_need_simbodys_bias(moco):
+    """OpenSim's CustomJoint bias acceleration differs from the exact one where a joint's rotations
+    share a coordinate (the walker knee): matching OpenSim takes ``bias="simbody"``."""
     sk = moco.skel
     out = bridge.call("inverse_dynamics", model=moco.file, coordinates=list(moco.names),
                       q=moco.Q, qd=moco.QD, qdd=moco.QDD)
     tau_os = np.einsum("sf,sfi->si", out["tau"], moco.J)
     tau = sk.inverse_dynamics(sk.q, sk.qd, sk.qdd, moco.loads, points_in="ground") - sk.coordinate_forces()
     f = ca.Function("tau", [sk.q, sk.qd, sk.qdd], [tau])
-    normal = ca.Function("fn", [sk.q, sk.qd], [sum(F[1] for _, _, F in moco.loads)])
     mine = np.array([np.array(f(moco.q[s], moco.qd[s], moco.qdd[s])).ravel() for s in range(N_STATES)])
-    err = np.abs(mine - tau_os)
-    worst = np.unravel_index(np.argmax(err), err.shape)
-    assert err.max() <= TOL_ID, f"max |dtau| {err.max():.3g} at {sk.coordinate_names[worst[1]]}"
-    grf = [float(normal(moco.q[s], moco.qd[s])) for s in range(N_STATES)]
-    assert max(grf) > 100.0   # the contact forces were really exercised (N)
-    exact = Skeleton(moco.model)   # the exact bias: OpenSim's walker knees differ from it
+    assert np.abs(mine - tau_os).max() <= TOL_ID
+    exact = Skeleton(moco.model)
     tau_x = exact.inverse_dynamics(exact.q, exact.qd, exact.qdd, C.contact_loads(exact, moco.contacts),
                                    points_in="ground") - exact.coordinate_forces()
     fx = ca.Function("tau", [exact.q, exact.qd, exact.qdd], [tau_x])
     diff = max(np.abs(np.array(fx(moco.q[s], moco.qd[s], moco.qdd[s])).ravel() - tau_os[s]).max()
                for s in range(N_STATES))
     assert 1e-4 < diff < 5.0
-
-
-def test_function_based_path_lengths_and_moment_arms(moco):
-    sk = moco.skel
-    arm_coords = [c for c in sk.coordinate_names if c.startswith(("hip_", "knee_angle", "ankle_angle"))]
-    out = bridge.call("path_geometry", model=moco.file, coordinates=list(moco.names), q=moco.Q,
-                      moment_arm_coordinates=arm_coords)
-    cols = [sk.coordinate_names.index(c) for c in arm_coords]
-    muscles = [moco.model.muscle(m) for m in out["muscles"]]
-    f = ca.Function("geom", [sk.q], [ca.vertcat(*[sk.path_length(m) for m in muscles]),
-                                     ca.horzcat(*[sk.path_moment_arms(m) for m in muscles])])
-    worst_l = worst_r = 0.0
-    for s in range(N_STATES):
-        L, R = f(moco.q[s])
-        worst_l = max(worst_l, np.abs(np.array(L).ravel() - out["length"][s]).max())
-        worst_r = max(worst_r, np.abs(np.array(R)[cols].T - out["moment_arm"][s]).max())
-    assert worst_l <= TOL_LENGTH and worst_r <= TOL_ARM, (worst_l, worst_r)
-    assert worst_l < 1e-12 and worst_r < 1e-12   # the same polynomials: round-off only
-    assert np.abs(out["moment_arm"]).max() > 0.03
-
-
-def test_contact_and_expression_forces_match_records(moco):
-    sk = moco.skel
-    names = [c.name for c in moco.contacts] + [f.name for f in moco.model.coordinate_forces]
-    out = bridge.call("force_records", model=moco.file, coordinates=list(moco.names), q=moco.Q, qd=moco.QD,
-                      forces=names)
-    wrench = ca.Function("w", [sk.q, sk.qd], [ca.horzcat(*[ca.vertcat(F, ca.cross(p - sk.body_origin(b), F))
-                                                           for b, p, F in moco.loads])])
-    gen = ca.Function("g", [sk.q, sk.qd], [ca.vertcat(*[
-        f.value(sk.coordinate_expression(f.coordinate), sk.coordinate_speed(f.coordinate))
-        for f in moco.model.coordinate_forces])])
-    assert out["labels"]["contactHeel_r"][:3] == [f"contactHeel_r.Sphere.force.{k}" for k in "XYZ"]
-    scale = 0.0
-    for s in range(N_STATES):
-        mine = np.array(wrench(moco.q[s], moco.qd[s]))
-        theirs = np.array([out["values"][c.name][s][:6] for c in moco.contacts]).T
-        scale = max(scale, np.abs(theirs).max())
-        assert np.allclose(mine, theirs, rtol=1e-10, atol=1e-9)
-        g = np.array(gen(moco.q[s], moco.qd[s])).ravel()
-        g_os = np.array([out["magnitude"][f.name][s] for f in moco.model.coordinate_forces])
-        assert np.allclose(g, g_os, rtol=1e-12, atol=1e-12)
-    assert scale > 100.0
 
 
 EXPRESSIONS = ["-q^2", "2^3^2 + q", "2^-q*3", "-q*3 + qdot", "1.5E+2 - .5e1 + 2e-1*q",

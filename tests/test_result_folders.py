@@ -191,7 +191,7 @@ def _disk_full_for(monkeypatch, hit) -> None:
     (lambda n: n.endswith(".tmp.npz"), "solver_states/data.npz"),
     (lambda n: n.startswith(".trajectories.nc."), "trajectories.nc"),
     (lambda n: n.startswith(".grf.mot."), "grf.mot"),
-    (lambda n: n.startswith(".joint_angles.") and n.endswith(".png"), ""),
+    (lambda n: n.startswith(".joint_angles.png."), "figures/joint_angles.png"),
     (lambda n: n.startswith(".summary.json."), "summary.json"),
 ], ids=["solver-state", "trajectories", "grf-mot", "figure", "summary"])
 def test_a_full_disk_while_writing_is_one_line_and_keeps_the_earlier_result(result, tmp_path, capsys, monkeypatch,

@@ -10,7 +10,8 @@ import pytest
 
 from predgait.cli import main
 from predgait.errors import ConfigError
-from predgait.scenario import load_scenario, result_file
+from predgait.scenario import load_scenario
+from predgait.scenario_checks import result_file
 from predgait.study.outputs import inside, run_targets
 from predgait.study.spec import load_study
 

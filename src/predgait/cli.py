@@ -2,7 +2,7 @@
 
 Subcommands:
 
-* ``predgait check-model MODEL.osim [--against-opensim] [--samples N] [--json REPORT.json]``
+* ``predgait check-model MODEL.osim|DESCRIPTION.toml|SCENARIO.toml [--against-opensim] [--samples N] [--json REPORT.json]``
   prints what predgait reads from the model (coordinates independent/dependent/locked, bodies,
   muscles, contacts, unsupported elements). ``--against-opensim`` also compares predgait's
   inverse dynamics with OpenSim's over random states (``id_max_abs_error``, N·m or N);
@@ -67,7 +67,8 @@ def check_model(model_path, against_opensim: bool = False, samples: int | None =
     from .osim.reader import read_osim
     from .osim.summary import format_summary, summarize
 
-    model = read_osim(model_path)
+    model_path, extra, shift = _model_to_check(Path(model_path))
+    model = read_osim(model_path, extra_sets=extra)
     rep = summarize(model)
     if log:
         log(format_summary(rep))
@@ -80,21 +81,30 @@ def check_model(model_path, against_opensim: bool = False, samples: int | None =
             raise BridgeError("OpenSim is not importable by the bridge python: install opensim (pip install "
                               "'predgait[opensim]') or set the bridge interpreter; needed for --against-opensim "
                               "and --samples")
+    combined = None
+    if (extra or shift) and (against_opensim or samples):   # OpenSim combines the sets; both sides read that file
+        from . import bridge
+
+        combined = bridge.combined_model(model_path, extra, sphere_shift=shift)
     if against_opensim:
-        from .physics.verification import inverse_dynamics_error
+        from .physics.verification import force_set_errors, inverse_dynamics_error
 
         t = time.perf_counter()
-        rep.update(inverse_dynamics_error(model_path, n_states=n_states, seed=seed))
+        rep.update(inverse_dynamics_error(model_path, n_states=n_states, seed=seed))   # the skeleton alone
         rep["id_time_s"] = time.perf_counter() - t
         if log:
             log(f"inverse dynamics vs OpenSim over {n_states} random states: max |dtau| = "
                 f"{rep['id_max_abs_error']:.3g} (N·m or N) at coordinate {rep['id_worst_coordinate']}, "
                 f"largest |tau| {rep['id_tau_max_abs']:.4g}")
+        if combined is not None:
+            rep.update(force_set_errors(combined, seed=seed))
+            if log:
+                log(_force_set_line(rep))
     if samples:
         from .physics.geometry_envelope import GAIT_ENVELOPE
         from .physics.geometry_sampling import check_model_geometry
 
-        geo = check_model_geometry(model_path, samples=samples, seed=seed, envelope=GAIT_ENVELOPE if envelope else None,
+        geo = check_model_geometry(combined or model_path, samples=samples, seed=seed, envelope=GAIT_ENVELOPE if envelope else None,
                                    **({"ranges": ranges} if ranges else {}))
         rep["geometry"] = geo
         rep["lmt_rmse_max_m"] = geo["lmt_rmse_max_m"]
@@ -103,6 +113,45 @@ def check_model(model_path, against_opensim: bool = False, samples: int | None =
             for line in _geometry_lines(geo):
                 log(line)
     return rep
+
+
+def _force_set_line(rep: dict) -> str:
+    """One line of :func:`~predgait.physics.verification.force_set_errors`' results."""
+    def v(key, unit):
+        x = rep.get(key)
+        return "none" if x is None else f"{x:.3g} {unit}"
+
+    return (f"with its extra sets, over {rep['forces_n_states']} gait states with the feet in contact: inverse "
+            f"dynamics max |dtau| {v('forces_id_max_abs_error', '(N·m or N)')}; FunctionBasedPath lengths "
+            f"{v('path_length_max_abs_error_m', 'm')}, moment arms {v('path_moment_arm_max_abs_error_m', 'm')}; "
+            f"contact force records {v('contact_force_max_abs_error', '(N or N·m)')} (largest "
+            f"{v('contact_force_max_abs', '')}); expression forces {v('expression_force_max_abs_error', '(N·m or N)')}")
+
+
+def _model_to_check(path: Path) -> tuple[Path, list[Path], tuple | None]:
+    """The ``.osim`` file, extra set files and sphere shift (m) of ``path``: an ``.osim`` itself, a model description
+    (docs/model-description.md) or a scenario, whose model is taken as the scenario assembles it
+    (its model file and sets; the skeleton operators are predgait's own edits, checked apart)."""
+    if path.suffix.lower() != ".toml":
+        return path, [], None
+    from .problem.model_description import description_from_dict, packaged_description
+    from .problem.systems import model_file, set_files
+    from .tomlfile import read_toml
+
+    raw = read_toml(path, "model description or scenario")
+    if "model" in raw and isinstance(raw["model"], dict):   # a scenario
+        from .scenario import load_scenario
+
+        sc = load_scenario(path)
+        if sc.kind == "cp_child":
+            desc, root = packaged_description("cp_child"), sc.data_root
+        else:
+            from .planar_config import model_description
+
+            desc, root = model_description(sc.raw["model"], sc.data_root), sc.data_root
+    else:
+        desc, root = description_from_dict(raw, path), None
+    return model_file(desc, root), set_files(desc, root), desc.contact.sphere_shift
 
 
 def _geometry_lines(geo: dict) -> list[str]:
@@ -328,7 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     c = sub.add_parser("check-model", help="summarize an .osim model; optionally verify it against OpenSim",
                        description="Summarize what predgait reads from an .osim file.")
-    c.add_argument("model", metavar="MODEL.osim")
+    c.add_argument("model", metavar="MODEL", help="an .osim file, a model description (.toml) or a scenario (.toml)")
     c.add_argument("--against-opensim", action="store_true",
                    help=f"compare inverse dynamics with OpenSim over {ID_STATES} random states")
     c.add_argument("--samples", type=_sample_count, metavar="N",

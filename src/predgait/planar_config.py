@@ -23,7 +23,7 @@ from .solve.ipopt import SolverOptions
 from .problem.gait import GaitProblem
 from .problem.guesses_planar import Guess, data_guess, standing_guess
 from .problem.pieces import JointBounds
-from .problem.model_description import ModelDescription, description_from_dict
+from .problem.model_description import ModelDescription, description_from_dict, load_description
 from .problem.planar import PlanarProblemSpec, planar_problem
 from .problem.systems import build_system
 from .problem.system import GaitSystem
@@ -65,6 +65,8 @@ def _path(p: str, root) -> Path:
 def model_description(sec: dict, root=None) -> ModelDescription:
     """``[model]`` (file, forward_coordinate, muscles, geometry, contact, actuators) → the
     :class:`ModelDescription` of a rigid-tendon model with fitted geometry and declared contact."""
+    if "description" in sec:
+        return load_description(sec["description"])
     if "file" not in sec:
         raise ConfigError("model.file", "missing")
     model = _path(sec["file"], root)

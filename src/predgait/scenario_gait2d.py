@@ -1,5 +1,6 @@
-"""Validated ``[model] kind = "gait2d"`` scenarios (any OpenSim model with declared contact,
-e.g. ``configs/gait2d_predictive.toml``).
+"""Validated ``[model] kind = "gait2d"`` (or ``"osim"``) scenarios: any OpenSim model with declared
+contact, inline (e.g. ``configs/gait2d_predictive.toml``) or as ``[model] description = "file.toml"``
+(docs/model-description.md).
 
 The layout is the one :func:`predgait.planar_config.gait2d_from_scenario` reads:
 ``[model]`` (``file``, ``forward_coordinate``, ``[model.muscles]``, ``[model.geometry]``,
@@ -27,7 +28,7 @@ from .solve.ipopt import SolverOptions
 
 __all__ = ["Gait2DScenario", "gait2d_scenario_from_dict", "GAIT2D_KINDS", "GUESS_KINDS", "known_paths"]
 
-GAIT2D_KINDS = ("gait2d", "planar")
+GAIT2D_KINDS = ("gait2d", "planar", "osim")
 GUESS_KINDS = ("data", "quasi_random")
 CONTACT_NUMBERS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
                    "transition_velocity", "hertz_smoothing", "hunt_crossley_smoothing", "constant_contact_force",
@@ -73,7 +74,7 @@ class Gait2DScenario:
 
     def to_toml(self) -> str:
         """TOML text of :meth:`to_dict` (readable by :func:`predgait.scenario.load_scenario`)."""
-        from .scenario import toml_text
+        from .tomlfile import toml_text
 
         head = "" if not self.file else (f"effective scenario of {self.file}" +
                                          (f" with --set {' '.join(self.overrides)}" if self.overrides else ""))
@@ -143,8 +144,24 @@ class _Check:
         return str(p)
 
 
-def _model(c: _Check, t, root: Path) -> dict:
-    c.table(t, "model", ("kind", "file", "forward_coordinate", "muscles", "geometry", "contact", "actuators"))
+def _described_model(c: _Check, t, base: Path) -> dict:
+    """``[model] description = "file.toml"``: the model description of that file (relative to the
+    scenario's folder), checked now; its errors name that file."""
+    from .problem.model_description import load_description
+    from .scenario_checks import _path
+
+    c.table(t, "model", ("kind", "description"))
+    c.string(t.get("kind"), "model.kind", GAIT2D_KINDS)
+    path = _path(t["description"], "model.description", base, c.file)
+    load_description(path)
+    return {"kind": t["kind"], "description": str(path)}
+
+
+def _model(c: _Check, t, root: Path, base: Path) -> dict:
+    if isinstance(t, dict) and "description" in t:
+        return _described_model(c, t, base)
+    c.table(t, "model", ("kind", "file", "forward_coordinate", "muscles", "geometry", "contact", "actuators",
+                         "description"))
     out = dict(t)
     c.string(t.get("kind"), "model.kind", GAIT2D_KINDS)
     if "file" not in t:
@@ -235,7 +252,7 @@ def _guess(c: _Check, t, root: Path) -> tuple[dict, tuple[str, ...]]:
 def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = ()) -> Gait2DScenario:
     """Validate a parsed gait2d scenario (module docstring); relative data paths resolve against
     ``data_root`` (a folder relative to the file), else :func:`predgait.paths.data_root`."""
-    from .scenario import _path, _solver
+    from .scenario_checks import _path, _solver
 
     file = None if file is None else Path(file).resolve()
     c = _Check(file)
@@ -248,7 +265,7 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
     desc = raw.get("description", "")
     if not isinstance(desc, str):
         c.fail("description", f"expected a string, got {desc!r}")
-    model = _model(c, raw.get("model", {}), root)
+    model = _model(c, raw.get("model", {}), root, base)
     prob = copy.deepcopy(raw.get("problem", {}))
     _problem(c, prob)
     guess, kinds = _guess(c, raw.get("guess", {}), root)
@@ -284,6 +301,8 @@ def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
     coords = set(coordinates)
     stems = {x[:-2] for x in coords if x[-2:] in ("_l", "_r")}
     p, m = sc.raw["problem"], sc.raw["model"]
+    if "description" in m:   # its own names are checked when its system is built
+        m = {}
     for k in p.get("bounds", {}).get("q", {}):
         if k not in coords and k not in stems:
             c.fail(f"problem.bounds.q.{k}", f"no coordinate (or side-free stem) {k!r} in the model: {sorted(coords)}")
@@ -295,7 +314,7 @@ def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
                 c.fail(f"{where}.{k}" if isinstance(names, dict) else where, f"no coordinate {k!r} in the model")
     if m.get("forward_coordinate", "pelvis_tx") not in coords:
         c.fail("model.forward_coordinate", f"no coordinate {m.get('forward_coordinate')!r} in the model")
-    for i, s in enumerate(m["contact"]["spheres"]):
+    for i, s in enumerate(m.get("contact", {}).get("spheres", [])):
         if s["body"] not in bodies:
             c.fail(f"model.contact.spheres[{i}].body", f"no body {s['body']!r} in the model")
 

@@ -275,3 +275,38 @@ def call(method: str, /, *, model: str | os.PathLike | None = None, cache: bool 
     error type and message (``.remote_traceback`` holds the server-side traceback).
     """
     return call_many([{"method": method, "model": model, "params": params}], cache=cache, timeout=timeout)[0]
+
+
+def combined_model(base: str | os.PathLike, extra_sets: Iterable[str | os.PathLike] = (),
+                   sphere_shift=None) -> Path:
+    """The ``.osim`` file OpenSim writes for ``base`` plus the ``extra_sets`` files, combined the
+    way Moco's examples do it (handler ``moco_combine_model``): each file's root element says what
+    it holds (ForceSet, ContactGeometrySet, a Set of FunctionBasedPath). Made once per content and
+    kept in the cache; ``base`` itself when there is nothing to add."""
+    import xml.etree.ElementTree as ET
+
+    sets = [Path(f) for f in extra_sets]
+    if not sets and sphere_shift is None:
+        return Path(base)
+    params: dict = {"force_sets": [], "contact_geometry_sets": [], "function_based_paths": None}
+    for f in sets:
+        tag = ET.parse(f).getroot()
+        tag = next(iter(tag)).tag if tag.tag == "OpenSimDocument" and len(tag) else tag.tag
+        if tag == "ForceSet":
+            params["force_sets"].append(str(f))
+        elif tag == "ContactGeometrySet":
+            params["contact_geometry_sets"].append(str(f))
+        elif "FunctionBasedPath" in tag:
+            params["function_based_paths"] = str(f)
+        else:
+            raise BridgeError(f"{f}: <{tag}> is not a ForceSet, ContactGeometrySet or FunctionBasedPath set")
+    if sphere_shift is not None:
+        params["sphere_shift"] = [float(x) for x in sphere_shift]
+    key = cache_key("moco_combine_model", base, params, handler_versions()["moco_combine_model"])
+    out = paths.cache_dir() / "moco" / f"{Path(base).stem}_combined_{key[:16]}.osim"
+    if not out.is_file():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(f".{os.getpid()}.tmp.osim")
+        call("moco_combine_model", model=base, cache=False, out=str(tmp), **params)
+        os.replace(tmp, out)
+    return out

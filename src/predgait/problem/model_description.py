@@ -104,6 +104,7 @@ class ContactSection(_Strict):
     friction_law: Literal["reference", "smooth"] | None = None
     friction_smoothing: float | None = Field(None, gt=0)
     from_model: bool = False
+    sphere_shift: tuple[float, float, float] | None = None   # m, added to each model sphere's location
     spheres: tuple[SphereDeclaration, ...] = ()
     points: dict[str, PointDeclaration] = {}
 
@@ -118,6 +119,8 @@ class ContactSection(_Strict):
 
     @model_validator(mode="after")
     def _some(self):
+        if self.sphere_shift is not None and not self.from_model:
+            raise ValueError("sphere_shift moves the model's own spheres: it needs from_model = true")
         if not self.spheres and not self.from_model:
             raise ValueError("declare [[contact.spheres]], or from_model = true to take the model's "
                              "SmoothSphereHalfSpaceForces")
@@ -127,7 +130,7 @@ class ContactSection(_Strict):
         """The shared :class:`~predgait.physics.contact.ContactParameters`."""
         from ..physics.contact import ContactParameters
 
-        kw = {k: v for k, v in self.model_dump(exclude={"spheres", "points", "from_model"}).items() if v is not None}
+        kw = {k: v for k, v in self.model_dump(exclude={"spheres", "points", "from_model", "sphere_shift"}).items() if v is not None}
         return ContactParameters(**kw)
 
 

@@ -27,7 +27,7 @@ from .musculoskeletal import ContactSphere, GeometryBlock, polynomial_muscle_mod
 from .symmetry import side_of
 from .system import GaitSystem, Separation
 
-__all__ = ["build_system", "skeleton_model", "muscle_parameters_of"]
+__all__ = ["build_system", "skeleton_model", "muscle_parameters_of", "model_file", "set_files", "contact_spheres"]
 
 _OPERATORS = {
     "remove_body": lambda m, body: edit.remove_body(m, body),
@@ -54,10 +54,15 @@ def _data_path(name: str, data_root, where: str) -> Path:
     return p
 
 
+def set_files(desc: ModelDescription, data_root) -> list[Path]:
+    """The description's extra set files (relative to the data root unless absolute)."""
+    return [_data_path(x, data_root, f"model.extra_sets[{i}]") for i, x in enumerate(desc.extra_sets)]
+
+
 def skeleton_model(desc: ModelDescription, data_root):
     """The ``.osim`` model after the description's skeleton operators, with its gravity."""
-    extra = [_data_path(x, data_root, f"model.extra_sets[{i}]") for i, x in enumerate(desc.extra_sets)]
-    model = read_osim(model_file(desc, data_root), opensim4_rounding=desc.opensim4_rounding, extra_sets=extra)
+    model = read_osim(model_file(desc, data_root), opensim4_rounding=desc.opensim4_rounding,
+                      extra_sets=set_files(desc, data_root))
     for side in desc.skeleton.sides:
         for step in desc.skeleton.per_side:
             op, body = step.on_side(side)
@@ -103,17 +108,20 @@ def _options(desc: ModelDescription) -> MuscleOptions:
                          tendon_stiffness=m.tendon_stiffness)
 
 
-def _spheres(desc: ModelDescription, skel: Skeleton, model) -> list[ContactSphere]:
+def contact_spheres(desc: ModelDescription, model) -> list[ContactSphere]:
+    """The description's contact spheres on ``model`` (its skeleton model): the model's own
+    SmoothSphereHalfSpaceForces (``from_model``, moved by ``sphere_shift``), then the declared ones."""
     shared = desc.contact.parameters()
     out = []
     if desc.contact.from_model:
         from ..physics.contact import model_sphere_contacts
 
+        shift = np.asarray(desc.contact.sphere_shift or (0.0, 0.0, 0.0), dtype=float)
         for c in model_sphere_contacts(model, desc.contact.friction_law or "reference"):
-            out.append(ContactSphere(c.name, c.body, tuple(float(x) for x in c.centre), side_of(c.body) or "c",
-                                     c.params))
+            out.append(ContactSphere(c.name, c.body, tuple(float(x) for x in np.asarray(c.centre) + shift),
+                                     side_of(c.body) or "c", c.params))
     for i, s in enumerate(desc.contact.spheres):
-        if s.body not in skel.body_names:
+        if s.body not in model.bodies:
             raise ConfigError(f"model.contact.spheres[{i}].body", f"no body {s.body!r} in the model")
         params = shared if s.radius is None else replace(shared, radius=float(s.radius))
         out.append(ContactSphere(s.name, s.body, tuple(float(x) for x in s.center), s.side or side_of(s.body) or "c",
@@ -205,7 +213,7 @@ def build_system(desc: ModelDescription, data_root=None, name: str | None = None
     coords = skel.coordinate_names
     _check_coordinates(desc, coords)
     points = {k: (p.body, p.offset) for k, p in desc.contact.points.items()}
-    spheres = _spheres(desc, skel, model)
+    spheres = contact_spheres(desc, model)
     sk = skeleton_with_contact(skel, spheres, points)
     params = muscle_parameters_of(desc, model, data_root)
     if desc.geometry.source == "none" or not len(params):

@@ -41,7 +41,7 @@ def _worker(scenario, index: int, progress: bool, out_dir, conn) -> None:
     os.setpgrp()   # the parent forwards signals (a terminal's SIGINT reaches the parent only)
     try:
         from .prepare import prepare
-        from .simulate import coarse_runs, solve_guess
+        from .solving import coarse_runs, solve_guess
 
         run = prepare(scenario)
         coarse = coarse_runs(scenario, run)

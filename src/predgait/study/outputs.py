@@ -6,7 +6,7 @@ run *writes* stays inside ``--out``:
 * ``predgait simulate --out DIR`` writes into its staging folder ``DIR.partial`` (moved into place
   as ``DIR``): the result files, ``figures/``, ``solver_states/<guess>.npz`` (checkpoints and
   final states) and the files IPOPT writes (``solver.extra.output_file``, relative to the result
-  folder; :func:`predgait.scenario.result_file` refuses absolute paths and ``..``);
+  folder; :func:`predgait.scenario_checks.result_file` refuses absolute paths and ``..``);
 * ``predgait study --out OUT`` writes ``OUT/runs/<run>`` (and ``<run>.partial``) for each run
   name, and the study's own files.
 

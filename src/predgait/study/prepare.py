@@ -1,19 +1,35 @@
 """Per-kind preparation of a run: problem, transcription, guesses and report data.
 
 :func:`prepare` turns a validated scenario into a :class:`PreparedRun`, the only model-specific
-step of ``predgait simulate``; solving, selecting the best guess and writing the results folder
-(:func:`predgait.study.simulate.run_scenario`) are the same for every kind.
+step of ``predgait simulate``; solving (:mod:`predgait.study.solving`), selecting the best guess
+and writing the results folder (:func:`predgait.study.simulate.run_scenario`) are the same for
+every kind. A CP child guess (:class:`~predgait.scenario.GuessSpec`) is built by
+:func:`build_guess`: from the data, from an earlier result (:func:`previous_guess`) or from a
+saved solver state (:func:`resume_file`). :func:`viewer_model` is what the 3D viewer draws of a
+scenario's model.
 """
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from ..errors import ConfigError
+import numpy as np
 
-__all__ = ["PreparedRun", "prepare", "viewer_model"]
+from ..data.subject import SubjectFiles
+from ..errors import ConfigError, DataError
+from ..problem.cp_child import data_guess, solution_guess
+from ..problem.nlp import TranscribedNLP
+from ..problem.ocp import PARAMETER, STATE
+from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
+from ..scenario import TRAJECTORIES_FILE, GuessSpec
+from ..solve.state import STATE_DIR, WarmStart, load_state, state_file
+
+__all__ = ["PreparedRun", "prepare", "viewer_model", "build_guess", "previous_guess", "resume_file"]
+
+KINEMATICS_FILE = "kinematics.mot"   # a result folder's kinematics from right heel strike (analysis.report)
 
 
 @dataclass
@@ -31,13 +47,120 @@ class PreparedRun:
     build_s: float
 
 
+def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], float]:
+    """Guess from an earlier result's ``trajectories.nc`` (spec §1.11 IG = 3, but every variable,
+    not only the kinematics): each NLP state and control block the file holds, resampled in
+    normalized time t/tf to this mesh, static parameters (synergy weights) when their sizes match,
+    and the final time tf (s).
+
+    Blocks the file lacks keep their default guesses; a block whose labels the file does not all
+    hold raises DataError (the result is of another model).
+    """
+    import json
+
+    from ..analysis.trajectory import read_netcdf
+
+    path = Path(folder) / TRAJECTORIES_FILE
+    if not path.is_file():
+        raise DataError(path, "previous result has no trajectories file")
+    try:
+        traj = read_netcdf(path)
+    except (OSError, ValueError, KeyError) as e:
+        raise DataError(path, f"cannot read the previous result: {e}") from None
+    N = nlp.layout.N
+    params = json.loads(traj.attrs.get("parameters", "{}")) if isinstance(traj.attrs.get("parameters"), str) else {}
+    out: dict[str, np.ndarray] = {}
+    col: dict[str, np.ndarray] = {}
+    for name, var in nlp.layout.blocks.items():
+        if var.kind == PARAMETER:
+            vals = np.asarray(params.get(name, []), dtype=float).reshape(-1)
+            if vals.size == var.size:
+                out[name] = vals
+            continue
+        if name not in traj.quantities:
+            continue
+        qn = traj.quantities[name]
+        labels = traj.labels.get(qn.dim, ())
+        missing = [lab for lab in var.labels if lab not in labels]
+        if missing:
+            raise DataError(path, f"lacks labels {missing[:5]} of the problem", field=name)
+        cols = [labels.index(lab) for lab in var.labels]
+        vals = np.asarray(qn.values, dtype=float).reshape(traj.n, -1)[:, cols]
+        if var.kind == STATE and qn.end is not None:
+            vals = np.vstack([vals, np.asarray(qn.end, dtype=float).reshape(-1)[cols]])
+            out[name] = resample_mesh(vals, traj.n, N, with_end=True)
+            if name not in nlp.layout.chains:   # collocation points: linear between the samples
+                t_to = nlp.collocation_times(N)
+                col[name] = interp_rows(t_to, np.arange(traj.n + 1) / traj.n, vals.T)
+        else:
+            out[name] = resample_mesh(vals, traj.n, N, with_end=False)
+            if var.kind == STATE:
+                out[name] = np.hstack([out[name], out[name][:, -1:]])
+    if not any(n in out for n, v in nlp.layout.blocks.items() if v.kind != PARAMETER):
+        raise DataError(path, f"holds none of the problem's variables {list(nlp.layout.blocks)}")
+    if col:
+        out[COLLOCATION] = col
+    return out, float(traj.tf)
+
+
+def resume_file(spec: GuessSpec) -> Path:
+    """The solver-state file a ``{resume = folder, guess = label}`` guess continues: that
+    guess's state in the folder; without ``guess``, the folder's selected guess (its
+    ``summary.json``), else its only state. Raises DataError naming the folder otherwise."""
+    import json
+
+    from ..analysis.folders import staging_folder
+
+    folder = Path(spec.path)
+    if spec.guess:   # the staging folder's state first (a later, unfinished run), as continue_saved does
+        staged = state_file(staging_folder(folder), spec.guess)
+        return staged if staged.is_file() else state_file(folder, spec.guess)
+    if not (folder / "summary.json").is_file() and staging_folder(folder).is_dir():
+        folder = staging_folder(folder)   # the run into that folder did not converge: its files are there
+    summary = folder / "summary.json"
+    if summary.is_file():
+        try:
+            label = json.loads(summary.read_text(encoding="utf-8")).get("scenario", {}).get("selected_guess")
+        except (OSError, ValueError) as e:
+            raise DataError(summary, f"cannot read it: {e}") from None
+        if label:
+            return state_file(folder, label)
+    found = sorted(f for f in (folder / STATE_DIR).glob("*.npz") if ".tmp." not in f.name)
+    if len(found) == 1:
+        return found[0]
+    raise DataError(folder / STATE_DIR, f"name the guess to resume (guess = \"label\"); states found: "
+                                        f"{[f.stem for f in found]}")
+
+
+
+def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict | WarmStart,
+                                                                                         float | None]:
+    """(block overrides, tf or None) for one guess of the scenario; for a resume guess
+    (:class:`~predgait.solve.state.WarmStart`, None)."""
+    N = nlp.layout.N
+    if spec.state is not None:
+        try:
+            return load_state(spec.state, nlp), None
+        except DataError as e:
+            sys.stderr.write(f"[{spec.label}] not continuing the saved solve ({e}); starting over\n")
+    if spec.kind in ("td", "cp"):
+        return data_guess(files, gp.system, spec.kind, N), None
+    if spec.kind == "previous" and spec.warm == "kinematics":
+        return solution_guess(gp.system, Path(spec.path) / KINEMATICS_FILE, N), None
+    if spec.kind == "previous":
+        return previous_guess(spec.path, nlp)
+    if spec.kind == "run":
+        raise ConfigError("guesses", f"guess {{run = {spec.run!r}}} names a study run: it works only in a study")
+    if spec.kind == "resume":
+        return load_state(resume_file(spec), nlp), None
+    raise ConfigError("guesses", f"unknown guess kind {spec.kind!r}")
+
+
 def _cp_child(sc) -> PreparedRun:
     from ..analysis.spec import cp_child_report
-    from ..data.subject import SubjectFiles
     from ..physics.contact import ContactParameters
     from ..problem.cp_child import cp_child_problem
     from ..problem.nlp import check_memory, transcribe
-    from .simulate import build_guess
 
     files = SubjectFiles.locate(sc.data_root).check()
     t0 = time.perf_counter()
@@ -55,12 +178,12 @@ def _cp_child(sc) -> PreparedRun:
 
 def _gait2d(sc) -> PreparedRun:
     from ..analysis.spec import system_report
-    from ..osim.reader import read_osim
+    from ..planar_config import gait2d_from_scenario, model_description
     from ..problem.nlp import check_memory, transcribe
-    from ..planar_config import gait2d_from_scenario
+    from ..problem.systems import skeleton_model
     from ..scenario_gait2d import check_against_model
 
-    model = read_osim(sc.raw["model"]["file"])
+    model = skeleton_model(model_description(sc.raw["model"], sc.data_root), sc.data_root)
     check_against_model(sc, model.independent_coordinates(), model.bodies)
     t0 = time.perf_counter()
     raw = {**sc.raw, "guess": {**sc.raw["guess"], "kind": sc.guesses[0]}}
@@ -96,7 +219,6 @@ def prepare(scenario) -> PreparedRun:
 
 def _cp_child_display(sc):
     from ..analysis.viewer import ViewerModel
-    from ..data.subject import SubjectFiles
     from ..problem.model_description import packaged_description
 
     files = SubjectFiles.locate(sc.data_root)
@@ -109,9 +231,13 @@ def _cp_child_display(sc):
 def _gait2d_display(sc):
     from ..analysis.viewer import ViewerModel
 
-    spheres = tuple((s["body"], tuple(float(x) for x in s["center"]), float(s["radius"]))
-                    for s in sc.raw["model"]["contact"]["spheres"])
-    return ViewerModel(Path(sc.raw["model"]["file"]), spheres, sc.name)
+    from ..planar_config import model_description
+    from ..problem.systems import contact_spheres, model_file, skeleton_model
+
+    desc = model_description(sc.raw["model"], sc.data_root)
+    spheres = tuple((s.body, tuple(s.center), s.params.radius)
+                    for s in contact_spheres(desc, skeleton_model(desc, sc.data_root)))
+    return ViewerModel(model_file(desc, sc.data_root), spheres, sc.name)
 
 
 #: model kind → what the 3D viewer draws of it.

@@ -1,6 +1,7 @@
-"""Reports over several results folders: the comparison figures with the measured gait, and
-the study report (``OUT/report.md`` and ``OUT/report.html``) written when a study's runs are done;
-and a run's own ``report.html`` (:func:`write_run_html`).
+"""Reports over several results folders: the comparison figures with the measured gait, the
+table of a study's runs (:func:`study_table`, also ``OUT/study.md``), and the study report
+(``OUT/report.md`` and ``OUT/report.html``) written when a study's runs are done; and a run's
+own ``report.html`` (:func:`write_run_html`).
 
 The measured gait of a result is found through the ``scenario.toml`` its folder holds: for the
 CP child, the experimental mean ± SD of its data root; a model without gait data has none.
@@ -11,8 +12,8 @@ import os
 from pathlib import Path
 from typing import Mapping
 
-__all__ = ["measured_gait", "measured_reference", "comparison_figures", "write_study_report", "write_run_html",
-           "write_study_html", "rebuild_run_report"]
+__all__ = ["measured_gait", "measured_reference", "comparison_figures", "study_table", "write_study_report",
+           "write_run_html", "write_study_html", "rebuild_run_report"]
 
 
 def measured_gait(folder: str | os.PathLike) -> Mapping | None:
@@ -254,6 +255,17 @@ def _progress_line(records: list[dict]) -> str:
     return text
 
 
+def study_table(records: list[dict]) -> str:
+    """Markdown table of the runs: state, iterations, wall time (s), objective, then the
+    :data:`~predgait.analysis.compare.COLUMNS` of their summaries (COT, stride, knee RMSE, ...)."""
+    from ..analysis.compare import COLUMNS, markdown_table, summary_cells
+
+    cols = (("iterations", ("iterations",), "{}"), ("wall time (s)", ("wall_time_s",), "{:.1f}"),
+            ("objective", ("objective",), "{:.5g}")) + tuple(c for c in COLUMNS if c[0] != "converged")
+    rows = [[r["run"], r.get("state", "pending")] + summary_cells(r.get("summary") or {}, cols) for r in records]
+    return markdown_table(["run", "state"] + [c[0] for c in cols], rows)
+
+
 def write_study_report(name: str, description: str, records: list[dict], out_dir, conditions=(),
                        comparisons=(), html: bool = True) -> Path:
     """``out_dir/report.md``: with ``conditions`` (:class:`~predgait.study.spec.Condition`), the
@@ -262,8 +274,6 @@ def write_study_report(name: str, description: str, records: list[dict], out_dir
     of the runs with a solution (``out_dir/figures/``) and each run's status. Written atomically;
     returns its path. With ``html``, ``out_dir/report.html`` as well (:func:`write_study_html`;
     a failure to write it is reported on stderr and leaves ``report.md`` in place)."""
-    from .runner import study_table
-
     out = Path(out_dir)
     with_solution = {r["run"]: out / "runs" / r["run"] for r in records
                      if r.get("state") == "converged" and _has_solution(out, r["run"])}

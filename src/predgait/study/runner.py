@@ -30,7 +30,7 @@ from ..analysis.folders import staging_folder
 from ..errors import PredgaitError, SolverError
 from .spec import Study, StudyRun, dependency_order, fingerprint
 
-__all__ = ["RUN_RECORD", "run_study", "run_one", "study_table"]
+__all__ = ["RUN_RECORD", "run_study", "run_one"]
 
 RUN_RECORD = "run.json"
 SUMMARY_KEYS = ("status", "iterations", "wall_time_s", "objective", "cot_j_per_kg_m", "stride_length_m",
@@ -188,23 +188,14 @@ def run_fingerprint(scenario, dependencies: list[str]) -> str:
     return hashlib.sha256(":".join([own, *dependencies]).encode()).hexdigest()
 
 
-def study_table(records: list[dict]) -> str:
-    """Markdown table of the runs: state, iterations, wall time (s), objective, then the
-    :data:`~predgait.analysis.compare.COLUMNS` of their summaries (COT, stride, knee RMSE, ...)."""
-    from ..analysis.compare import COLUMNS, markdown_table, summary_cells
-
-    cols = (("iterations", ("iterations",), "{}"), ("wall time (s)", ("wall_time_s",), "{:.1f}"),
-            ("objective", ("objective",), "{:.5g}")) + tuple(c for c in COLUMNS if c[0] != "converged")
-    rows = [[r["run"], r.get("state", "pending")] + summary_cells(r.get("summary") or {}, cols) for r in records]
-    return markdown_table(["run", "state"] + [c[0] for c in cols], rows)
-
-
 def _ordered(study: Study, records: dict[str, dict]) -> list[dict]:
     """Every run's record in the study's order ("pending" for runs without one yet)."""
     return [records.get(r.name, {"run": r.name, "state": "pending"}) for r in study.runs]
 
 
 def _write_index(study: Study, out: Path, records: dict[str, dict]) -> None:
+    from .report import study_table
+
     ordered = _ordered(study, records)
     _write_json_atomic(out / "study.json", {"study": study.name, "description": study.description,
                                             "file": str(study.file), "runs": ordered,

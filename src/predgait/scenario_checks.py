@@ -1,0 +1,163 @@
+"""The checks every scenario's tables share: a value of the declared type, the allowed keys of a
+table, a choice among names, a path relative to the file, a file the run writes inside its result
+folder, and the typed ``[solver]`` table. Each raises :class:`~predgait.errors.ConfigError` naming
+the dotted field and the file."""
+from __future__ import annotations
+
+import math
+import types
+import typing
+from dataclasses import fields
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+from .errors import ConfigError
+from .solve.options import FILE_OPTIONS, SolverOptions, check_ipopt_options
+
+__all__ = ["result_file"]
+
+MU_STRATEGIES = ("adaptive", "monotone")
+LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
+
+
+def _hints(cls) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _check_value(value, hint, where: str, file):
+    """``value`` converted to ``hint`` (int, float, bool, str, tuple[float, ...], float | None,
+    dict), or ConfigError naming ``where``."""
+    def bad(expected):
+        raise ConfigError(where, f"expected {expected}, got {type(value).__name__} {value!r}", file)
+
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        return _check_value(value, args[0], where, file)
+    if hint is bool:
+        if not isinstance(value, bool):
+            bad("true or false")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            bad("an integer")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            bad("a number")
+        if not math.isfinite(value):
+            raise ConfigError(where, f"must be finite, got {value}", file)
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            bad("a string")
+        return value
+    if origin is tuple and len(typing.get_args(hint)) == 2 and typing.get_args(hint)[1] is Ellipsis:
+        if not isinstance(value, list):
+            bad("an array")
+        item = typing.get_args(hint)[0]
+        return tuple(_check_value(v, item, f"{where}[{i}]", file) for i, v in enumerate(value))
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, list) or len(value) != len(args):
+            bad(f"an array of {len(args)} numbers")
+        return tuple(_check_value(v, a, f"{where}[{i}]", file) for i, (v, a) in enumerate(zip(value, args)))
+    if hint is dict or origin is dict:
+        if not isinstance(value, dict):
+            bad("a table")
+        for k, v in value.items():
+            if not isinstance(v, (str, int, float)) or isinstance(v, bool):
+                raise ConfigError(f"{where}.{k}", f"expected a string or a number, got {v!r}", file)
+        return dict(value)
+    raise TypeError(f"no scenario check for type {hint!r} ({where})")
+
+
+def _check_keys(table, allowed, where: str, file) -> dict:
+    if not isinstance(table, dict):
+        raise ConfigError(where, f"expected a table, got {type(table).__name__} {table!r}", file)
+    for k in table:
+        if k not in allowed:
+            raise ConfigError(f"{where}.{k}" if where else k,
+                              f"unknown key (allowed: {', '.join(allowed)})", file)
+    return table
+
+
+def _typed_table(table, cls, where: str, file, skip=(), nested=None) -> dict:
+    """kwargs for dataclass ``cls`` from a TOML table, every value type-checked."""
+    hints = _hints(cls)
+    nested = nested or {}
+    allowed = [f.name for f in fields(cls) if f.name not in skip]
+    _check_keys(table, allowed, where, file)
+    out = {}
+    for k, v in table.items():
+        if k in nested:
+            out[k] = nested[k](v, f"{where}.{k}")
+        else:
+            out[k] = _check_value(v, hints[k], f"{where}.{k}", file)
+    return out
+
+
+def _relocated(err: ConfigError, section: str, file) -> ConfigError:
+    """A dataclass's own ConfigError with its field under ``section`` and the file attached."""
+    f = err.field
+    if not f.startswith(section + "."):
+        f = f"{section}.{f}"
+    msg = str(err).split(f"field '{err.field}': ", 1)[-1]
+    return ConfigError(f, msg, file)
+
+
+def _path(value, where: str, base: Path, file) -> Path:
+    if not isinstance(value, str) or not value:
+        raise ConfigError(where, f"expected a path (string), got {value!r}", file)
+    p = Path(value).expanduser()
+    return (p if p.is_absolute() else base / p).resolve()
+
+
+def _choice(value, choices, where, file) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(where, f"expected a string, got {type(value).__name__} {value!r}", file)
+    if value not in choices:
+        raise ConfigError(where, f"must be one of {', '.join(map(repr, choices))}, got {value!r}", file)
+    return value
+
+
+def result_file(value, where: str, file) -> str:
+    """A file a run writes, named relative to its result folder (e.g. ``solver.extra.output_file``):
+    the value as a relative path, or ConfigError naming ``where`` when it is absolute, climbs out
+    of the folder (``..``) or names no file."""
+    if not isinstance(value, str) or not value.strip() or "\x00" in value:
+        raise ConfigError(where, f"expected a file name inside the result folder, got {value!r}", file)
+    p = PurePosixPath(value)
+    if p.is_absolute() or value.startswith("~") or ".." in p.parts:
+        raise ConfigError(where, f"{value!r} leaves the result folder: the run writes this file, so name it "
+                                 "relative to the result folder (e.g. \"solve.log\"), without '..'", file)
+    if not p.parts:
+        raise ConfigError(where, f"{value!r} names no file (a file inside the result folder, e.g. \"solve.log\")",
+                          file)
+    return str(p)
+
+
+def _solver(table, file) -> SolverOptions:
+    kw = _typed_table(table, SolverOptions, "solver", file)
+    for k in FILE_OPTIONS:   # files IPOPT writes: inside the result folder
+        if k in kw.get("extra", {}):
+            kw["extra"][k] = result_file(kw["extra"][k], f"solver.extra.{k}", file)
+    check_ipopt_options(kw.get("extra", {}), file)
+    checks = {"mu_strategy": MU_STRATEGIES, "linear_solver": LINEAR_SOLVERS}
+    for k, choices in checks.items():
+        if k in kw:
+            _choice(kw[k], choices, f"solver.{k}", file)
+    if kw.get("max_iter", 0) < 0:
+        raise ConfigError("solver.max_iter", f"must be >= 0, got {kw['max_iter']}", file)
+    if not 0 <= kw.get("print_level", 0) <= 12:
+        raise ConfigError("solver.print_level", f"must be 0..12, got {kw['print_level']}", file)
+    if kw.get("n_threads", 1) < 1:
+        raise ConfigError("solver.n_threads", f"must be >= 1, got {kw['n_threads']}", file)
+    if "max_wall_time_s" in kw and not kw["max_wall_time_s"] > 0:
+        raise ConfigError("solver.max_wall_time_s", f"must be > 0 s, got {kw['max_wall_time_s']}", file)
+    if not kw.get("tol", 1.0) > 0:
+        raise ConfigError("solver.tol", f"must be > 0, got {kw['tol']}", file)
+    try:
+        return SolverOptions(**kw)
+    except ConfigError as e:
+        raise _relocated(e, "solver", file) from None
