@@ -186,3 +186,27 @@ def test_the_child_is_a_packaged_description():
     d = packaged_description("cp_child")
     assert d.muscles.tendon == "compliant" and d.geometry.source == "subject_polynomials"
     assert len(d.contact.spheres) == 8 and [s.min_distance for s in d.separations] == [0.09, 0.11]
+
+
+@pytest.mark.parametrize("edit, field", [
+    (("from_model = true", "from_model = true\nstiffness = 1e6"), "contact"),   # the model's spheres keep theirs
+    (('osim = "', 'osim = "" #'), "osim"),
+    (("[muscles]\nparameters = \"none\"", "[muscles]\nparameters = \"none\"\nactive_force_width_scale = 0.5"),
+     "muscles.active_force_width_scale"),
+])
+def test_bad_values_are_named(tmp_path, edit, field):
+    f = tmp_path / "bad.toml"
+    f.write_text(DESCRIPTION.replace(*edit))
+    with pytest.raises(ConfigError) as e:
+        load_description(f)
+    assert e.value.field == field and str(f) in str(e.value)
+
+
+def test_check_model_refuses_a_toml_that_is_no_model(tmp_path, capsys):
+    from predgait.cli import main
+
+    f = tmp_path / "study.toml"
+    f.write_text('name = "s"\n[[runs]]\nname = "a"\n')
+    assert main(["check-model", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "neither a model description" in err and str(f) in err and "Traceback" not in err

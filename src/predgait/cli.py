@@ -149,8 +149,12 @@ def _model_to_check(path: Path) -> tuple[Path, list[Path], tuple | None]:
             from .planar_config import model_description
 
             desc, root = model_description(sc.raw["model"], sc.data_root), sc.data_root
-    else:
+    elif "osim" in raw:
         desc, root = description_from_dict(raw, path), None
+    else:
+        from .errors import ConfigError
+
+        raise ConfigError("(file)", "neither a model description (no 'osim') nor a scenario (no [model] table)", path)
     return model_file(desc, root), set_files(desc, root), desc.contact.sphere_shift
 
 

@@ -153,15 +153,17 @@ def _described_model(c: _Check, t, base: Path) -> dict:
     c.table(t, "model", ("kind", "description"))
     c.string(t.get("kind"), "model.kind", GAIT2D_KINDS)
     path = _path(t["description"], "model.description", base, c.file)
-    load_description(path)
+    desc = load_description(path)
+    if desc.muscles.tendon != "rigid" and desc.muscles.parameters != "none":
+        c.fail("model.description", f"{path} declares compliant-tendon muscles; this kind of scenario poses the "
+                                    "excitation-driven problem of rigid-tendon (or torque-driven) models")
     return {"kind": t["kind"], "description": str(path)}
 
 
 def _model(c: _Check, t, root: Path, base: Path) -> dict:
     if isinstance(t, dict) and "description" in t:
         return _described_model(c, t, base)
-    c.table(t, "model", ("kind", "file", "forward_coordinate", "muscles", "geometry", "contact", "actuators",
-                         "description"))
+    c.table(t, "model", ("kind", "file", "forward_coordinate", "muscles", "geometry", "contact", "actuators"))
     out = dict(t)
     c.string(t.get("kind"), "model.kind", GAIT2D_KINDS)
     if "file" not in t:
@@ -312,7 +314,7 @@ def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
         for k in names:
             if k not in coords:
                 c.fail(f"{where}.{k}" if isinstance(names, dict) else where, f"no coordinate {k!r} in the model")
-    if m.get("forward_coordinate", "pelvis_tx") not in coords:
+    if "description" not in sc.raw["model"] and m.get("forward_coordinate", "pelvis_tx") not in coords:
         c.fail("model.forward_coordinate", f"no coordinate {m.get('forward_coordinate')!r} in the model")
     for i, s in enumerate(m.get("contact", {}).get("spheres", [])):
         if s["body"] not in bodies:

@@ -78,8 +78,8 @@ MEASURES = (
                "share of the cycle during which both feet's vertical GRFs are at or above 30 N"),
     MeasureDef("step_width_m", "step width", "m",
                "mediolateral distance between the feet, averaged over the cycle (predicted: mean |z_calcn,r − "
-               "z_calcn,l| of the calcaneus origins (the child's problem keeps them ≥ 0.09 m apart in the transverse "
-               "plane); measured: ExperimentalData StepWidth, the mean |z_r − z_l| of a foot point the data do "
+               "z_calcn,l| of the calcaneus origins, which a separation constraint may hold apart (the child's: "
+               "0.09 m in the transverse plane); measured: ExperimentalData StepWidth, the mean |z_r − z_l| of a foot point the data do "
                "not name, per cycle)"),
     MeasureDef("peak_knee_flexion_stance_deg", "peak knee flexion in stance", "deg",
                "largest knee flexion angle while that foot's vertical GRF ≥ 30 N", sided=True),

@@ -44,8 +44,9 @@ def cp_child_description(mt_variant: str = "personalized", contact: ContactParam
     choices: MT parameters ``mt_variant`` ('personalized', 'generic' or a .mat path), the contact
     parameters, the minimum separations (m) and the muscle edits."""
     desc = packaged_description("cp_child")
-    seps = [s.model_copy(update={"min_distance": d}) for s, d in
-            zip(desc.separations, (min_separation_calcn, min_separation_tibia))]
+    given = {("calcn_r", "calcn_l"): min_separation_calcn, ("tibia_r", "tibia_l"): min_separation_tibia}
+    seps = [s.model_copy(update={"min_distance": given.get((s.point_a, s.point_b), s.min_distance)})
+            for s in desc.separations]
     update = {"muscles": {"parameters": str(mt_variant), "edits": dict(muscle_edits or {})}, "separations": seps}
     if contact is not None:
         update["contact"] = {k: getattr(contact, k) for k in ContactSection.model_fields

@@ -40,7 +40,7 @@ PACKAGED = Path(__file__).resolve().parents[1] / "models"
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class SkeletonStep(_Strict):
@@ -67,6 +67,8 @@ class SkeletonStep(_Strict):
 
 
 class SkeletonSection(_Strict):
+    """Model operators applied per side (``per_side``, ``{s}`` = the side), then ``gravity`` (m/s²)."""
+
     sides: tuple[str, ...] = ("r", "l")
     per_side: tuple[SkeletonStep, ...] = ()
     gravity: float | None = Field(None, gt=0)   # m/s², downward along y; None = the model's
@@ -84,6 +86,8 @@ class SphereDeclaration(_Strict):
 
 
 class PointDeclaration(_Strict):
+    """A point of ``body`` at ``offset`` (m, body frame)."""
+
     body: str
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -119,6 +123,14 @@ class ContactSection(_Strict):
 
     @model_validator(mode="after")
     def _some(self):
+        if self.from_model:
+            shared = [k for k in ("radius", "stiffness", "dissipation", "static_friction", "dynamic_friction",
+                                  "viscous_friction", "transition_velocity", "hertz_smoothing",
+                                  "hunt_crossley_smoothing", "constant_contact_force", "friction_smoothing")
+                      if getattr(self, k) is not None]
+            if shared and not self.spheres:
+                raise ValueError(f"{shared}: the model's own spheres keep their parameters; these apply only to "
+                                 "declared [[contact.spheres]]")
         if self.sphere_shift is not None and not self.from_model:
             raise ValueError("sphere_shift moves the model's own spheres: it needs from_model = true")
         if not self.spheres and not self.from_model:
@@ -135,17 +147,25 @@ class ContactSection(_Strict):
 
 
 class MuscleSection(_Strict):
-    parameters: str = "osim"
+    """Hill parameters (``parameters``), the tendon, the curve constants (``curves``), and their
+    options: ``active_force_width_scale`` (≥ 1, –), ``fiber_damping`` (normalized force per
+    normalized fiber velocity), ``tendon_stiffness`` kT (–); ``edits``: muscle or stem →
+    parameter (fmax, lopt, ltslack, alpha0, vmax) → factor."""
+
+    parameters: str = Field("osim", min_length=1)
     tendon: Literal["compliant", "rigid"] = "compliant"
     curves: Literal["spec", "opensim"] = "spec"
     ignore_passive_fiber_force: bool = False
-    active_force_width_scale: float = Field(1.0, gt=0)
+    active_force_width_scale: float = Field(1.0, ge=1)
     fiber_damping: float = Field(0.01, ge=0)
     tendon_stiffness: float = Field(35.0, gt=0)
     edits: dict[str, dict[str, float]] = {}
 
 
 class GeometrySection(_Strict):
+    """Muscle-path geometry: ``source``; for the subject's polynomials the ``sides``; for a fit the
+    ``samples``, ``seed`` and ``ranges_deg`` (coordinate → [min, max], degrees)."""
+
     source: Literal["fit", "subject_polynomials", "model_paths", "none"] = "fit"
     sides: tuple[str, ...] = ("l", "r")
     samples: int = Field(2000, ge=8)
@@ -154,22 +174,33 @@ class GeometrySection(_Strict):
 
 
 class PassiveSection(_Strict):
+    """Passive joint torques (N·m): the ``table`` and, for ``"predictcpgait"``, its ``coordinates``."""
+
     table: Literal["none", "predictcpgait", "model"] = "none"
     coordinates: tuple[str, ...] = ()
 
 
 class SeparationDeclaration(_Strict):
+    """Two named points kept ``min_distance`` to ``max_distance`` (m) apart in the ground's
+    transverse plane."""
+
     point_a: str
     point_b: str
     min_distance: float = Field(ge=0)
     max_distance: float = Field(2.0, gt=0)
 
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.min_distance < self.max_distance:
+            raise ValueError(f"min_distance {self.min_distance} must be below max_distance {self.max_distance}")
+        return self
+
 
 class ModelDescription(_Strict):
     """A validated model description (module docstring)."""
 
-    name: str
-    osim: str
+    name: str = Field(min_length=1)
+    osim: str = Field(min_length=1)
     extra_sets: tuple[str, ...] = ()
     opensim4_rounding: bool = False
     skeleton: SkeletonSection = SkeletonSection()

@@ -1,8 +1,9 @@
 """The :class:`~predgait.problem.system.GaitSystem` of a model description, whatever the model.
 
-:func:`build_system` reads the ``.osim`` file, applies the description's skeleton operators,
-adds the contact spheres, builds the muscles (compliant or rigid tendon, geometry fitted or read
-from the subject's polynomials), the passive torques and the actuators
+:func:`build_system` reads the ``.osim`` file and its extra sets, applies the description's
+skeleton operators, adds the contact spheres, builds the muscles (compliant tendon on the
+subject's polynomials; rigid tendon on fitted polynomials or the model's FunctionBasedPaths; or
+none), the passive torques and the actuators
 (docs/model-description.md). The child of predictcpgait and the planar gait10dof18musc are two
 descriptions of this one path.
 """
@@ -93,8 +94,8 @@ def muscle_parameters_of(desc: ModelDescription, model, data_root) -> MusclePara
         from ..data.predictcpgait import load_mt_parameters
         from ..data.subject import SubjectFiles
 
-        path = Path(src) if src not in ("generic", "personalized") else \
-            SubjectFiles.locate(data_root).mt_parameters(src)
+        path = _data_path(src, data_root, "model.muscles.parameters") if src not in ("generic", "personalized") \
+            else SubjectFiles.locate(data_root).mt_parameters(src)
         t = load_mt_parameters(path)
         params = MuscleParameters(t.names, t.FMo, t.lMo, t.lTs, t.alpha0, t.vmax)
     return params.edited(desc.muscles.edits or None)
@@ -160,7 +161,8 @@ def _subject_geometry(desc: ModelDescription, params: MuscleParameters, coords, 
     if covered != list(range(len(params))):
         raise ConfigError("model.muscles.parameters", f"{len(params)} muscles, of which the polynomials cover "
                                                       f"{len(covered)}")
-    return polynomial_muscle_model(params, blocks, len(coords), _options(desc)), legs, None
+    spanned = tuple(c for c in coords if any(c in b.polynomials.coordinates for b in blocks))
+    return polynomial_muscle_model(params, blocks, len(coords), _options(desc)), legs, spanned
 
 
 def _rigid_muscles(desc: ModelDescription, params: MuscleParameters, coords, model_path: Path, polys=None):
@@ -231,7 +233,14 @@ def build_system(desc: ModelDescription, data_root=None, name: str | None = None
     elif desc.geometry.source == "subject_polynomials":
         if desc.muscles.tendon != "compliant":
             raise ConfigError("model.muscles.tendon", "the subject's polynomials drive compliant-tendon muscles")
-        muscles, legs, polys = _subject_geometry(desc, params, coords, data_root)
+        muscles, legs, spanned = _subject_geometry(desc, params, coords, data_root)
+        polys = None
+        if desc.muscle_coordinates is None:
+            desc = desc.with_updates(muscle_coordinates=spanned)
+        missing = [c for c in desc.muscle_coordinates if c not in desc.passive.coordinates]
+        if missing:
+            raise ConfigError("model.passive.coordinates", f"lacks the muscle-driven coordinates {missing}: "
+                                                           "compliant-tendon joints balance muscle and passive torques")
     else:
         if desc.muscles.tendon != "rigid":
             raise ConfigError("model.muscles.tendon", "fitted geometry drives rigid-tendon muscles here")
