@@ -73,10 +73,18 @@ def _write(tmp_path, text, name="bad.mot"):
 GOOD = "x\nversion=1\nnRows=2\nnColumns=3\ninDegrees=yes\nendheader\ntime\ta\tb\n0\t1\t2\n0.1\t3\t4\n"
 
 
+def test_the_label_line_counts_the_columns_as_in_opensim(tmp_path):
+    """A stale nColumns in the header is read past, as OpenSim's STOFileAdapter does; every row must
+    still have one value per label."""
+    m = read_motion(_write(tmp_path, GOOD.replace("nColumns=3", "nColumns=4")))
+    assert m.labels == ("a", "b") and m.values.shape == (2, 2)
+    with pytest.raises(DataError, match="2 values"):
+        read_motion(_write(tmp_path, GOOD.replace("nColumns=3", "nColumns=4").replace("0.1\t3\t4", "0.1\t3")))
+
+
 @pytest.mark.parametrize("text, field, msg", [
     (GOOD.replace("endheader\n", ""), "endheader", "endheader"),
     (GOOD.replace("nRows=2", "nRows=3"), "nRows", "3 rows"),
-    (GOOD.replace("nColumns=3", "nColumns=4"), "nColumns", "4 columns"),
     (GOOD.replace("0.1\t3\t4", "0.1\t3"), "line 9", "2 values"),
     (GOOD.replace("0.1\t3\t4", "0.1\tnan\t4"), "line 9", "NaN in column 'a'"),
     (GOOD.replace("0.1\t3\t4", "0.1\t3\tx4"), "line 9", "non-numeric"),

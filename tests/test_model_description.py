@@ -210,3 +210,22 @@ def test_check_model_refuses_a_toml_that_is_no_model(tmp_path, capsys):
     assert main(["check-model", str(f)]) == 2
     err = capsys.readouterr().err
     assert "neither a model description" in err and str(f) in err and "Traceback" not in err
+
+
+def test_the_3d_prediction_config_builds_at_the_data_guess():
+    """configs/moco_walk3d_predictive.toml names only a description and the data: its problem is
+    built, the measured coordinates (OpenSim's absolute state names) give the guess, and the NLP
+    evaluates there."""
+    from pathlib import Path
+
+    from predgait.scenario import load_scenario
+    from predgait.study.prepare import prepare
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "moco_walk3d_predictive.toml"
+    run = prepare(load_scenario(cfg, ["mesh_intervals=6"]))
+    assert len(run.gp.system.muscles) == 80 and len(run.gp.system.coordinates) == 31
+    label, overrides, tf = run.guesses[0]
+    assert label == "data" and tf == pytest.approx(1.13)
+    w0 = np.asarray(run.nlp.initial_guess(overrides, tf=tf)).ravel()
+    f, g = ca.Function("fg", [run.nlp.w], [run.nlp.f, run.nlp.g])(w0)
+    assert math.isfinite(float(f)) and np.all(np.isfinite(np.asarray(g)))

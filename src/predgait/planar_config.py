@@ -52,7 +52,8 @@ class PlanarSetup:
         if kind == "data":
             if self.data_file is None:
                 raise ConfigError("guess.file", "a data-informed guess needs a coordinates file")
-            return data_guess(self.system, self.spec, self.data_file)
+            return data_guess(self.system, self.spec, self.data_file,
+                              hold=tuple(self.scenario.get("guess", {}).get("hold", ())))
         if kind in ("quasi_random", "standing"):
             return standing_guess(self.system, self.spec)
         raise ConfigError("guess.kind", f"must be 'data' or 'quasi_random', got {kind!r}")

@@ -232,7 +232,9 @@ def _problem(c: _Check, t) -> None:
 
 
 def _guess(c: _Check, t, root: Path) -> tuple[dict, tuple[str, ...]]:
-    c.table(t, "guess", ("kinds", "file"))
+    c.table(t, "guess", ("kinds", "file", "hold"))
+    if "hold" in t:
+        c.strings(t["hold"], "guess.hold")
     kinds = t.get("kinds", ["data"])
     if not isinstance(kinds, list) or not kinds:
         c.fail("guess.kinds", f"expected a non-empty array of {', '.join(map(repr, GUESS_KINDS))}, got {kinds!r}")
@@ -279,7 +281,7 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
 def known_paths(raw: dict) -> list[str]:
     """Dotted paths an override may set: the schema's fields plus every leaf present in ``raw``."""
     out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate",
-           "guess.kinds", "guess.file", "problem.mode", "problem.exclude", "problem.antisymmetric",
+           "guess.kinds", "guess.file", "guess.hold", "problem.mode", "problem.exclude", "problem.antisymmetric",
            "problem.mesh_intervals", "problem.final_time"] + [f"problem.{k}" for k in _PROBLEM_NUMBERS]
     out += [f"model.muscles.{k}" for k in _MUSCLE_FIELDS] + [f"model.contact.{k}" for k in CONTACT_NUMBERS]
     out += ["model.contact.friction_law", "model.geometry.samples", "model.geometry.seed"]

@@ -82,6 +82,15 @@ class Motion:
             raise DataError(self.source or "<memory>", f"no column '{name}' (have {len(self.labels)} columns)",
                             field=name) from None
 
+    def with_coordinate_labels(self) -> "Motion":
+        """This motion with OpenSim's absolute state names of coordinate values
+        (``/jointset/<joint>/<coordinate>/value``, as Moco writes them) renamed to the coordinate
+        names; other labels are kept."""
+        def plain(label: str) -> str:
+            parts = label.split("/")
+            return parts[-2] if label.startswith("/jointset/") and len(parts) >= 4 and parts[-1] == "value" else label
+        return replace(self, labels=tuple(plain(x) for x in self.labels))
+
     def columns(self, names: Sequence[str]) -> np.ndarray:
         """The (T, len(names)) block of the named columns, in that order."""
         return np.column_stack([self.column(n) for n in names]) if names else np.empty((self.n_rows, 0))
@@ -193,9 +202,8 @@ def read_motion(path: str | os.PathLike, in_degrees: bool | None = None, allow_n
                         field=f"line {li + 1}")
     if any(not s for s in labels):
         raise DataError(src, "empty column label", field=f"line {li + 1}")
-    ncol = len(labels)
-    if "ncolumns" in hdr and hdr["ncolumns"] != ncol:
-        raise DataError(src, f"header says {hdr['ncolumns']} columns, label line has {ncol}", field="nColumns")
+    ncol = len(labels)   # the label line, not the header's nColumns, says how many: as OpenSim reads it
+    # (Moco's example3DWalking/coordinates.sto says nColumns=40 over 32 labels); each row is checked
     rows = []
     for k in range(li + 1, len(lines)):
         tok = lines[k].split()

@@ -117,19 +117,23 @@ def symmetric_window(time: np.ndarray, q: np.ndarray, names, exclude=(), t_range
 
 
 def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float = 0.05,
-               rate_hz: float = 200.0, penetration: float = 0.002) -> Guess:
-    """Data-informed guess from the coordinates file ``path`` (see module docstring); the
-    lowest contact sphere of the window penetrates the ground by ``penetration`` (m)."""
+               rate_hz: float = 200.0, penetration: float = 0.002, hold=()) -> Guess:
+    """Data-informed guess from the coordinates file ``path`` (see module docstring; columns named
+    by coordinate or by OpenSim's absolute state name); the lowest contact sphere of the window
+    penetrates the ground by ``penetration`` (m). ``hold``: coordinates the file lacks, kept at
+    the model's default value."""
     model = system.extras["model"]
-    mot = read_motion(path)
-    missing = [c for c in system.coordinates if c not in mot.labels]
+    mot = read_motion(path).with_coordinate_labels()
+    missing = [c for c in system.coordinates if c not in mot.labels and c not in hold]
     if missing:
         raise DataError(str(path), f"no columns for {missing}", field="labels")
-    rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational"]
+    rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational" and c in mot.labels]
     if mot.in_degrees:
         mot = mot.to_radians(rot)
     tu = np.arange(mot.time[0], mot.time[-1], 1.0 / rate_hz)
-    qd_data = np.column_stack([np.interp(tu, mot.time, mot.column(c)) for c in system.coordinates])
+    qd_data = np.column_stack([np.interp(tu, mot.time, mot.column(c)) if c in mot.labels else
+                               np.full(tu.shape, float(model.coordinates[c].default_value))
+                               for c in system.coordinates])
     N = spec.mesh_intervals
     lo, up, _ = spec.final_time
     if spec.symmetric:
