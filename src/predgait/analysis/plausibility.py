@@ -76,11 +76,14 @@ def _sliding_warnings(traj) -> list[str]:
         pts = np.vstack([p, np.asarray(end, dtype=float).reshape(1, -1)]) if end is not None else p
         dt = traj.tf / p.shape[0]
         speed = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 2])) / dt   # m/s, horizontal (x, z)
-        for ph in stance_phases(traj[f"grf_{s}"][:, 1]):
+        phases = stance_phases(traj[f"grf_{s}"][:, 1])
+        for k, ph in enumerate(phases):
             ph = ph[ph < speed.size]
             if ph.size and float(np.min(speed[ph])) > LIMITS["sliding_speed_m_per_s"]:
-                out.append(f"the {'right' if s == 'r' else 'left'} calcaneus slides in stance (never slower than "
-                           f"{np.min(speed[ph]):.2f} m/s)")
+                which = f" (stance phase {k + 1} of {len(phases)}, from {100.0 * ph[0] / p.shape[0]:.0f} % of the cycle)" \
+                    if len(phases) > 1 else ""
+                out.append(f"the {'right' if s == 'r' else 'left'} calcaneus slides in stance{which}, never slower "
+                           f"than {np.min(speed[ph]):.2f} m/s")
     return out
 
 
