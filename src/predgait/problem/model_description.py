@@ -25,6 +25,7 @@ N/m), angles of ``geometry.ranges_deg`` in degrees.
 """
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Literal
 
@@ -251,8 +252,10 @@ def load_description(path: str | Path) -> ModelDescription:
     return description_from_dict(read_toml(path, "model description"), path)
 
 
+@functools.lru_cache(maxsize=None)
 def packaged_description(name: str) -> ModelDescription:
-    """A description shipped with predgait (``predgait/models/<name>.toml``)."""
+    """A description shipped with predgait (``predgait/models/<name>.toml``), read and checked
+    once per process (descriptions are frozen)."""
     path = PACKAGED / f"{name}.toml"
     if not path.is_file():
         have = sorted(p.stem for p in PACKAGED.glob("*.toml"))
