@@ -26,6 +26,7 @@ from .problem.pieces import JointBounds
 from .problem.model_description import ModelDescription, description_from_dict, load_description
 from .problem.planar import PlanarProblemSpec, planar_problem
 from .problem.systems import build_system
+from .problem.tracking import TrackingReference, TrackingSpec, tracking_problem
 from .problem.system import GaitSystem
 
 CONTACT_KEYS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
@@ -40,7 +41,7 @@ class PlanarSetup:
 
     problem: GaitProblem
     system: GaitSystem
-    spec: PlanarProblemSpec
+    spec: PlanarProblemSpec | TrackingSpec
     description: ModelDescription
     guess: Guess
     solver: SolverOptions
@@ -52,8 +53,11 @@ class PlanarSetup:
         if kind == "data":
             if self.data_file is None:
                 raise ConfigError("guess.file", "a data-informed guess needs a coordinates file")
-            return data_guess(self.system, self.spec, self.data_file,
-                              hold=tuple(self.scenario.get("guess", {}).get("hold", ())))
+            g = self.scenario.get("guess", {})
+            tracking = isinstance(self.spec, TrackingSpec)
+            start = g.get("start_time", self.spec.initial_time if tracking else None)
+            return data_guess(self.system, self.spec, self.data_file, hold=tuple(g.get("hold", ())), start=start,
+                              level=0.0 if tracking else 0.05)
         if kind in ("quasi_random", "standing"):
             return standing_guess(self.system, self.spec)
         raise ConfigError("guess.kind", f"must be 'data' or 'quasi_random', got {kind!r}")
@@ -124,6 +128,67 @@ def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = Non
         antisymmetric=tuple(sec.get("antisymmetric", ())))
 
 
+def tracking_reference(system: GaitSystem, sec: dict, t0: float, T: float, N: int) -> TrackingReference:
+    """The ``[tracking]`` references on the mesh t0 + k·T/N (k = 0 … N): coordinate values from
+    the coordinates file (OpenSim's absolute state names or plain coordinate names; NaN rows for
+    coordinates it lacks), speeds as the derivative of a smoothing spline through the values
+    (generalized cross-validation), and each ExternalForce's force (linear interpolation) on the
+    side of its ``applied_to_body`` (``_r``/``_l`` suffix)."""
+    from scipy.interpolate import make_smoothing_spline
+
+    from .data.grf import read_external_forces
+    from .data.motion import read_motion
+    from .errors import DataError
+
+    model = system.extras["model"]
+    t = t0 + np.linspace(0.0, T, N + 1)
+    mot = read_motion(sec["coordinates"]).with_coordinate_labels()
+    if t[0] < mot.time[0] or t[-1] > mot.time[-1]:
+        raise DataError(sec["coordinates"], f"covers {mot.time[0]:.3f}-{mot.time[-1]:.3f} s, not the tracked "
+                                            f"window {t[0]:.3f}-{t[-1]:.3f} s", field="time")
+    rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational" and c in mot.labels]
+    if mot.in_degrees:
+        mot = mot.to_radians(rot)
+    n = len(system.coordinates)
+    q, qd = np.full((n, N + 1), np.nan), np.full((n, N + 1), np.nan)
+    for i, c in enumerate(system.coordinates):
+        if c in mot.labels:
+            spline = make_smoothing_spline(mot.time, mot.column(c))
+            q[i], qd[i] = spline(t), spline.derivative()(t)
+    grf = {}
+    if sec.get("external_loads"):
+        sides = {s.side for s in system.extras.get("spheres", ())}
+        for name, (body, time, force) in read_external_forces(sec["external_loads"]).items():
+            side = body[-1] if body[-2:] in ("_r", "_l") else None
+            if side not in sides:
+                raise DataError(sec["external_loads"], f"force {name!r} is applied to {body!r}, which has no side "
+                                                       f"with contact spheres ({sorted(sides)})", field=name)
+            if t[0] < time[0] or t[-1] > time[-1]:
+                raise DataError(sec["external_loads"], f"force {name!r} covers {time[0]:.3f}-{time[-1]:.3f} s, not "
+                                                       f"the tracked window", field=name)
+            grf[side] = np.vstack([np.interp(t, time, force[:, j]) for j in range(3)])
+    return TrackingReference(t - t0, q, qd, grf)
+
+
+def tracking_spec(scenario: dict, system: GaitSystem, mesh_intervals: int | None = None) -> TrackingSpec:
+    """``[problem]`` (mode ``"tracking"``: ``initial_time``, ``final_time`` = [T, T, T] or a
+    number, s) and ``[tracking]`` → :class:`TrackingSpec`."""
+    sec, tr = scenario.get("problem", {}), scenario["tracking"]
+    N = int(mesh_intervals or sec.get("mesh_intervals", 50))
+    t0 = float(sec["initial_time"])
+    ft = sec.get("final_time", 1.0)
+    T = float(ft[2] if isinstance(ft, (list, tuple)) else ft) - t0
+    if T <= 0:
+        raise ConfigError("problem.final_time", f"the window ends at or before problem.initial_time {t0} s")
+    ref = tracking_reference(system, tr, t0, T, N)
+    return TrackingSpec(joint_bounds(sec.get("bounds", {}), system), ref, t0, T, N,
+                        state_weight=tr["state_weight"], state_weights=dict(tr["state_weights"]),
+                        control_weight=tr["control_weight"], grf_weight=tr["grf_weight"],
+                        initial_value_tolerance=tr["initial_value_tolerance"],
+                        initial_speed_tolerance=tr["initial_speed_tolerance"], periodic=tr["periodic"],
+                        exclude=tuple(sec.get("exclude", (system.forward_coordinate,))))
+
+
 def solver_options(sec: dict) -> SolverOptions:
     """``[solver]`` → :class:`SolverOptions` (unknown keys are IPOPT options)."""
     known = {f for f in SolverOptions.__dataclass_fields__ if f != "extra"}
@@ -140,10 +205,15 @@ def gait2d_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | N
     the first of ``guess.kinds``."""
     ms = model_description(scenario.get("model", {}), data_root)
     system = build_system(ms, data_root)
-    spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals)
+    if scenario.get("problem", {}).get("mode") == "tracking":
+        spec = tracking_spec(scenario, system, mesh_intervals)
+        problem = tracking_problem(system, spec)
+    else:
+        spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals)
+        problem = planar_problem(system, spec)
     gsec = scenario.get("guess", {})
     data_file = _path(gsec["file"], data_root) if gsec.get("file") else None
-    setup = PlanarSetup(planar_problem(system, spec), system, spec, ms, None, solver_options(scenario.get("solver", {})),
+    setup = PlanarSetup(problem, system, spec, ms, None, solver_options(scenario.get("solver", {})),
                         scenario, data_file)
     setup.guess = setup.make_guess(guess or gsec.get("kind") or (gsec.get("kinds") or ["data"])[0])
     return setup

@@ -22,6 +22,8 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
 from . import paths
 from .errors import ConfigError
 from .solve.ipopt import SolverOptions
@@ -29,6 +31,7 @@ from .solve.ipopt import SolverOptions
 __all__ = ["Gait2DScenario", "gait2d_scenario_from_dict", "GAIT2D_KINDS", "GUESS_KINDS", "known_paths"]
 
 GAIT2D_KINDS = ("gait2d", "planar", "osim")
+PROBLEM_MODES = ("symmetric_half_cycle", "full_cycle", "tracking")
 GUESS_KINDS = ("data", "quasi_random")
 CONTACT_NUMBERS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
                    "transition_velocity", "hertz_smoothing", "hunt_crossley_smoothing", "constant_contact_force",
@@ -210,8 +213,14 @@ def _model(c: _Check, t, root: Path, base: Path) -> dict:
 
 def _problem(c: _Check, t) -> None:
     c.table(t, "problem", ("mode", "exclude", "antisymmetric", "mesh_intervals", "speed", "final_time",
-                           "bounds") + tuple(_PROBLEM_NUMBERS))
-    c.string(t.get("mode", "symmetric_half_cycle"), "problem.mode", ("symmetric_half_cycle", "full_cycle"))
+                           "initial_time", "bounds") + tuple(_PROBLEM_NUMBERS))
+    mode = c.string(t.get("mode", "symmetric_half_cycle"), "problem.mode", PROBLEM_MODES)
+    if mode == "tracking":
+        if "initial_time" not in t:
+            c.fail("problem.initial_time", "missing (required): the start of the tracked window (s)")
+        c.number(t["initial_time"], "problem.initial_time", 0.0)
+    elif "initial_time" in t:
+        c.fail("problem.initial_time", "only a tracking problem has a fixed window")
     for k in ("exclude", "antisymmetric"):
         if k in t:
             c.strings(t[k], f"problem.{k}")
@@ -219,7 +228,12 @@ def _problem(c: _Check, t) -> None:
     for k, (lo, ok) in _PROBLEM_NUMBERS.items():
         if k in t:
             c.number(t[k], f"problem.{k}", lo, ok)
-    if "final_time" in t:
+    if mode == "tracking":
+        end = c.number(t.get("final_time", math.nan), "problem.final_time", 0.0, False)
+        if end <= t["initial_time"]:
+            c.fail("problem.final_time", f"the tracked window must end after problem.initial_time "
+                                         f"{t['initial_time']} s, got {end} s")
+    elif "final_time" in t:
         lo, up, g = c.numbers(t["final_time"], "problem.final_time", 3)
         if not 0 < lo <= g <= up:
             c.fail("problem.final_time", f"need 0 < lower <= guess <= upper (s), got {t['final_time']}")
@@ -232,9 +246,11 @@ def _problem(c: _Check, t) -> None:
 
 
 def _guess(c: _Check, t, root: Path) -> tuple[dict, tuple[str, ...]]:
-    c.table(t, "guess", ("kinds", "file", "hold"))
+    c.table(t, "guess", ("kinds", "file", "hold", "start_time"))
     if "hold" in t:
         c.strings(t["hold"], "guess.hold")
+    if "start_time" in t:
+        c.number(t["start_time"], "guess.start_time", 0.0)
     kinds = t.get("kinds", ["data"])
     if not isinstance(kinds, list) or not kinds:
         c.fail("guess.kinds", f"expected a non-empty array of {', '.join(map(repr, GUESS_KINDS))}, got {kinds!r}")
@@ -253,6 +269,46 @@ def _guess(c: _Check, t, root: Path) -> tuple[dict, tuple[str, ...]]:
     return out, tuple(kinds)
 
 
+class TrackingSection(BaseModel):
+    """``[tracking]``: the measured ``coordinates`` (.sto/.mot) and ``external_loads`` (OpenSim
+    ExternalLoads .xml, optional), the weights (state, per-state, control effort, GRF), the
+    initial-state tolerances (rad or m; per s) and whether the states are periodic."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    coordinates: str
+    external_loads: str | None = None
+    state_weight: float = Field(0.05, ge=0)
+    state_weights: dict[str, float] = {}
+    control_weight: float = Field(0.1, ge=0)
+    grf_weight: float = Field(5e-3, ge=0)
+    initial_value_tolerance: float = Field(0.05, gt=0)
+    initial_speed_tolerance: float = Field(0.1, gt=0)
+    periodic: bool = False
+
+
+def _tracking(t, root: Path, file) -> dict:
+    """The checked ``[tracking]`` table, file paths absolute (relative ones: to the data root)."""
+    from .problem.model_description import pydantic_error
+
+    if t is None:
+        raise ConfigError("tracking", "missing: a tracking problem needs a [tracking] table", file)
+    try:
+        sec = TrackingSection.model_validate(t)
+    except ValidationError as exc:
+        raise pydantic_error(exc, file, "tracking") from None
+    out = sec.model_dump()
+    c = _Check(file)
+    out["coordinates"] = c.file_path(sec.coordinates, "tracking.coordinates", root)
+    if sec.external_loads is not None:
+        out["external_loads"] = c.file_path(sec.external_loads, "tracking.external_loads", root)
+    else:
+        out.pop("external_loads")
+    for k, v in sec.state_weights.items():
+        if v < 0:
+            c.fail(f"tracking.state_weights.{k}", f"must be >= 0, got {v}")
+    return out
+
+
 def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = ()) -> Gait2DScenario:
     """Validate a parsed gait2d scenario (module docstring); relative data paths resolve against
     ``data_root`` (a folder relative to the file), else :func:`predgait.paths.data_root`."""
@@ -260,7 +316,7 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
 
     file = None if file is None else Path(file).resolve()
     c = _Check(file)
-    c.table(raw, "", ("name", "description", "data_root", "model", "problem", "guess", "solver"))
+    c.table(raw, "", ("name", "description", "data_root", "model", "problem", "guess", "solver", "tracking"))
     base = file.parent if file else Path.cwd()
     root = _path(raw["data_root"], "data_root", base, file) if "data_root" in raw else paths.data_root()
     if not root.is_dir():
@@ -275,17 +331,22 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
     guess, kinds = _guess(c, raw.get("guess", {}), root)
     solver = _solver(c.table(raw.get("solver", {}), "solver", [f.name for f in fields(SolverOptions)]), file)
     checked = {"model": model, "problem": prob, "guess": guess}
+    if prob.get("mode") == "tracking":
+        checked["tracking"] = _tracking(raw.get("tracking"), root, file)
+    elif "tracking" in raw:
+        c.fail("tracking", "a [tracking] table needs problem.mode = 'tracking'")
     return Gait2DScenario(name, desc, root, checked, kinds, solver, file, tuple(overrides))
 
 
 def known_paths(raw: dict) -> list[str]:
     """Dotted paths an override may set: the schema's fields plus every leaf present in ``raw``."""
     out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate",
-           "guess.kinds", "guess.file", "guess.hold", "problem.mode", "problem.exclude", "problem.antisymmetric",
+           "guess.kinds", "guess.file", "guess.hold", "guess.start_time", "problem.initial_time", "problem.mode", "problem.exclude", "problem.antisymmetric",
            "problem.mesh_intervals", "problem.final_time"] + [f"problem.{k}" for k in _PROBLEM_NUMBERS]
     out += [f"model.muscles.{k}" for k in _MUSCLE_FIELDS] + [f"model.contact.{k}" for k in CONTACT_NUMBERS]
     out += ["model.contact.friction_law", "model.geometry.samples", "model.geometry.seed"]
     out += [f"solver.{f.name}" for f in fields(SolverOptions)]
+    out += [f"tracking.{k}" for k in TrackingSection.model_fields]
 
     def walk(t, pre):
         for k, v in t.items():

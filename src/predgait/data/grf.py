@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import DataError
 from .motion import Motion, atomic_write_text, write_motion
 
-__all__ = ["grf_labels", "grf_motion", "write_grf_motion", "write_external_loads"]
+__all__ = ["grf_labels", "grf_motion", "write_grf_motion", "write_external_loads", "read_external_forces"]
 
 _SIDE_NAMES = {"r": "right", "l": "left"}
 
@@ -117,3 +117,45 @@ def write_external_loads(path: str | os.PathLike, datafile: str | os.PathLike,
     ET.indent(root, space="\t")
     text = '<?xml version="1.0" encoding="UTF-8" ?>\n' + ET.tostring(root, encoding="unicode") + "\n"
     return atomic_write_text(p, text)
+
+
+def read_external_forces(path: str | os.PathLike) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """The forces of an OpenSim ExternalLoads ``.xml`` and its data file: ExternalForce name →
+    (``applied_to_body``, time (T,) in s, force (T, 3) in N, ground frame).
+
+    DataError (naming the file and field) for a missing file, a force not expressed in ground, or
+    a data file without the force identifier's x/y/z columns.
+    """
+    from .motion import read_motion
+
+    p = Path(path)
+    if not p.is_file():
+        raise DataError(p, "file not found", field="path")
+    try:
+        root = ET.parse(p).getroot()
+    except ET.ParseError as e:
+        raise DataError(p, f"not an XML file ({e})") from None
+    loads = root.find("ExternalLoads") if root.tag != "ExternalLoads" else root
+    if loads is None:
+        raise DataError(p, "no <ExternalLoads> element", field="ExternalLoads")
+    datafile = (loads.findtext("datafile") or "").strip()
+    if not datafile:
+        raise DataError(p, "no data file named", field="datafile")
+    mot = read_motion(p.parent / datafile if not Path(datafile).is_absolute() else datafile)
+    out = {}
+    for f in loads.iter("ExternalForce"):
+        name = f.get("name", "")
+        body = (f.findtext("applied_to_body") or "").strip()
+        frame = (f.findtext("force_expressed_in_body") or "ground").strip()
+        if frame != "ground":
+            raise DataError(p, f"force {name!r} is expressed in {frame!r}; only ground is read",
+                            field=f"{name}.force_expressed_in_body")
+        ident = (f.findtext("force_identifier") or "").strip()
+        cols = [ident + a for a in "xyz"]
+        missing = [c for c in cols if c not in mot.labels]
+        if missing:
+            raise DataError(mot.source, f"no columns {missing} for force {name!r} of {p}", field="labels")
+        out[name] = (body, mot.time, mot.columns(cols))
+    if not out:
+        raise DataError(p, "no ExternalForce", field="objects")
+    return out

@@ -117,11 +117,14 @@ def symmetric_window(time: np.ndarray, q: np.ndarray, names, exclude=(), t_range
 
 
 def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float = 0.05,
-               rate_hz: float = 200.0, penetration: float = 0.002, hold=()) -> Guess:
+               rate_hz: float = 200.0, penetration: float = 0.002, hold=(), start: float | None = None,
+               speed: float | None = None) -> Guess:
     """Data-informed guess from the coordinates file ``path`` (see module docstring; columns named
     by coordinate or by OpenSim's absolute state name); the lowest contact sphere of the window
     penetrates the ground by ``penetration`` (m). ``hold``: coordinates the file lacks, kept at
-    the model's default value."""
+    the model's default value. ``start`` (s, file time): the window's start for a full cycle
+    (default: the file's first sample); ``speed`` (m/s): the forward coordinate becomes
+    speed·t (default ``spec.speed``; None on a spec without speed keeps the data's)."""
     model = system.extras["model"]
     mot = read_motion(path).with_coordinate_labels()
     missing = [c for c in system.coordinates if c not in mot.labels and c not in hold]
@@ -139,11 +142,16 @@ def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float =
     if spec.symmetric:
         t0, T, mis = symmetric_window(tu, qd_data, system.coordinates, spec.exclude, (lo, up))
     else:
-        t0, T, mis = float(tu[0]), float(np.clip(spec.final_time[2], lo, up)), float("nan")
+        t0, T, mis = float(tu[0] if start is None else start), float(np.clip(spec.final_time[2], lo, up)), float("nan")
+        if t0 < tu[0] or t0 + T > tu[-1] + 1e-9:
+            raise DataError(str(path), f"covers {tu[0]:.3f}-{tu[-1]:.3f} s, not the window {t0:.3f}-{t0 + T:.3f} s",
+                            field="time")
     t = np.linspace(0.0, T, N + 1)
     q = np.vstack([np.interp(t0 + t, tu, qd_data[:, j]) for j in range(len(system.coordinates))])
     ix = system.coordinates.index(system.forward_coordinate)
-    q[ix] = spec.speed * t
+    v = getattr(spec, "speed", None) if speed is None else speed
+    if v is not None:
+        q[ix] = v * t
     qd = np.gradient(q, t, axis=1)
     qdd = np.gradient(qd, t, axis=1)
     vertical, shift = _vertical_coordinate(system), 0.0

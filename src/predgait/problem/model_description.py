@@ -34,7 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from ..errors import ConfigError
 
 __all__ = ["ModelDescription", "SkeletonStep", "SphereDeclaration", "load_description", "packaged_description",
-           "description_from_dict", "PACKAGED"]
+           "description_from_dict", "pydantic_error", "PACKAGED"]
 
 #: folder of the model descriptions shipped with predgait (``models/<name>.toml``)
 PACKAGED = Path(__file__).resolve().parents[1] / "models"
@@ -150,7 +150,8 @@ class ContactSection(_Strict):
 class MuscleSection(_Strict):
     """Hill parameters (``parameters``), the tendon, the curve constants (``curves``), and their
     options: ``active_force_width_scale`` (≥ 1, –), ``fiber_damping`` (normalized force per
-    normalized fiber velocity), ``tendon_stiffness`` kT (–); ``edits``: muscle or stem →
+    normalized fiber velocity), ``tendon_stiffness`` kT (–), ``activation_time_constants``
+    (activation, deactivation; s; default 15 and 60 ms) of excitation-driven muscles; ``edits``: muscle or stem →
     parameter (fmax, lopt, ltslack, alpha0, vmax) → factor."""
 
     parameters: str = Field("osim", min_length=1)
@@ -160,7 +161,15 @@ class MuscleSection(_Strict):
     active_force_width_scale: float = Field(1.0, ge=1)
     fiber_damping: float = Field(0.01, ge=0)
     tendon_stiffness: float = Field(35.0, gt=0)
+    activation_time_constants: tuple[float, float] | None = None   # s: activation, deactivation
     edits: dict[str, dict[str, float]] = {}
+
+    @field_validator("activation_time_constants")
+    @classmethod
+    def _positive(cls, v):
+        if v is not None and min(v) <= 0:
+            raise ValueError(f"time constants must be positive (s), got {list(v)}")
+        return v
 
 
 class GeometrySection(_Strict):
@@ -233,15 +242,21 @@ def _field(loc) -> str:
     return out
 
 
+def pydantic_error(exc: ValidationError, file=None, prefix: str = "") -> ConfigError:
+    """The ConfigError of a pydantic validation error: its first problem's dotted field (under
+    ``prefix``) and message, naming ``file``."""
+    e = exc.errors()[0]
+    where = _field(e["loc"]) or "(table)"
+    return ConfigError(f"{prefix}.{where}" if prefix and where != "(table)" else (prefix or where), e["msg"], file)
+
+
 def description_from_dict(raw: dict, file=None, prefix: str = "") -> ModelDescription:
     """Validate a parsed description; ConfigError naming ``file`` and the dotted field (under
     ``prefix``, e.g. ``model``) of the first problem."""
     try:
         return ModelDescription.model_validate(raw)
     except ValidationError as exc:
-        e = exc.errors()[0]
-        where = _field(e["loc"]) or "(table)"
-        raise ConfigError(f"{prefix}.{where}" if prefix else where, e["msg"], file) from None
+        raise pydantic_error(exc, file, prefix) from None
 
 
 def load_description(path: str | Path) -> ModelDescription:

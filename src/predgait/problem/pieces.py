@@ -76,6 +76,8 @@ class Skeleton(Piece):
         return [Constraint("residual_forces", tau[idx] / 150.0)] if idx else []
 
     def cost(self, ctx):
+        if self.weight == 0:   # e.g. a tracking problem: no such term, and no distance needed
+            return []
         s = JointBounds.scale(self.bounds.qdd)
         return [CostTerm("joint_acceleration", mean_sq(ctx["qdd"] / ca.DM(s)), self.weight)]
 

@@ -33,6 +33,13 @@ def power_sum(x, exponent: float) -> ca.SX:
     return ca.sum1(ca.fabs(x) ** exponent)
 
 
+def activation_constants(system: GaitSystem) -> dict:
+    """The activation and deactivation time constants (s) the system's description declares, as
+    keyword arguments of :class:`ExcitationActivations` (none: its defaults)."""
+    tau = getattr(system, "extras", {}).get("activation_time_constants")
+    return {} if tau is None else {"tau_a": float(tau[0]), "tau_d": float(tau[1])}
+
+
 class ExcitationActivations(Piece):
     """States a (muscles, [0, 1]), controls e (muscles, [0, 1]); ȧ = f_DG2016(e, a) (1/s).
 

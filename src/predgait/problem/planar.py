@@ -21,7 +21,7 @@ from ..errors import ConfigError
 from .gait import GaitProblem
 from .ocp import FinalTime, OptimalControlProblem
 from .pieces import AverageSpeed, JointBounds, Skeleton as SkeletonPiece
-from .pieces_planar import CoordinateActuators, ExcitationActivations, JointEquilibrium, RigidTendonMuscles
+from .pieces_planar import activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium, RigidTendonMuscles
 from .settings import ProblemSettings
 from .symmetry import SymmetricPeriodicity, WithoutPeriodicity
 from .system import GaitSystem
@@ -64,7 +64,8 @@ def planar_problem(system: GaitSystem, spec: PlanarProblemSpec) -> GaitProblem:
             raise ConfigError(f"problem.bounds.{name}", f"need {n} lower and upper values")
     ex = spec.exclude
     skel = SkeletonPiece(system, spec.bounds, spec.acceleration_weight, periodic_exclude=ex)
-    muscles = [ExcitationActivations(system, spec.excitation_weight, spec.excitation_exponent),
+    muscles = [ExcitationActivations(system, spec.excitation_weight, spec.excitation_exponent,
+                                     **activation_constants(system)),
                RigidTendonMuscles(system)] if system.muscles else []   # none in a torque-driven model
     pieces = [skel, *muscles, CoordinateActuators(system, spec.excitation_weight, spec.excitation_exponent),
               JointEquilibrium(system)]

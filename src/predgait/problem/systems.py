@@ -256,5 +256,6 @@ def build_system(desc: ModelDescription, data_root=None, name: str | None = None
                                      for s in desc.separations),
         joint_damping=desc.joint_damping, tendon_stiffness=desc.muscles.tendon_stiffness)
     system.extras = {"skeleton": skel, "model": model, "polynomials": polys, "muscle_parameters": params,
-                     "spheres": tuple(spheres), "description": desc}
+                     "spheres": tuple(spheres), "description": desc,
+                     "activation_time_constants": desc.muscles.activation_time_constants}
     return system
