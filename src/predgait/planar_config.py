@@ -21,7 +21,7 @@ from . import paths
 from .errors import ConfigError
 from .solve.ipopt import SolverOptions
 from .problem.gait import GaitProblem
-from .problem.guesses_planar import Guess, data_guess, standing_guess
+from .problem.guesses_planar import Guess, carry_load, data_guess, standing_guess
 from .problem.pieces import JointBounds
 from .problem.model_description import ModelDescription, description_from_dict, load_description
 from .problem.planar import PlanarProblemSpec, planar_problem
@@ -56,8 +56,11 @@ class PlanarSetup:
             g = self.scenario.get("guess", {})
             tracking = isinstance(self.spec, TrackingSpec)
             start = g.get("start_time", self.spec.initial_time if tracking else None)
-            return data_guess(self.system, self.spec, self.data_file, hold=tuple(g.get("hold", ())), start=start,
-                              level=0.0 if tracking else 0.05)
+            guess = data_guess(self.system, self.spec, self.data_file, hold=tuple(g.get("hold", ())), start=start,
+                               level=0.0 if tracking else 0.05, per_frame_ground=tracking)
+            if tracking and self.spec.reference.grf:   # the feet carry the measured vertical load
+                guess = carry_load(self.system, guess, sum(f[1] for f in self.spec.reference.grf.values()))
+            return guess
         if kind in ("quasi_random", "standing"):
             return standing_guess(self.system, self.spec)
         raise ConfigError("guess.kind", f"must be 'data' or 'quasi_random', got {kind!r}")
@@ -124,6 +127,12 @@ def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = Non
         symmetric=mode == "symmetric_half_cycle", excitation_weight=float(sec.get("excitation_weight", 10.0)),
         excitation_exponent=float(sec.get("excitation_exponent", 3.0)),
         acceleration_weight=float(sec.get("acceleration_weight", 0.0)),
+        metabolic_weight=float(sec.get("metabolic_weight", 0.0)), activation_weight=float(sec.get("activation_weight", 0.0)),
+        metabolic_exponent=float(sec.get("metabolic_exponent", 2.0)),
+        activation_exponent=float(sec.get("activation_exponent", 10.0)),
+        actuator_weight=None if "actuator_weight" not in sec else float(sec["actuator_weight"]),
+        actuator_exponent=None if "actuator_exponent" not in sec else float(sec["actuator_exponent"]),
+        actuator_mean=bool(sec.get("actuator_mean", False)),
         exclude=tuple(sec.get("exclude", (system.forward_coordinate,))),
         antisymmetric=tuple(sec.get("antisymmetric", ())))
 

@@ -1,16 +1,22 @@
-"""Validated ``[model] kind = "gait2d"`` (or ``"osim"``) scenarios: any OpenSim model with declared
-contact, inline (e.g. ``configs/gait2d_predictive.toml``) or as ``[model] description = "file.toml"``
-(docs/model-description.md).
+"""Validated ``[model] kind = "gait2d"`` (aliases ``"planar"``, ``"osim"``) scenarios: any OpenSim
+model with declared contact, inline (e.g. ``configs/gait2d_predictive.toml``) or as
+``[model] description = "file.toml"`` (docs/model-description.md).
 
-The layout is the one :func:`predgait.planar_config.gait2d_from_scenario` reads:
-``[model]`` (``file``, ``forward_coordinate``, ``[model.muscles]``, ``[model.geometry]``,
-``[model.contact]`` with ``[[model.contact.spheres]]``, ``[model.actuators]``), ``[problem]``
-(with ``[problem.bounds.q|qd|qdd]``), ``[guess]`` (``kinds``: the multi-start guesses,
-``"data"`` and/or ``"quasi_random"``; ``file``: the coordinates of the data guess) and
-``[solver]`` (the typed :class:`~predgait.solve.ipopt.SolverOptions`, IPOPT extras under
-``[solver.extra]``). :func:`gait2d_scenario_from_dict` checks every key and value; an error
-names the dotted field (``problem.final_time``, ``model.contact.spheres[2].radius``) and the
-file. Units as in the file: angles in degrees, lengths m, times s, forces N.
+The layout is the one :func:`predgait.planar_config.gait2d_from_scenario` reads, one pydantic
+model per table: ``[model]`` (:class:`ScenarioModel`: ``file``, ``forward_coordinate``,
+``[model.muscles]``, ``[model.geometry]``, ``[model.contact]`` with ``[[model.contact.spheres]]``,
+``[model.actuators]``; or :class:`DescribedModel`: ``description``), ``[problem]``
+(:class:`ProblemSection`, :class:`TrackingProblem` for ``mode = "tracking"``; with
+``[problem.bounds.q|qd|qdd]``), ``[guess]`` (:class:`GuessSection`: ``kinds``, the multi-start
+guesses, ``"data"`` and/or ``"quasi_random"``; ``file``, the coordinates of the data guess),
+``[tracking]`` (:class:`TrackingSection`) and ``[solver]`` (the typed
+:class:`~predgait.solve.ipopt.SolverOptions`, IPOPT extras under ``[solver.extra]``). A field
+left out takes the default of :mod:`predgait.planar_config` or of the model description. An
+error names the file and the dotted field (``problem.final_time``,
+``model.contact.spheres[2].radius``). Files of the data (``model.file``, ``guess.file``,
+``tracking.coordinates``, ``tracking.external_loads``) are relative to the data root, a model
+description to the scenario's folder. Units as in the file: angles in degrees, lengths m,
+times s, forces N.
 
 Overrides (``--set``) address a field by dotted path or unique leaf name
 (``mesh_intervals=20``, ``solver.max_iter=500``, ``guess.kinds=["data"]``).
@@ -18,27 +24,26 @@ Overrides (``--set``) address a field by dotted path or unique leaf name
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, Strict, StrictBool, StringConstraints,
+                      ValidationError, ValidationInfo, field_validator)
+from pydantic_core import PydanticCustomError
 
 from . import paths
 from .errors import ConfigError
 from .solve.ipopt import SolverOptions
 
-__all__ = ["Gait2DScenario", "gait2d_scenario_from_dict", "GAIT2D_KINDS", "GUESS_KINDS", "known_paths"]
+__all__ = ["Gait2DScenario", "gait2d_scenario_from_dict", "known_paths", "check_against_model", "ScenarioModel",
+           "DescribedModel", "ProblemSection", "TrackingProblem", "GuessSection", "TrackingSection",
+           "GAIT2D_KINDS", "GUESS_KINDS", "PROBLEM_MODES"]
 
 GAIT2D_KINDS = ("gait2d", "planar", "osim")
 PROBLEM_MODES = ("symmetric_half_cycle", "full_cycle", "tracking")
 GUESS_KINDS = ("data", "quasi_random")
-CONTACT_NUMBERS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
-                   "transition_velocity", "hertz_smoothing", "hunt_crossley_smoothing", "constant_contact_force",
-                   "friction_smoothing")
-_MUSCLE_FIELDS = ("curves", "tendon", "ignore_passive_fiber_force", "active_force_width_scale", "fiber_damping")
-_PROBLEM_NUMBERS = {"speed": (0.0, False), "excitation_weight": (0.0, True), "excitation_exponent": (0.0, False),
-                    "acceleration_weight": (0.0, True)}   # name -> (bound, bound allowed)
+_TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guess", "solver", "tracking")
 
 
 @dataclass
@@ -84,201 +89,257 @@ class Gait2DScenario:
         return toml_text(self.to_dict(), head)
 
 
-# --------------------------------------------------------------------------- checks
-class _Check:
-    def __init__(self, file):
-        self.file = file
+# --------------------------------------------------------------------------- value types
+def _ordered(v: list) -> list:
+    if not v[0] < v[1]:
+        raise PydanticCustomError("interval", "lower bound {lo} must be below upper bound {up}",
+                                  {"lo": v[0], "up": v[1]})
+    return v
 
-    def fail(self, where, msg):
-        raise ConfigError(where, msg, self.file)
 
-    def table(self, t, where, allowed) -> dict:
-        if not isinstance(t, dict):
-            self.fail(where, f"expected a table, got {type(t).__name__} {t!r}")
-        for k in t:
-            if k not in allowed:
-                self.fail(f"{where}.{k}" if where else k, f"unknown key (allowed: {', '.join(allowed)})")
-        return t
+def _time_range(v: list) -> list:
+    if not 0 < v[0] <= v[2] <= v[1]:
+        raise PydanticCustomError("time_range", "need 0 < lower <= guess <= upper (s), got {got}", {"got": v})
+    return v
 
-    def number(self, v, where, lo=None, lo_ok=True, hi=None) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(where, f"expected a finite number, got {v!r}")
-        if lo is not None and (v < lo or (v == lo and not lo_ok)):
-            self.fail(where, f"must be {'>=' if lo_ok else '>'} {lo}, got {v}")
-        if hi is not None and v > hi:
-            self.fail(where, f"must be <= {hi}, got {v}")
-        return float(v)
 
-    def integer(self, v, where, lo) -> int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            self.fail(where, f"expected an integer, got {v!r}")
-        if v < lo:
-            self.fail(where, f"must be >= {lo}, got {v}")
+def _data_file(v: str, info: ValidationInfo) -> str:
+    """The absolute path of an existing file named relative to the data root (the validation
+    context's ``root``, else :func:`predgait.paths.data_root`)."""
+    root = paths.data_root((info.context or {}).get("root"))
+    p = paths.data_file(Path(v).expanduser(), root)      # a default root's missing repository comes from the cache
+    if not p.is_file():
+        raise PydanticCustomError("no_file", "{path} is not a file (relative paths are relative to the data root "
+                                             "{root})", {"path": str(p), "root": str(root)})
+    return str(p)
+
+
+def _repeated(items: list):
+    """The first item listed a second time, else None."""
+    return next((x for i, x in enumerate(items) if x in items[:i]), None)
+
+
+Text = Annotated[str, StringConstraints(strict=True, min_length=1)]     # a non-empty string
+Number = Annotated[float, Strict()]               # an int or a float (no bool, no string); finite by the config
+Count = Annotated[int, Strict()]
+Positive = Annotated[Number, Field(gt=0)]
+NonNegative = Annotated[Number, Field(ge=0)]
+Interval = Annotated[list[Number], Field(min_length=2, max_length=2), AfterValidator(_ordered)]   # [lower, upper]
+TimeRange = Annotated[list[Number], Field(min_length=3, max_length=3), AfterValidator(_time_range)]
+DataFile = Annotated[Text, AfterValidator(_data_file)]
+ModelKind = Literal[GAIT2D_KINDS]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+# --------------------------------------------------------------------------- [model]
+class MuscleOptions(_Strict):
+    """``[model.muscles]``: the model's muscles as rigid-tendon DeGroote 2016 muscles."""
+
+    curves: Literal["opensim", "spec"] | None = None
+    tendon: Literal["rigid"] | None = None
+    ignore_passive_fiber_force: StrictBool | None = None
+    active_force_width_scale: Positive | None = None
+    fiber_damping: NonNegative | None = None
+
+
+class GeometryOptions(_Strict):
+    """``[model.geometry]``: the fitted muscle-path polynomials (``ranges_deg``: coordinate →
+    [min, max], degrees)."""
+
+    samples: Annotated[Count, Field(ge=8)] | None = None
+    seed: Annotated[Count, Field(ge=0)] | None = None
+    ranges_deg: dict[str, Interval] = {}
+
+
+class ContactSphere(_Strict):
+    """A contact sphere: ``center`` (m, in the frame of ``body``) and ``radius`` (m)."""
+
+    name: Text
+    body: Text
+    center: Annotated[list[Number], Field(min_length=3, max_length=3)]
+    radius: Positive
+
+
+class ContactOptions(_Strict):
+    """``[model.contact]``: the parameters shared by all spheres (N/m, s/m, m/s) and the spheres."""
+
+    stiffness: NonNegative | None = None
+    dissipation: NonNegative | None = None
+    static_friction: NonNegative | None = None
+    dynamic_friction: NonNegative | None = None
+    viscous_friction: NonNegative | None = None
+    transition_velocity: NonNegative | None = None
+    hertz_smoothing: NonNegative | None = None
+    hunt_crossley_smoothing: NonNegative | None = None
+    constant_contact_force: NonNegative | None = None
+    friction_law: Literal["reference", "smooth"] | None = None
+    friction_smoothing: NonNegative | None = None
+    spheres: list[ContactSphere] = Field([], validate_default=True)
+
+    @field_validator("spheres", mode="before")
+    @classmethod
+    def _declared(cls, v):
+        if not isinstance(v, list) or not v:
+            raise PydanticCustomError("no_spheres", "declare at least one [[model.contact.spheres]] (name, body, "
+                                                    "center, radius)")
         return v
 
-    def string(self, v, where, choices=None) -> str:
-        if not isinstance(v, str) or not v:
-            self.fail(where, f"expected a non-empty string, got {v!r}")
-        if choices and v not in choices:
-            self.fail(where, f"must be one of {', '.join(map(repr, choices))}, got {v!r}")
+    @field_validator("spheres")
+    @classmethod
+    def _unique(cls, v):
+        if (name := _repeated([s.name for s in v])) is not None:
+            raise PydanticCustomError("duplicate", "sphere {name} is declared twice", {"name": repr(name)})
         return v
 
-    def strings(self, v, where) -> list:
-        if not isinstance(v, list):
-            self.fail(where, f"expected an array of strings, got {v!r}")
-        return [self.string(x, f"{where}[{i}]") for i, x in enumerate(v)]
 
-    def numbers(self, v, where, n) -> list:
-        if not isinstance(v, list) or len(v) != n:
-            self.fail(where, f"expected an array of {n} numbers, got {v!r}")
-        return [self.number(x, f"{where}[{i}]") for i, x in enumerate(v)]
+class ScenarioModel(_Strict):
+    """An inline ``[model]``: the ``.osim`` ``file`` (relative to the data root), its muscles,
+    muscle-path geometry, contact and the extra ``actuators`` (coordinate → optimal force, N·m or
+    N). A ``[model]`` with ``description`` is a :class:`DescribedModel`."""
 
-    def interval(self, v, where) -> list:
-        lo, up = self.numbers(v, where, 2)
-        if not lo < up:
-            self.fail(where, f"lower bound {lo} must be below upper bound {up}")
-        return [lo, up]
+    kind: ModelKind
+    file: DataFile
+    forward_coordinate: Text | None = None
+    muscles: MuscleOptions = MuscleOptions()
+    geometry: GeometryOptions = GeometryOptions()
+    contact: ContactOptions = Field({}, validate_default=True)
+    actuators: dict[str, Positive] = {}
 
-    def file_path(self, v, where, root: Path) -> str:
-        p = Path(self.string(v, where)).expanduser()
-        p = paths.data_file(p, root)      # a default root's missing repository comes from the cache
-        if not p.is_file():
-            self.fail(where, f"{p} is not a file (relative paths are relative to the data root {root})")
+
+class DescribedModel(_Strict):
+    """``[model] description = "file.toml"``: the model description of that file (relative to the
+    scenario's folder), read when validated (its errors name that file); it must pose a rigid-tendon
+    or torque-driven model."""
+
+    kind: ModelKind
+    description: Text
+
+    @field_validator("description")
+    @classmethod
+    def _described(cls, v, info: ValidationInfo):
+        from .problem.model_description import load_description
+
+        p = Path(v).expanduser()
+        p = (p if p.is_absolute() else (info.context or {}).get("base", Path.cwd()) / p).resolve()
+        desc = load_description(p)
+        if desc.muscles.tendon != "rigid" and desc.muscles.parameters != "none":
+            raise PydanticCustomError("compliant", "{path} declares compliant-tendon muscles; this kind of scenario "
+                                      "poses the excitation-driven problem of rigid-tendon (or torque-driven) models",
+                                      {"path": str(p)})
         return str(p)
 
 
-def _described_model(c: _Check, t, base: Path) -> dict:
-    """``[model] description = "file.toml"``: the model description of that file (relative to the
-    scenario's folder), checked now; its errors name that file."""
-    from .problem.model_description import load_description
-    from .scenario_checks import _path
+# --------------------------------------------------------------------------- [problem]
+class RateBounds(_Strict):
+    """Bounds of the speeds (deg/s, m/s) or accelerations (deg/s², m/s²) by kind of coordinate."""
 
-    c.table(t, "model", ("kind", "description"))
-    c.string(t.get("kind"), "model.kind", GAIT2D_KINDS)
-    path = _path(t["description"], "model.description", base, c.file)
-    desc = load_description(path)
-    if desc.muscles.tendon != "rigid" and desc.muscles.parameters != "none":
-        c.fail("model.description", f"{path} declares compliant-tendon muscles; this kind of scenario poses the "
-                                    "excitation-driven problem of rigid-tendon (or torque-driven) models")
-    return {"kind": t["kind"], "description": str(path)}
+    rotational: Interval | None = None
+    translational: Interval | None = None
 
 
-def _model(c: _Check, t, root: Path, base: Path) -> dict:
-    if isinstance(t, dict) and "description" in t:
-        return _described_model(c, t, base)
-    c.table(t, "model", ("kind", "file", "forward_coordinate", "muscles", "geometry", "contact", "actuators"))
-    out = dict(t)
-    c.string(t.get("kind"), "model.kind", GAIT2D_KINDS)
-    if "file" not in t:
-        c.fail("model.file", "missing (required): the .osim model")
-    out["file"] = c.file_path(t["file"], "model.file", root)
-    c.string(t.get("forward_coordinate", "pelvis_tx"), "model.forward_coordinate")
-    mus = c.table(t.get("muscles", {}), "model.muscles", _MUSCLE_FIELDS)
-    c.string(mus.get("curves", "opensim"), "model.muscles.curves", ("opensim", "spec"))
-    c.string(mus.get("tendon", "rigid"), "model.muscles.tendon", ("rigid",))
-    if not isinstance(mus.get("ignore_passive_fiber_force", False), bool):
-        c.fail("model.muscles.ignore_passive_fiber_force", "expected true or false")
-    c.number(mus.get("active_force_width_scale", 1.0), "model.muscles.active_force_width_scale", 0.0, False)
-    c.number(mus.get("fiber_damping", 0.0), "model.muscles.fiber_damping", 0.0)
-    geo = c.table(t.get("geometry", {}), "model.geometry", ("samples", "seed", "ranges_deg"))
-    c.integer(geo.get("samples", 2000), "model.geometry.samples", 8)
-    c.integer(geo.get("seed", 0), "model.geometry.seed", 0)
-    for k, v in c.table(geo.get("ranges_deg", {}), "model.geometry.ranges_deg", list(geo.get("ranges_deg", {}))).items():
-        c.interval(v, f"model.geometry.ranges_deg.{k}")
-    con = c.table(t.get("contact", {}), "model.contact", CONTACT_NUMBERS + ("friction_law", "spheres"))
-    for k in CONTACT_NUMBERS:
-        if k in con:
-            c.number(con[k], f"model.contact.{k}", 0.0)
-    c.string(con.get("friction_law", "smooth"), "model.contact.friction_law", ("reference", "smooth"))
-    sph = con.get("spheres")
-    if not isinstance(sph, list) or not sph:
-        c.fail("model.contact.spheres", "declare at least one [[model.contact.spheres]] (name, body, center, radius)")
-    names = set()
-    for i, s in enumerate(sph):
-        w = f"model.contact.spheres[{i}]"
-        c.table(s, w, ("name", "body", "center", "radius"))
-        for k in ("name", "body", "center", "radius"):
-            if k not in s:
-                c.fail(f"{w}.{k}", "missing (required)")
-        if c.string(s["name"], f"{w}.name") in names:
-            c.fail(f"{w}.name", f"sphere {s['name']!r} is declared twice")
-        names.add(s["name"])
-        c.string(s["body"], f"{w}.body")
-        c.numbers(s["center"], f"{w}.center", 3)
-        c.number(s["radius"], f"{w}.radius", 0.0, False)
-    for k, v in c.table(t.get("actuators", {}), "model.actuators", list(t.get("actuators", {}))).items():
-        c.number(v, f"model.actuators.{k}", 0.0, False)
-    return out
+class Bounds(_Strict):
+    """``[problem.bounds]``: ``q`` (coordinate, or its name without the side suffix → [lower,
+    upper], deg or m), ``qd`` and ``qdd``."""
+
+    q: dict[str, Interval] = {}
+    qd: RateBounds = RateBounds()
+    qdd: RateBounds = RateBounds()
 
 
-def _problem(c: _Check, t) -> None:
-    c.table(t, "problem", ("mode", "exclude", "antisymmetric", "mesh_intervals", "speed", "final_time",
-                           "initial_time", "bounds") + tuple(_PROBLEM_NUMBERS))
-    mode = c.string(t.get("mode", "symmetric_half_cycle"), "problem.mode", PROBLEM_MODES)
-    if mode == "tracking":
-        if "initial_time" not in t:
-            c.fail("problem.initial_time", "missing (required): the start of the tracked window (s)")
-        c.number(t["initial_time"], "problem.initial_time", 0.0)
-    elif "initial_time" in t:
-        c.fail("problem.initial_time", "only a tracking problem has a fixed window")
-    for k in ("exclude", "antisymmetric"):
-        if k in t:
-            c.strings(t[k], f"problem.{k}")
-    c.integer(t.get("mesh_intervals", 50), "problem.mesh_intervals", 2)
-    for k, (lo, ok) in _PROBLEM_NUMBERS.items():
-        if k in t:
-            c.number(t[k], f"problem.{k}", lo, ok)
-    if mode == "tracking":
-        end = c.number(t.get("final_time", math.nan), "problem.final_time", 0.0, False)
-        if end <= t["initial_time"]:
-            c.fail("problem.final_time", f"the tracked window must end after problem.initial_time "
-                                         f"{t['initial_time']} s, got {end} s")
-    elif "final_time" in t:
-        lo, up, g = c.numbers(t["final_time"], "problem.final_time", 3)
-        if not 0 < lo <= g <= up:
-            c.fail("problem.final_time", f"need 0 < lower <= guess <= upper (s), got {t['final_time']}")
-    b = c.table(t.get("bounds", {}), "problem.bounds", ("q", "qd", "qdd"))
-    for k, v in c.table(b.get("q", {}), "problem.bounds.q", list(b.get("q", {}))).items():
-        c.interval(v, f"problem.bounds.q.{k}")
-    for kind in ("qd", "qdd"):
-        for k, v in c.table(b.get(kind, {}), f"problem.bounds.{kind}", ("rotational", "translational")).items():
-            c.interval(v, f"problem.bounds.{kind}.{k}")
+class ProblemSection(_Strict):
+    """``[problem]`` of a predictive scenario: ``final_time`` = [lower, upper, guess] (s), the
+    imposed ``speed`` (m/s), the cost's weights and the bounds. ``mode = "tracking"`` is a
+    :class:`TrackingProblem`."""
+
+    mode: Literal[PROBLEM_MODES] = "symmetric_half_cycle"
+    initial_time: NonNegative | None = None
+    final_time: TimeRange | None = None
+    exclude: list[Text] | None = None
+    antisymmetric: list[Text] | None = None
+    mesh_intervals: Annotated[Count, Field(ge=2)] | None = None
+    speed: Positive | None = None
+    excitation_weight: NonNegative | None = None
+    excitation_exponent: Positive | None = None
+    acceleration_weight: NonNegative | None = None
+    metabolic_weight: NonNegative | None = None
+    metabolic_exponent: Positive | None = None
+    activation_weight: NonNegative | None = None
+    activation_exponent: Positive | None = None
+    actuator_weight: NonNegative | None = None
+    actuator_exponent: Positive | None = None
+    actuator_mean: Annotated[bool, Strict()] | None = None
+    bounds: Bounds = Bounds()
+
+    @field_validator("initial_time")
+    @classmethod
+    def _tracking_only(cls, v, info: ValidationInfo):
+        if info.data.get("mode", "tracking") != "tracking":
+            raise PydanticCustomError("fixed_window", "only a tracking problem has a fixed window")
+        return v
 
 
-def _guess(c: _Check, t, root: Path) -> tuple[dict, tuple[str, ...]]:
-    c.table(t, "guess", ("kinds", "file", "hold", "start_time"))
-    if "hold" in t:
-        c.strings(t["hold"], "guess.hold")
-    if "start_time" in t:
-        c.number(t["start_time"], "guess.start_time", 0.0)
-    kinds = t.get("kinds", ["data"])
-    if not isinstance(kinds, list) or not kinds:
-        c.fail("guess.kinds", f"expected a non-empty array of {', '.join(map(repr, GUESS_KINDS))}, got {kinds!r}")
-    for i, k in enumerate(kinds):
-        c.string(k, f"guess.kinds[{i}]", GUESS_KINDS)
-        if k in kinds[:i]:
-            c.fail(f"guess.kinds[{i}]", f"guess {k!r} is listed twice")
-    out = dict(t)
-    if "data" in kinds:
-        if "file" not in t:
-            c.fail("guess.file", "the 'data' guess needs a coordinates file (.sto/.mot)")
-        out["file"] = c.file_path(t["file"], "guess.file", root)
+class TrackingProblem(ProblemSection):
+    """``[problem]`` with ``mode = "tracking"``: the tracked window ``initial_time`` to
+    ``final_time`` (s)."""
+
+    mode: Literal["tracking"]
+    initial_time: NonNegative
+    final_time: Number
+
+    @field_validator("final_time")
+    @classmethod
+    def _after_start(cls, v, info: ValidationInfo):
+        t0 = info.data.get("initial_time")
+        if t0 is not None and v <= t0:
+            raise PydanticCustomError("window", "the tracked window must end after problem.initial_time {t0} s, "
+                                                "got {end} s", {"t0": t0, "end": v})
+        return v
+
+
+# --------------------------------------------------------------------------- [guess], [tracking]
+def _unique_kinds(v: list) -> list:
+    if (kind := _repeated(v)) is not None:
+        raise PydanticCustomError("duplicate", "guess {kind} is listed twice", {"kind": repr(kind)})
+    return v
+
+
+class GuessSection(_Strict):
+    """``[guess]``: the multi-start ``kinds``; for ``"data"`` the coordinates ``file`` (.sto/.mot,
+    relative to the data root, read when validated), the coordinates ``hold`` at the model's
+    default and the ``start_time`` (s) of the data used."""
+
+    kinds: Annotated[list[Literal[GUESS_KINDS]], Field(min_length=1), AfterValidator(_unique_kinds)] = ["data"]
+    file: Text | None = Field(None, validate_default=True)
+    hold: list[Text] | None = None
+    start_time: NonNegative | None = None
+
+    @field_validator("file")
+    @classmethod
+    def _data_guess(cls, v, info: ValidationInfo):
+        if "data" not in info.data.get("kinds", ()):
+            return v
+        if v is None:
+            raise PydanticCustomError("missing", "the 'data' guess needs a coordinates file (.sto/.mot)")
         from .data.motion import read_motion
 
-        read_motion(out["file"])   # a bad file is reported now, before any run
-    return out, tuple(kinds)
+        path = _data_file(v, info)
+        read_motion(path)   # a bad file is reported now, before any run
+        return path
 
 
-class TrackingSection(BaseModel):
+class TrackingSection(_Strict):
     """``[tracking]``: the measured ``coordinates`` (.sto/.mot) and ``external_loads`` (OpenSim
-    ExternalLoads .xml, optional), the weights (state, per-state, control effort, GRF), the
-    initial-state tolerances (rad or m; per s) and whether the states are periodic."""
+    ExternalLoads .xml, optional), both relative to the data root, the weights (state, per-state,
+    control effort, GRF), the initial-state tolerances (rad or m; per s) and whether the states
+    are periodic."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-    coordinates: str
-    external_loads: str | None = None
+    coordinates: DataFile
+    external_loads: DataFile | None = None
     state_weight: float = Field(0.05, ge=0)
-    state_weights: dict[str, float] = {}
+    state_weights: dict[str, Annotated[float, Field(ge=0)]] = {}
     control_weight: float = Field(0.1, ge=0)
     grf_weight: float = Field(5e-3, ge=0)
     initial_value_tolerance: float = Field(0.05, gt=0)
@@ -286,65 +347,69 @@ class TrackingSection(BaseModel):
     periodic: bool = False
 
 
-def _tracking(t, root: Path, file) -> dict:
-    """The checked ``[tracking]`` table, file paths absolute (relative ones: to the data root)."""
+# --------------------------------------------------------------------------- the scenario
+def _validated(cls: type[_Strict], table, where: str, file, context: dict) -> _Strict:
     from .problem.model_description import pydantic_error
 
-    if t is None:
-        raise ConfigError("tracking", "missing: a tracking problem needs a [tracking] table", file)
     try:
-        sec = TrackingSection.model_validate(t)
+        return cls.model_validate(table, context=context)
     except ValidationError as exc:
-        raise pydantic_error(exc, file, "tracking") from None
-    out = sec.model_dump()
-    c = _Check(file)
-    out["coordinates"] = c.file_path(sec.coordinates, "tracking.coordinates", root)
-    if sec.external_loads is not None:
-        out["external_loads"] = c.file_path(sec.external_loads, "tracking.external_loads", root)
-    else:
-        out.pop("external_loads")
-    for k, v in sec.state_weights.items():
-        if v < 0:
-            c.fail(f"tracking.state_weights.{k}", f"must be >= 0, got {v}")
-    return out
+        raise pydantic_error(exc, file, where) from None
 
 
 def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = ()) -> Gait2DScenario:
     """Validate a parsed gait2d scenario (module docstring); relative data paths resolve against
     ``data_root`` (a folder relative to the file), else :func:`predgait.paths.data_root`."""
-    from .scenario_checks import _path, _solver
+    from .scenario_checks import _check_keys, _path, _solver
 
     file = None if file is None else Path(file).resolve()
-    c = _Check(file)
-    c.table(raw, "", ("name", "description", "data_root", "model", "problem", "guess", "solver", "tracking"))
+    _check_keys(raw, _TOP_KEYS, "", file)
     base = file.parent if file else Path.cwd()
     root = _path(raw["data_root"], "data_root", base, file) if "data_root" in raw else paths.data_root()
     if not root.is_dir():
-        c.fail("data_root", f"{root} is not a folder")
-    name = c.string(raw.get("name", file.stem if file else "gait2d"), "name")
+        raise ConfigError("data_root", f"{root} is not a folder", file)
+    name = raw.get("name", file.stem if file else "gait2d")
+    if not isinstance(name, str) or not name:
+        raise ConfigError("name", f"expected a non-empty string, got {name!r}", file)
     desc = raw.get("description", "")
     if not isinstance(desc, str):
-        c.fail("description", f"expected a string, got {desc!r}")
-    model = _model(c, raw.get("model", {}), root, base)
-    prob = copy.deepcopy(raw.get("problem", {}))
-    _problem(c, prob)
-    guess, kinds = _guess(c, raw.get("guess", {}), root)
-    solver = _solver(c.table(raw.get("solver", {}), "solver", [f.name for f in fields(SolverOptions)]), file)
-    checked = {"model": model, "problem": prob, "guess": guess}
-    if prob.get("mode") == "tracking":
-        checked["tracking"] = _tracking(raw.get("tracking"), root, file)
+        raise ConfigError("description", f"expected a string, got {desc!r}", file)
+    ctx = {"root": root, "base": base}
+    m, p, g = raw.get("model", {}), raw.get("problem", {}), raw.get("guess", {})
+    described = isinstance(m, dict) and "description" in m
+    model = _validated(DescribedModel if described else ScenarioModel, m, "model", file, ctx)
+    tracking = isinstance(p, dict) and p.get("mode") == "tracking"
+    _validated(TrackingProblem if tracking else ProblemSection, p, "problem", file, ctx)
+    guess = _validated(GuessSection, g, "guess", file, ctx)
+    solver = _solver(_check_keys(raw.get("solver", {}), [f.name for f in fields(SolverOptions)], "solver", file),
+                     file)
+    # the tables as written, the files checked made absolute
+    checked = copy.deepcopy({"model": m, "problem": p, "guess": g})
+    if described:
+        checked["model"] = model.model_dump()
+    else:
+        checked["model"]["file"] = model.file
+    if "file" in g:
+        checked["guess"]["file"] = guess.file
+    if tracking:
+        if raw.get("tracking") is None:
+            raise ConfigError("tracking", "missing: a tracking problem needs a [tracking] table", file)
+        checked["tracking"] = _validated(TrackingSection, raw["tracking"], "tracking", file, ctx).model_dump(
+            exclude_none=True)
     elif "tracking" in raw:
-        c.fail("tracking", "a [tracking] table needs problem.mode = 'tracking'")
-    return Gait2DScenario(name, desc, root, checked, kinds, solver, file, tuple(overrides))
+        raise ConfigError("tracking", "a [tracking] table needs problem.mode = 'tracking'", file)
+    return Gait2DScenario(name, desc, root, checked, tuple(guess.kinds), solver, file, tuple(overrides))
 
 
 def known_paths(raw: dict) -> list[str]:
-    """Dotted paths an override may set: the schema's fields plus every leaf present in ``raw``."""
-    out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate",
-           "guess.kinds", "guess.file", "guess.hold", "guess.start_time", "problem.initial_time", "problem.mode", "problem.exclude", "problem.antisymmetric",
-           "problem.mesh_intervals", "problem.final_time"] + [f"problem.{k}" for k in _PROBLEM_NUMBERS]
-    out += [f"model.muscles.{k}" for k in _MUSCLE_FIELDS] + [f"model.contact.{k}" for k in CONTACT_NUMBERS]
-    out += ["model.contact.friction_law", "model.geometry.samples", "model.geometry.seed"]
+    """Dotted paths an override may set: the schema's fields that hold a value (not a table) plus
+    every leaf present in ``raw``."""
+    out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate"]
+    out += [f"guess.{k}" for k in GuessSection.model_fields]
+    out += [f"problem.{k}" for k in ProblemSection.model_fields if k != "bounds"]
+    out += [f"model.muscles.{k}" for k in MuscleOptions.model_fields]
+    out += [f"model.contact.{k}" for k in ContactOptions.model_fields if k != "spheres"]
+    out += ["model.geometry.samples", "model.geometry.seed"]
     out += [f"solver.{f.name}" for f in fields(SolverOptions)]
     out += [f"tracking.{k}" for k in TrackingSection.model_fields]
 
@@ -362,7 +427,9 @@ def known_paths(raw: dict) -> list[str]:
 def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
     """Names in the scenario that must exist in the model (bounds, ranges, actuators, labels,
     sphere bodies): ConfigError naming the field otherwise."""
-    c = _Check(sc.file)
+    def fail(where, msg):
+        raise ConfigError(where, msg, sc.file)
+
     coords = set(coordinates)
     stems = {x[:-2] for x in coords if x[-2:] in ("_l", "_r")}
     p, m = sc.raw["problem"], sc.raw["model"]
@@ -370,17 +437,15 @@ def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
         m = {}
     for k in p.get("bounds", {}).get("q", {}):
         if k not in coords and k not in stems:
-            c.fail(f"problem.bounds.q.{k}", f"no coordinate (or side-free stem) {k!r} in the model: {sorted(coords)}")
+            fail(f"problem.bounds.q.{k}", f"no coordinate (or side-free stem) {k!r} in the model: {sorted(coords)}")
     for where, names in (("model.geometry.ranges_deg", m.get("geometry", {}).get("ranges_deg", {})),
                          ("model.actuators", m.get("actuators", {})), ("problem.exclude", p.get("exclude", [])),
                          ("problem.antisymmetric", p.get("antisymmetric", []))):
         for k in names:
             if k not in coords:
-                c.fail(f"{where}.{k}" if isinstance(names, dict) else where, f"no coordinate {k!r} in the model")
+                fail(f"{where}.{k}" if isinstance(names, dict) else where, f"no coordinate {k!r} in the model")
     if "description" not in sc.raw["model"] and m.get("forward_coordinate", "pelvis_tx") not in coords:
-        c.fail("model.forward_coordinate", f"no coordinate {m.get('forward_coordinate')!r} in the model")
+        fail("model.forward_coordinate", f"no coordinate {m.get('forward_coordinate')!r} in the model")
     for i, s in enumerate(m.get("contact", {}).get("spheres", [])):
         if s["body"] not in bodies:
-            c.fail(f"model.contact.spheres[{i}].body", f"no body {s['body']!r} in the model")
-
-
+            fail(f"model.contact.spheres[{i}].body", f"no body {s['body']!r} in the model")

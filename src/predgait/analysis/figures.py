@@ -150,7 +150,7 @@ def plot_gait_figures(traj: GaitTrajectory, experimental: dict | None, out_dir: 
     ``joints`` ((stem, title), …), ``muscles`` (stems) and ``emg`` (stem → channel stem) default
     to the child's panels; ``translations``: coordinates in m (not converted to deg; default by name).
     Files: ``joint_angles.png`` (deg; m for translations), ``joint_torques.png`` (N·m),
-    ``grf.png`` (N), ``activations.png`` (–).
+    ``grf.png`` (N), ``activations.png`` (–; only with muscles).
     """
     out = Path(out_dir)
     exp = experimental or {}
@@ -166,8 +166,9 @@ def plot_gait_figures(traj: GaitTrajectory, experimental: dict | None, out_dir: 
         "joint_torques.png": lambda: _joint_figure(traj, exp, cycles, joints, "tau", "torques", "torque (N·m)",
                                                    "Joint torques (generalized forces)", 1.0),
         "grf.png": lambda: _grf_figure(traj, exp, cycles),
-        "activations.png": lambda: _activation_figure(traj, exp, cycles, muscles, emg),
     }
+    if muscles:   # a torque-driven model has none
+        figs["activations.png"] = lambda: _activation_figure(traj, exp, cycles, muscles, emg)
     return [save_figure(make(), out / name) for name, make in figs.items()]
 
 

@@ -49,19 +49,25 @@ def _muscle_blocks(system: GaitSystem, N: int, level: float) -> dict[str, np.nda
     return out
 
 
-def foot_clearance(system: GaitSystem, q: np.ndarray) -> float:
-    """Height (m) of the lowest contact-sphere bottom above the ground plane (y = 0) at pose
-    ``q`` (coordinates,), or over all the poses of ``q`` (coordinates × samples)."""
+def lowest_sphere_heights(system: GaitSystem, q: np.ndarray) -> np.ndarray:
+    """Height (m) above the ground plane (y = 0) of the lowest contact-sphere bottom at each pose
+    of ``q`` (coordinates,) or (coordinates × samples): shape (samples,)."""
     skel = system.extras["skeleton"]
     q = np.asarray(q, dtype=float)
     poses = q.reshape(q.shape[0], -1)
     lows = []
     for s in system.extras.get("spheres", ()):
         c = ca.Function("centre", [skel.q], [skel.point_position(s.body, s.center)]).map(poses.shape[1])(poses)
-        lows.append(float(np.min(np.asarray(c)[1])) - s.params.radius)
+        lows.append(np.asarray(c)[1] - s.params.radius)
     if not lows:
         raise ValueError("the system has no contact spheres")
-    return min(lows)
+    return np.min(np.vstack(lows), axis=0)
+
+
+def foot_clearance(system: GaitSystem, q: np.ndarray) -> float:
+    """Height (m) of the lowest contact-sphere bottom above the ground plane (y = 0) at pose
+    ``q`` (coordinates,), or over all the poses of ``q`` (coordinates × samples)."""
+    return float(np.min(lowest_sphere_heights(system, q)))
 
 
 def standing_guess(system: GaitSystem, spec: PlanarProblemSpec, level: float = 0.05,
@@ -118,13 +124,16 @@ def symmetric_window(time: np.ndarray, q: np.ndarray, names, exclude=(), t_range
 
 def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float = 0.05,
                rate_hz: float = 200.0, penetration: float = 0.002, hold=(), start: float | None = None,
-               speed: float | None = None) -> Guess:
+               speed: float | None = None, per_frame_ground: bool = False) -> Guess:
     """Data-informed guess from the coordinates file ``path`` (see module docstring; columns named
     by coordinate or by OpenSim's absolute state name); the lowest contact sphere of the window
     penetrates the ground by ``penetration`` (m). ``hold``: coordinates the file lacks, kept at
     the model's default value. ``start`` (s, file time): the window's start for a full cycle
     (default: the file's first sample); ``speed`` (m/s): the forward coordinate becomes
-    speed·t (default ``spec.speed``; None on a spec without speed keeps the data's)."""
+    speed·t (default ``spec.speed``; None on a spec without speed keeps the data's).
+    ``per_frame_ground``: shift the vertical coordinate at every pose so that its lowest sphere
+    penetrates by ``penetration`` (a foot on the ground throughout), instead of one shift for
+    the whole window."""
     model = system.extras["model"]
     mot = read_motion(path).with_coordinate_labels()
     missing = [c for c in system.coordinates if c not in mot.labels and c not in hold]
@@ -152,13 +161,46 @@ def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float =
     v = getattr(spec, "speed", None) if speed is None else speed
     if v is not None:
         q[ix] = v * t
-    qd = np.gradient(q, t, axis=1)
-    qdd = np.gradient(qd, t, axis=1)
     vertical, shift = _vertical_coordinate(system), 0.0
     if vertical is not None and system.extras.get("spheres"):
-        shift = -(foot_clearance(system, q) + penetration)
+        heights = lowest_sphere_heights(system, q)
+        shift = -((heights if per_frame_ground else np.min(heights)) + penetration)
         q[system.coordinates.index(vertical)] += shift
+        shift = float(np.mean(shift))
+    qd = np.gradient(q, t, axis=1)
+    qdd = np.gradient(qd, t, axis=1)
     q = np.clip(q, spec.bounds.q[0][:, None], spec.bounds.q[1][:, None])
     blocks = {"q": q, "qd": qd, "qdd": qdd, **_muscle_blocks(system, N, level)}
     return Guess("data_informed", T, t, blocks, {"file": str(path), "t0_s": t0, "duration_s": T,
                                                   "symmetry_rms": mis, "vertical_shift_m": shift})
+
+
+def carry_load(system: GaitSystem, guess: Guess, load: np.ndarray, span: float = 0.1, steps: int = 40) -> Guess:
+    """``guess`` with its vertical coordinate shifted at every mesh point so that the contact
+    spheres carry the vertical ``load`` (N+1,) in N there (bisection within ± ``span`` m, at
+    the guess's speeds); q̇ and q̈ of that coordinate follow. A tracking guess whose feet bear
+    the measured vertical ground reaction force."""
+    vertical = _vertical_coordinate(system)
+    if vertical is None or not system.extras.get("spheres"):
+        return guess
+    iv = system.coordinates.index(vertical)
+    q, qd = np.array(guess.blocks["q"], float), np.array(guess.blocks["qd"], float)
+    n = len(system.coordinates)
+    Q, QD = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    out = system.skeleton(Q, QD, ca.SX.zeros(n))
+    fy = ca.Function("vertical_load", [Q, QD], [sum(f[1] for f in out.grf.values())]).map(q.shape[1])
+    lo, hi = np.full(q.shape[1], -span), np.full(q.shape[1], span)
+    for _ in range(steps):   # the load falls as the body rises
+        mid = 0.5 * (lo + hi)
+        trial = q.copy()
+        trial[iv] += mid
+        too_high = np.asarray(fy(trial, qd)).ravel() < load
+        hi = np.where(too_high, mid, hi)
+        lo = np.where(too_high, lo, mid)
+    q[iv] += 0.5 * (lo + hi)
+    t = guess.time
+    qd[iv] = np.gradient(q[iv], t)
+    qdd = np.array(guess.blocks["qdd"], float)
+    qdd[iv] = np.gradient(qd[iv], t)
+    blocks = {**guess.blocks, "q": q, "qd": qd, "qdd": qdd}
+    return Guess(guess.name, guess.tf, t, blocks, {**guess.info, "vertical": "carries the measured load"})

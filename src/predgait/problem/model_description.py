@@ -147,11 +147,34 @@ class ContactSection(_Strict):
         return ContactParameters(**kw)
 
 
+class MetabolicsSection(_Strict):
+    """Bhargava 2004 metabolics of rigid-tendon muscles: the slow-twitch fraction (–) and the
+    specific tension (MPa, which sets the muscle mass) of every muscle, with per-muscle values
+    (by name, or by name without its side suffix) overriding them."""
+
+    slow_twitch_fraction: float = Field(0.5, ge=0, le=1)
+    specific_tension: float = Field(0.25, gt=0)
+    slow_twitch_fractions: dict[str, float] = {}
+    specific_tensions: dict[str, float] = {}
+
+    def per_muscle(self, names) -> tuple:
+        """(slow-twitch fractions, specific tensions in MPa) as arrays over ``names``."""
+        import numpy as np
+
+        def value(table, default, name):
+            stem = name[:-2] if name[-2:] in ("_l", "_r") else name
+            return table.get(name, table.get(stem, default))
+
+        return (np.array([value(self.slow_twitch_fractions, self.slow_twitch_fraction, n) for n in names]),
+                np.array([value(self.specific_tensions, self.specific_tension, n) for n in names]))
+
+
 class MuscleSection(_Strict):
     """Hill parameters (``parameters``), the tendon, the curve constants (``curves``), and their
     options: ``active_force_width_scale`` (≥ 1, –), ``fiber_damping`` (normalized force per
     normalized fiber velocity), ``tendon_stiffness`` kT (–), ``activation_time_constants``
-    (activation, deactivation; s; default 15 and 60 ms) of excitation-driven muscles; ``edits``: muscle or stem →
+    (activation, deactivation; s; default 15 and 60 ms) of excitation-driven muscles, ``metabolics``
+    (rigid tendon: the Bhargava 2004 constants, :class:`MetabolicsSection`); ``edits``: muscle or stem →
     parameter (fmax, lopt, ltslack, alpha0, vmax) → factor."""
 
     parameters: str = Field("osim", min_length=1)
@@ -162,6 +185,7 @@ class MuscleSection(_Strict):
     fiber_damping: float = Field(0.01, ge=0)
     tendon_stiffness: float = Field(35.0, gt=0)
     activation_time_constants: tuple[float, float] | None = None   # s: activation, deactivation
+    metabolics: MetabolicsSection | None = None
     edits: dict[str, dict[str, float]] = {}
 
     @field_validator("activation_time_constants")

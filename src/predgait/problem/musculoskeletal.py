@@ -130,11 +130,15 @@ def polynomial_muscle_model(params: MuscleParameters, geometry: Sequence[Geometr
 
 
 def rigid_muscle_model(params: MuscleParameters, polys: MusclePolynomials, coordinates: Sequence[str],
-                       options: MuscleOptions) -> Callable:
+                       options: MuscleOptions, metabolics: tuple[np.ndarray, np.ndarray] | None = None,
+                       metabolic_smoothing: float = 10.0) -> Callable:
     """``(a, q, qd) -> MuscleOutputs`` for rigid-tendon De Groote muscles with polynomial geometry.
 
     ``a`` activation (muscles of ``params``), ``q`` rad|m and ``qd`` over ``coordinates``.
     ``moments`` (n_coordinates,) = MAᵀ·F_T in N·m; ``residual`` is empty (no equilibrium).
+    ``metabolics``: (slow-twitch fractions (–), specific tensions (MPa)) per muscle; then
+    ``metabolic_rate`` is the smooth Bhargava 2004 rate (W) with the activation as excitation,
+    as for compliant tendons (docs/formulation.md); None = no metabolic rate.
     """
     if options.tendon != "rigid":
         raise ConfigError("muscles.tendon", "this builder has no tendon state: use tendon = 'rigid'")
@@ -151,12 +155,17 @@ def rigid_muscle_model(params: MuscleParameters, polys: MusclePolynomials, coord
         moments[c] = mom[k]
     extra = {"lMT": lmt, "vMT": vmt, "lM_tilde": hs.lM_tilde, "vM_tilde": hs.vM_tilde, "f_L": hs.f_L}
     names = list(extra)
-    fn = ca.Function("rigid_muscles", [a, q, qd], [hs.FT, moments] + [extra[k] for k in names], {"cse": True})
+    met = ca.SX(0, 1)
+    if metabolics is not None:
+        fst, sigma = metabolics
+        met = bhargava2004_smooth(a, a, hs.lM_tilde, hs.vM, hs.Fce, hs.Fpass, hs.f_L, params.fmax,
+                                  params.mass(sigma), fst, b=metabolic_smoothing).total
+    fn = ca.Function("rigid_muscles", [a, q, qd], [hs.FT, moments, met] + [extra[k] for k in names], {"cse": True})
 
     def evaluate(av, qv, qdv) -> MuscleOutputs:
         r = fn(av, qv, qdv)
-        return MuscleOutputs(residual=ca.SX(0, 1), tendon_force=r[0], moments=r[1], metabolic_rate=ca.SX(0, 1),
-                             extra=dict(zip(names, r[2:])))
+        return MuscleOutputs(residual=ca.SX(0, 1), tendon_force=r[0], moments=r[1], metabolic_rate=r[2],
+                             extra=dict(zip(names, r[3:])))
 
     evaluate.function = fn
     return evaluate

@@ -74,6 +74,38 @@ class ExcitationActivations(Piece):
         return {"excitation": ctx["e"], "activation": ctx["a"]}
 
 
+class MuscleEffort(Piece):
+    """The reference's muscle cost terms on excitation-driven muscles (docs/formulation.md):
+    ``metabolic_weight · Σ Ėᵖ / (n·mass)`` (Ė in W, mass in kg) and ``activation_weight ·
+    Σ aᵠ / n``, both per distance; a term with weight 0 is left out."""
+
+    name = "muscle_effort"
+
+    def __init__(self, system: GaitSystem, metabolic_weight: float, activation_weight: float,
+                 metabolic_exponent: float = 2.0, activation_exponent: float = 10.0):
+        self.system = system
+        self.w_met, self.w_act = metabolic_weight, activation_weight
+        self.p_met, self.p_act = metabolic_exponent, activation_exponent
+
+    def cost(self, ctx):
+        a = ctx["a_ff"]
+        n = a.numel()
+        out = []
+        if self.w_met:
+            rate = ctx["muscle"].metabolic_rate
+            if rate.numel() != n:
+                raise ValueError("a metabolic cost needs metabolic rates: declare [muscles.metabolics] in the "
+                                 "model description")
+            out.append(CostTerm("metabolic_energy", ca.sum1(rate ** self.p_met) / n / self.system.mass, self.w_met))
+        if self.w_act:
+            out.append(CostTerm("muscle_activity", ca.sum1(a ** self.p_act) / n, self.w_act))
+        return out
+
+    def outputs(self, ctx):
+        rate = ctx["muscle"].metabolic_rate
+        return {"metabolic_rate": rate} if rate.numel() else {}
+
+
 class RigidTendonMuscles(Piece):
     """Provides ``muscle`` = ``system.muscle_model(a, q, qd)`` (rigid tendon: no states, no
     constraints); reports tendon forces (N) and fiber lengths as outputs."""
@@ -95,12 +127,15 @@ class RigidTendonMuscles(Piece):
 
 class CoordinateActuators(Piece):
     """Ideal torque actuators on ``system.torque_actuators`` (coordinate → optimal force, N·m):
-    control e ∈ [−1, 1], τ = T_opt·e; cost ``weight · Σ |e|^exponent``."""
+    control e ∈ [−1, 1], τ = T_opt·e; cost ``weight · Σ |e|^exponent`` (with ``mean``: divided by
+    the number of actuators)."""
 
     name = "coordinate_actuators"
 
-    def __init__(self, system: GaitSystem, weight: float, exponent: float = 3.0, per_distance: bool = True):
+    def __init__(self, system: GaitSystem, weight: float, exponent: float = 3.0, per_distance: bool = True,
+                 mean: bool = False):
         self.system, self.weight, self.exponent, self.per_distance = system, weight, exponent, per_distance
+        self.mean = mean
         self.coords = tuple(system.torque_actuators)
         self.topt = np.array([system.torque_actuators[c] for c in self.coords], dtype=float)
 
@@ -118,8 +153,8 @@ class CoordinateActuators(Piece):
     def cost(self, ctx):
         if not self.coords:
             return []
-        return [CostTerm("actuator_excitation", power_sum(ctx["e_act"], self.exponent), self.weight,
-                         self.per_distance)]
+        value = power_sum(ctx["e_act"], self.exponent) / (len(self.coords) if self.mean else 1)
+        return [CostTerm("actuator_excitation", value, self.weight, self.per_distance)]
 
     def outputs(self, ctx):
         return {"actuator_torque": ctx["actuator_torque"]} if self.coords else {}

@@ -21,7 +21,8 @@ from ..errors import ConfigError
 from .gait import GaitProblem
 from .ocp import FinalTime, OptimalControlProblem
 from .pieces import AverageSpeed, JointBounds, Skeleton as SkeletonPiece
-from .pieces_planar import activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium, RigidTendonMuscles
+from .pieces_planar import (activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium,
+                            MuscleEffort, RigidTendonMuscles)
 from .settings import ProblemSettings
 from .symmetry import SymmetricPeriodicity, WithoutPeriodicity
 from .system import GaitSystem
@@ -34,7 +35,10 @@ class PlanarProblemSpec:
 
     ``bounds``: q/q̇/q̈ bounds in the system's coordinate order (rad, m, per s, per s²);
     ``exclude``: state labels left free at the ends (the forward translation);
-    ``antisymmetric``: labels that change sign between the ends of a half cycle (3-D models).
+    ``antisymmetric``: labels that change sign between the ends of a half cycle (3-D models);
+    ``metabolic_weight``, ``activation_weight`` (and exponents): the reference's muscle terms
+    (:class:`~predgait.problem.pieces_planar.MuscleEffort`); ``actuator_weight``/``_exponent``:
+    the coordinate actuators' term (default: the excitation weight and exponent).
     """
 
     bounds: JointBounds
@@ -48,6 +52,13 @@ class PlanarProblemSpec:
     exclude: tuple[str, ...] = ("pelvis_tx",)
     antisymmetric: tuple[str, ...] = ()
     collocation_degree: int = 3
+    metabolic_weight: float = 0.0
+    activation_weight: float = 0.0
+    metabolic_exponent: float = 2.0
+    activation_exponent: float = 10.0
+    actuator_weight: float | None = None       # None: the excitation weight and exponent
+    actuator_exponent: float | None = None
+    actuator_mean: bool = False                # the actuator term over the mean, not the sum
 
 
 def planar_problem(system: GaitSystem, spec: PlanarProblemSpec) -> GaitProblem:
@@ -67,7 +78,12 @@ def planar_problem(system: GaitSystem, spec: PlanarProblemSpec) -> GaitProblem:
     muscles = [ExcitationActivations(system, spec.excitation_weight, spec.excitation_exponent,
                                      **activation_constants(system)),
                RigidTendonMuscles(system)] if system.muscles else []   # none in a torque-driven model
-    pieces = [skel, *muscles, CoordinateActuators(system, spec.excitation_weight, spec.excitation_exponent),
+    if system.muscles and (spec.metabolic_weight or spec.activation_weight):
+        muscles.append(MuscleEffort(system, spec.metabolic_weight, spec.activation_weight,
+                                    spec.metabolic_exponent, spec.activation_exponent))
+    w_act = spec.excitation_weight if spec.actuator_weight is None else spec.actuator_weight
+    p_act = spec.excitation_exponent if spec.actuator_exponent is None else spec.actuator_exponent
+    pieces = [skel, *muscles, CoordinateActuators(system, w_act, p_act, mean=spec.actuator_mean),
               JointEquilibrium(system)]
     if spec.symmetric:
         pieces = [WithoutPeriodicity(p) for p in pieces]

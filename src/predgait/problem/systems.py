@@ -180,7 +180,10 @@ def _rigid_muscles(desc: ModelDescription, params: MuscleParameters, coords, mod
         s = side_of(m)
         if s:
             legs.setdefault(s, []).append(i)
-    return rigid_muscle_model(params, polys, coords, _options(desc)), {s: tuple(v) for s, v in legs.items()}, polys
+    met = desc.muscles.metabolics
+    model = rigid_muscle_model(params, polys, coords, _options(desc),
+                               metabolics=None if met is None else met.per_muscle(params.names))
+    return model, {s: tuple(v) for s, v in legs.items()}, polys
 
 
 def _passive(desc: ModelDescription, coords, model=None):

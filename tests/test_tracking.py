@@ -1,0 +1,103 @@
+"""Tracking of measured coordinates and GRFs (docs/moco-walk3d.md) on a model built from a TOML
+description alone: Moco's 3D walking model stripped down to a torque-driven legs-and-trunk model,
+with Moco's example data as references."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from predgait.data.grf import read_external_forces
+from predgait.errors import ConfigError, DataError
+from predgait.paths import data_root
+from predgait.planar_config import tracking_reference
+from predgait.problem.model_description import load_description
+from predgait.problem.nlp import transcribe
+from predgait.problem.pieces import JointBounds
+from predgait.problem.systems import build_system
+from predgait.problem.tracking import TrackingSpec, tracking_problem
+
+from test_model_description import DESCRIPTION, MOCO
+
+N = 6
+T0, T = 0.48, 1.13
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory):
+    f = tmp_path_factory.mktemp("subject") / "walk3d.toml"
+    f.write_text(DESCRIPTION)
+    return build_system(load_description(f))
+
+
+@pytest.fixture(scope="module")
+def reference(system):
+    sec = {"coordinates": str(data_root() / MOCO / "coordinates.sto"),
+           "external_loads": str(data_root() / MOCO / "grf_walk.xml")}
+    return tracking_reference(system, sec, T0, T, N)
+
+
+def _bounds(system):
+    n = len(system.coordinates)
+    return JointBounds((np.full(n, -5.0), np.full(n, 5.0)), (np.full(n, -50.0), np.full(n, 50.0)),
+                       (np.full(n, -1000.0), np.full(n, 1000.0)))
+
+
+def test_external_loads_give_each_foot_its_measured_force():
+    forces = read_external_forces(data_root() / MOCO / "grf_walk.xml")
+    assert set(forces) == {"Right_GRF", "Left_GRF"}
+    body, time, f = forces["Right_GRF"]
+    assert body == "calcn_r" and f.shape == (len(time), 3)
+    assert 700.0 < np.max(f[:, 1]) < 1300.0   # N: the vertical force peaks about one body weight
+
+
+def test_references_sit_on_the_mesh(system, reference):
+    assert reference.q.shape == (len(system.coordinates), N + 1) and set(reference.grf) == {"r", "l"}
+    i = system.coordinates.index("pelvis_tx")
+    speed = (reference.q[i, -1] - reference.q[i, 0]) / T
+    assert 1.0 < speed < 1.5   # m/s, walking
+    assert abs(np.mean(reference.qd[i]) - speed) < 0.1   # the speeds are the values' derivative
+
+
+def test_the_cost_terms_are_the_declared_integrals(system, reference):
+    wq = {"pelvis_ty": 0.0, "pelvis_ty/speed": 0.1}
+    spec = TrackingSpec(_bounds(system), reference, T0, T, N, state_weights=wq)
+    nlp = transcribe(tracking_problem(system, spec).ocp, N)
+    q = np.nan_to_num(reference.q) + 0.01   # every coordinate 0.01 off the data
+    qd = np.nan_to_num(reference.qd)
+    w0 = nlp.initial_guess({"q": q, "qd": qd}, tf=T)
+    cost = nlp.cost_contributions(w0)
+    h = T / N
+    tracked = ~np.isnan(reference.q[:, 0])
+    weights = np.where(np.array(system.coordinates) == "pelvis_ty", 0.0, 1.0) * tracked
+    assert cost["state_tracking"] == pytest.approx(0.05 * N * h * np.sum(weights) * 1e-4, rel=1e-9)
+    # the GRF term: the model's contact force at each mesh point against the data
+    n = len(system.coordinates)
+    Q, QD = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    out = system.skeleton(Q, QD, ca.SX.zeros(n))
+    grf = ca.Function("grf", [Q, QD], [out.grf["r"], out.grf["l"]])
+    expected = 0.0
+    for k in range(N):
+        r, l = grf(q[:, k], qd[:, k])
+        expected += h * (np.sum((np.asarray(r).ravel() - reference.grf["r"][:, k]) ** 2) +
+                         np.sum((np.asarray(l).ravel() - reference.grf["l"][:, k]) ** 2))
+    assert cost["grf_tracking"] == pytest.approx(5e-3 * expected, rel=1e-9)
+    assert cost["actuator_excitation"] == 0.0   # zero controls
+
+
+def test_the_start_is_held_near_the_data(system, reference):
+    spec = TrackingSpec(_bounds(system), reference, T0, T, N, initial_value_tolerance=0.05)
+    nlp = transcribe(tracking_problem(system, spec).ocp, N)
+    blocks = dict(nlp.constraint_blocks)
+    rows = blocks["initial_values"]
+    tracked = ~np.isnan(reference.q[:, 0])
+    assert np.allclose(np.asarray(nlp.lbg)[rows], reference.q[tracked, 0] - 0.05)
+    assert np.allclose(np.asarray(nlp.ubg)[rows], reference.q[tracked, 0] + 0.05)
+    assert not any(b.startswith("periodicity") for b in blocks)   # not periodic unless asked
+
+
+def test_unknown_state_weights_and_short_data_are_named(system, reference):
+    spec = TrackingSpec(_bounds(system), reference, T0, T, N, state_weights={"pelvis_height": 0.0})
+    with pytest.raises(ConfigError, match="tracking.state_weights"):
+        tracking_problem(system, spec)
+    sec = {"coordinates": str(data_root() / MOCO / "coordinates.sto")}
+    with pytest.raises(DataError, match="not the tracked window"):
+        tracking_reference(system, sec, 0.0, T, N)
