@@ -538,6 +538,82 @@ def write_outputs(results: dict, json_path: Path, readme_path: Path) -> None:
     readme_path.write_text(replace_section(text, SECTION, readme_section(results, name)))
 
 
+# ---------------------------------------------------------------- figures
+
+FIGURE_COORDINATES = ("pelvis_tilt", "pelvis_list", "hip_flexion_r", "hip_adduction_r", "knee_angle_r",
+                      "ankle_angle_r", "hip_flexion_l", "knee_angle_l", "ankle_angle_l")
+
+
+def solution_motions(problem: Problem, args, refs: References) -> dict:
+    """tool → (coordinates Motion, forces Motion) of each tool's solution files that exist, on the
+    data's time axis (s)."""
+    out = {}
+    result = predgait_result_dir(args.predgait_dir / problem.name)
+    if result is not None:
+        out["predgait"] = (read_coordinates(result / "kinematics.mot", refs.facts.rotational, refs.window_s[0]),
+                           read_forces(result / "grf.mot", refs.window_s[0]))
+    files = moco_outputs(args.moco_dir, problem)
+    if files["solution"].is_file() and files["ground_reactions"].is_file():
+        out["Moco"] = (read_coordinates(files["solution"], refs.facts.rotational, 0.0, in_degrees=False),
+                       read_forces(files["ground_reactions"]))
+    return out
+
+
+def write_figures(problem: Problem, args, refs: References, folder: Path) -> list[Path]:
+    """``<problem>_grf.png`` (N, per foot and component) and ``<problem>_coordinates.png`` (deg)
+    of the data and each tool's solution over the tracked window."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    motions = solution_motions(problem, args, refs)
+    if not motions:
+        return []
+    folder.mkdir(parents=True, exist_ok=True)
+    lo, hi = refs.window_s
+    colors = {"data": "0.3", "predgait": "C3", "Moco": "C0"}
+
+    def window(motion):
+        keep = (motion.time >= lo - TIME_TOLERANCE_S) & (motion.time <= hi + TIME_TOLERANCE_S)
+        return motion.time[keep], keep
+
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True, layout="constrained")
+    for i, side in enumerate(SIDES):
+        for j, comp in enumerate(FORCE_COMPONENTS):
+            ax, col = axes[i, j], f"ground_force_{side}_{comp}"
+            for tool, grf in [("data", refs.grf)] + [(t, m[1]) for t, m in motions.items()]:
+                t, keep = window(grf)
+                if col in grf.labels:
+                    ax.plot(t, grf.column(col)[keep], color=colors[tool], lw=2.2 if tool == "data" else 1.3,
+                            label=tool)
+            ax.set_title(f"{'right' if side == 'r' else 'left'} foot, {comp[1]}", fontsize=9)
+            ax.set_xlabel("time (s)")
+            ax.set_ylabel("force (N)")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{problem.name}: ground reaction forces (ground frame, on the foot)")
+    grf_png = folder / f"{problem.name}_grf.png"
+    fig.savefig(grf_png, dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(3, 3, figsize=(12, 8), sharex=True, layout="constrained")
+    for ax, name in zip(axes.ravel(), FIGURE_COORDINATES):
+        for tool, coords in [("data", refs.coordinates)] + [(t, m[0]) for t, m in motions.items()]:
+            t, keep = window(coords)
+            if name in coords.labels:
+                ax.plot(t, np.rad2deg(coords.column(name)[keep]), color=colors[tool],
+                        lw=2.2 if tool == "data" else 1.3, label=tool)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("angle (deg)")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{problem.name}: coordinates")
+    coord_png = folder / f"{problem.name}_coordinates.png"
+    fig.savefig(coord_png, dpi=110)
+    plt.close(fig)
+    return [grf_png, coord_png]
+
+
 # ---------------------------------------------------------------- command line
 
 def parse_args(argv=None):
@@ -567,8 +643,14 @@ def main(argv=None) -> None:
     elif args.phase == "both":
         run_both(args)
     if not args.no_collect:
-        write_outputs(collect(args), args.json, args.readme)
-        print(f"written {args.json} and the section '{SECTION[3:]}' of {args.readme}")
+        results = collect(args)
+        refs = load_references(args.data_dir, tuple(results["window_s"]),
+                               model_facts(args.data_dir / "subject_walk_scaled.osim"))
+        folder = args.json.with_suffix("")
+        for problem, entry_ in zip(PROBLEMS, results["problems"]):
+            entry_["figures"] = [relative(f.resolve()) for f in write_figures(problem, args, refs, folder)]
+        write_outputs(results, args.json, args.readme)
+        print(f"written {args.json}, figures in {folder} and the section '{SECTION[3:]}' of {args.readme}")
 
 
 if __name__ == "__main__":

@@ -214,3 +214,21 @@ def test_sigusr1_switches_a_limited_memory_solve_to_the_exact_hessian(tmp_path):
     assert ph[0]["status"] == "User_Requested_Stop" and 20 <= ph[0]["iterations"] < 3000
     assert s["iterations"] == ph[0]["iterations"] + ph[1]["iterations"]
     assert s["status"] == ph[1]["status"]
+
+
+def test_resume_continues_a_stopped_solve_where_it_was(tmp_path, capsys):
+    """A solve stopped by its iteration limit leaves its state in the partial folder; ``--resume``
+    continues it from that iterate (not from the guess): iterations count on, and max_iter bounds
+    the total."""
+    out = tmp_path / "stopped"
+    sets = ["--set", "mesh_intervals=10", "--set", 'guess.kinds=["data"]']
+    rc = main(["simulate", str(CONFIG), "--out", str(out), "--quiet", *sets, "--set", "solver.max_iter=5"])
+    first = json.loads((_folder(out) / "summary.json").read_text())["guesses"][0]
+    assert rc == 3 and first["iterations"] == 5
+    rc = main(["simulate", str(CONFIG), "--out", str(out), "--quiet", "--resume", *sets, "--set", "solver.max_iter=7"])
+    second = json.loads((_folder(out) / "summary.json").read_text())["guesses"][0]
+    earlier, now = second["phases"]
+    assert earlier["resumed_from"].endswith("data.npz") and earlier["iterations"] == 5
+    assert now["iterations"] == 2 and second["iterations"] == 7
+    assert second["trace"][0][1] == pytest.approx(first["objective"], rel=1e-12)   # the stopped iterate
+    assert "no interrupted solve" not in capsys.readouterr().err

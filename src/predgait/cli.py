@@ -224,7 +224,6 @@ def _cmd_check_model(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from .errors import ConfigError
     from .scenario import GuessSpec, load_scenario
     from .study.simulate import continue_saved, run_scenario
 
@@ -236,10 +235,8 @@ def _cmd_simulate(args) -> int:
     sc = load_scenario(args.config, sets)
     if args.resume:
         sc = continue_saved(sc, args.out, limits=True)
-        if not all(isinstance(g, GuessSpec) for g in sc.guesses):
-            raise ConfigError("--resume", f"a {sc.kind} scenario's solves are not resumed (their guesses are "
-                                          "generated); run it again without --resume")
-        if not any(getattr(g, "state", None) for g in sc.guesses):
+        saved = [g.state for g in sc.guesses if isinstance(g, GuessSpec)] + [f for _, f in getattr(sc, "states", ())]
+        if not any(saved):
             sys.stderr.write(f"--resume: no interrupted solve of this scenario's guesses in {args.out}; "
                              "solving from the guesses\n")
     summary = run_scenario(sc, args.out, progress=not args.quiet, overwrite=args.overwrite)

@@ -59,10 +59,15 @@ class Gait2DScenario:
     solver: SolverOptions
     file: Path | None = None
     overrides: tuple[str, ...] = ()
+    states: tuple[tuple[str, Path], ...] = ()   # (guess kind, saved solver state to continue)
 
     @property
     def kind(self) -> str:
         return "gait2d"
+
+    def state_of(self, kind: str) -> Path | None:
+        """The saved solver state the guess ``kind`` continues (``predgait simulate --resume``)."""
+        return dict(self.states).get(kind)
 
     @property
     def mesh_intervals(self) -> int:

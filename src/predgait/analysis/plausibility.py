@@ -94,7 +94,7 @@ def plausibility_warnings(traj, summary: dict, final_time_bounds=None, final_tim
     symmetric half cycle)."""
     out = _grf_warnings(traj) + _sliding_warnings(traj)
     tf = traj.tf if final_time is None else float(final_time)
-    if final_time_bounds is not None:
+    if final_time_bounds is not None and final_time_bounds[0] < final_time_bounds[1]:   # a free final time
         lo, hi = final_time_bounds
         for b, name in ((lo, "lower"), (hi, "upper")):
             if abs(tf - b) <= LIMITS["bound_rel"] * max(abs(b), 1.0):

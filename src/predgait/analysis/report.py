@@ -237,6 +237,8 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
     solved.write_netcdf(out / "trajectories.nc")
     traj = unfold_half_cycle(solved, report.antisymmetric) if report.half_cycle else solved
     right = traj.cycle("r", right_heel_strike_n or M.HEEL_STRIKE_THRESHOLD_N)
+    if gp.extras.get("tracking_spec") is not None:   # a fixed window, not a cycle: its files keep its time
+        right = M.CycleReconstruction(0, "r", False, right.threshold, np.zeros(right.n))
     write_kinematics_mot(out / "kinematics.mot", traj, right, translations=report.translations)
     write_grf_files(out / "grf.mot", out / "external_loads.xml", traj, right, bodies=dict(report.contact_bodies),
                     heel_points=dict(report.heel_points))

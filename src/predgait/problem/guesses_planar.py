@@ -142,7 +142,8 @@ def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float =
     rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational" and c in mot.labels]
     if mot.in_degrees:
         mot = mot.to_radians(rot)
-    tu = np.arange(mot.time[0], mot.time[-1], 1.0 / rate_hz)
+    # a half cycle is searched on a uniform resampling; a full cycle reads the file's own samples
+    tu = np.arange(mot.time[0], mot.time[-1], 1.0 / rate_hz) if spec.symmetric else np.asarray(mot.time, float)
     qd_data = np.column_stack([np.interp(tu, mot.time, mot.column(c)) if c in mot.labels else
                                np.full(tu.shape, float(model.coordinates[c].default_value))
                                for c in system.coordinates])
@@ -152,7 +153,8 @@ def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float =
         t0, T, mis = symmetric_window(tu, qd_data, system.coordinates, spec.exclude, (lo, up))
     else:
         t0, T, mis = float(tu[0] if start is None else start), float(np.clip(spec.final_time[2], lo, up)), float("nan")
-        if t0 < tu[0] or t0 + T > tu[-1] + 1e-9:
+        step = float(np.max(np.diff(tu))) if tu.size > 1 else 0.0   # the last sample may end one step short
+        if t0 < tu[0] - 1e-9 or t0 + T > tu[-1] + step + 1e-9:
             raise DataError(str(path), f"covers {tu[0]:.3f}-{tu[-1]:.3f} s, not the window {t0:.3f}-{t0 + T:.3f} s",
                             field="time")
     t = np.linspace(0.0, T, N + 1)

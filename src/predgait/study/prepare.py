@@ -198,6 +198,13 @@ def _gait2d(sc) -> PreparedRun:
     build_s = time.perf_counter() - t0
     guesses = []
     for kind in sc.guesses:
+        state = sc.state_of(kind)
+        if state is not None:
+            try:
+                guesses.append((kind, load_state(state, nlp), None))
+                continue
+            except DataError as e:
+                sys.stderr.write(f"[{kind}] not continuing the saved solve ({e}); starting over\n")
         g = setup.guess if kind == sc.guesses[0] else setup.make_guess(kind)
         guesses.append((kind, g.overrides(), g.tf))
     return PreparedRun(sc.name, setup.problem, nlp, guesses, opts, system_report(setup.problem), build_s)

@@ -55,13 +55,17 @@ def continue_saved(scenario, folder, limits: bool = False, fingerprint: str | No
     interrupted study run, or ``predgait simulate --resume``, does; the latter passes
     ``limits`` to continue solves stopped by their iteration or time limit as well. With a study
     run's ``fingerprint``, states of a folder marked with another scenario's are never continued. A gait2d
-    scenario (whose guesses are generated, not :class:`GuessSpec`) is returned as it is: its
-    solves are short."""
-    if not all(isinstance(g, GuessSpec) for g in scenario.guesses):
-        return scenario
+    scenario's guesses (kinds, not :class:`GuessSpec`) continue through its ``states``."""
     from ..analysis.folders import staging_folder
 
     folders = [f for f in (staging_folder(folder), Path(folder)) if not _of_other_scenario(f, fingerprint)]
+    if not all(isinstance(g, GuessSpec) for g in scenario.guesses):
+        found = []
+        for kind in scenario.guesses:
+            f = next((f for f in (state_file(d, kind) for d in folders) if interrupted_state(f, limits)), None)
+            if f is not None:
+                found.append((kind, f))
+        return replace(scenario, states=tuple(found))
     guesses = []
     for g in scenario.guesses:   # the staging folder of a run that did not finish first, then the result
         f = next((f for f in (state_file(d, g.label) for d in folders)
@@ -127,7 +131,8 @@ def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = Tr
     from .prepare import prepare
 
     final = Path(out_dir)
-    continuing = any(getattr(g, "state", None) is not None for g in getattr(scenario, "guesses", ()))
+    continuing = any(getattr(g, "state", None) is not None for g in getattr(scenario, "guesses", ())) or \
+        bool(getattr(scenario, "states", ()))
     check_staging(final)
     out_dir = preflight_output(final, overwrite, continuing)
     solving = run_targets(scenario, out_dir)   # what the run writes, inside out_dir
