@@ -38,7 +38,7 @@ except ImportError:  # Python 3.10
 
 from . import paths
 from .errors import ConfigError
-from .scenario_checks import _check_keys, _choice, _path, _relocated, _solver, _typed_table
+from .scenario_checks import check_keys, choice, relative_path, relocated, solver_table, typed_table
 from .tomlfile import read_toml, toml_text
 from .problem.settings import ProblemSettings, Weights
 from .solve.options import SolverOptions
@@ -191,15 +191,15 @@ def _toml_value(v) -> str:
 
 # --------------------------------------------------------------------------- sections
 def _model(table, base: Path, file) -> ModelSpec:
-    _check_keys(table, _MODEL_KEYS, "model", file)
-    kind = _choice(table.get("kind", "cp_child"), MODEL_KINDS + GAIT2D_KINDS, "model.kind", file)
+    check_keys(table, _MODEL_KEYS, "model", file)
+    kind = choice(table.get("kind", "cp_child"), MODEL_KINDS + GAIT2D_KINDS, "model.kind", file)
     if kind in GAIT2D_KINDS:
         raise ConfigError("model.kind", f"{kind!r} scenarios are read by load_scenario (scenario_gait2d)", file)
     mp = table.get("muscle_parameters", "personalized")
     if not isinstance(mp, str) or not mp:
         raise ConfigError("model.muscle_parameters", f"expected 'personalized', 'generic' or a path, got {mp!r}", file)
     if mp not in MUSCLE_PARAMETER_SETS:
-        p = _path(mp, "model.muscle_parameters", base, file)
+        p = relative_path(mp, "model.muscle_parameters", base, file)
         if p.suffix != ".mat" or not p.is_file():
             raise ConfigError("model.muscle_parameters",
                               f"not 'personalized' or 'generic', and {p} is not an existing .mat file", file)
@@ -207,7 +207,7 @@ def _model(table, base: Path, file) -> ModelSpec:
 
         load_mt_parameters(p)   # a bad file is reported now, before any run
         mp = str(p)
-    fr = _choice(table.get("contact_friction", "reference"), FRICTION_LAWS, "model.contact_friction", file)
+    fr = choice(table.get("contact_friction", "reference"), FRICTION_LAWS, "model.contact_friction", file)
     edits = table.get("muscle_edits", {})
     if not isinstance(edits, dict):
         raise ConfigError("model.muscle_edits", f"expected a table of muscle = {{parameter = factor}}, got {edits!r}",
@@ -219,10 +219,10 @@ def _model(table, base: Path, file) -> ModelSpec:
         ones = [1.0] * len(MUSCLE_NAMES)
         MuscleParameters(MUSCLE_NAMES, ones, ones, ones, [0.0] * len(ones), ones).edited(edits)
     except ConfigError as e:
-        raise _relocated(e, "model", file) from None
+        raise relocated(e, "model", file) from None
     gains = table.get("spasticity_gains")
     if gains is not None:
-        g = _path(gains, "model.spasticity_gains", base, file)
+        g = relative_path(gains, "model.spasticity_gains", base, file)
         if not g.is_file():
             raise ConfigError("model.spasticity_gains", f"{g} is not a file (a gains.json of predgait estimate "
                                                         "spasticity)", file)
@@ -236,11 +236,11 @@ def _model(table, base: Path, file) -> ModelSpec:
 def _problem(table, file) -> ProblemSettings:
     def weights(t, where):
         try:
-            return Weights(**_typed_table(t, Weights, where, file))
+            return Weights(**typed_table(t, Weights, where, file))
         except ConfigError as e:
-            raise _relocated(e, "problem", file) from None
+            raise relocated(e, "problem", file) from None
 
-    kw = _typed_table(table, ProblemSettings, "problem", file, skip=_PROBLEM_HIDDEN, nested={"weights": weights})
+    kw = typed_table(table, ProblemSettings, "problem", file, skip=_PROBLEM_HIDDEN, nested={"weights": weights})
     syn = kw.get("synergies", 0)
     if not 0 <= syn <= 43:
         raise ConfigError("problem.synergies", f"synergies per leg must be 0 (off) .. 43 (muscles per leg), got {syn}",
@@ -248,13 +248,13 @@ def _problem(table, file) -> ProblemSettings:
     try:
         return ProblemSettings(**kw)
     except ConfigError as e:
-        raise _relocated(e, "problem", file) from None
+        raise relocated(e, "problem", file) from None
 
 
 def _folder_guess(g: dict, where: str, base: Path, file) -> GuessSpec:
     """``{previous = "folder", warm = ...}``, ``{run = "study run", warm = ...}`` or
     ``{resume = "folder", guess = "label"}`` (see :class:`GuessSpec` and :data:`WARM_KINDS`)."""
-    _check_keys(g, ("previous", "resume", "run", "guess", "warm"), where, file)
+    check_keys(g, ("previous", "resume", "run", "guess", "warm"), where, file)
     kinds = [k for k in ("previous", "resume", "run") if k in g]
     if len(kinds) != 1:
         raise ConfigError(where, "a table guess needs exactly one of 'previous = \"result folder\"', "
@@ -263,7 +263,7 @@ def _folder_guess(g: dict, where: str, base: Path, file) -> GuessSpec:
     warm = g.get("warm", "full")
     if kind == "resume" and "warm" in g:
         raise ConfigError(f"{where}.warm", "a resume guess continues the solve itself; 'warm' is for previous/run", file)
-    warm = _choice(warm, WARM_KINDS, f"{where}.warm", file)
+    warm = choice(warm, WARM_KINDS, f"{where}.warm", file)
     if "guess" in g and kind != "resume":
         raise ConfigError(f"{where}.guess", "only a resume guess names the guess to continue", file)
     if kind == "run":
@@ -271,7 +271,7 @@ def _folder_guess(g: dict, where: str, base: Path, file) -> GuessSpec:
         if not isinstance(name, str) or not _NAME_RE.match(name):
             raise ConfigError(f"{where}.run", f"expected the name of a run of the same study, got {name!r}", file)
         return GuessSpec("run", warm=warm, run=name)
-    p = _path(g[kind], f"{where}.{kind}", base, file)
+    p = relative_path(g[kind], f"{where}.{kind}", base, file)
     if kind == "previous":
         if not (p / TRAJECTORIES_FILE).is_file():
             raise ConfigError(f"{where}.previous", f"{p} holds no {TRAJECTORIES_FILE} (not a result folder)", file)
@@ -294,7 +294,7 @@ def _guesses(value, base: Path, file) -> tuple[GuessSpec, ...]:
         if isinstance(g, dict):
             spec = _folder_guess(g, where, base, file)
         elif isinstance(g, str):
-            spec = GuessSpec(_choice(g, DATA_GUESSES, where, file))
+            spec = GuessSpec(choice(g, DATA_GUESSES, where, file))
         else:
             raise ConfigError(where, f"expected 'td', 'cp', {{previous = \"folder\"}}, {{run = \"name\"}} or "
                                      f"{{resume = \"folder\"}}, "
@@ -311,7 +311,7 @@ def scenario_from_dict(raw: dict, file: str | Path | None = None, base_dir: str 
     folder of ``file``, else the current folder)."""
     file = None if file is None else Path(file).resolve()
     base = Path(base_dir).resolve() if base_dir is not None else (file.parent if file else Path.cwd())
-    _check_keys(raw, _TOP_KEYS, "", file)
+    check_keys(raw, _TOP_KEYS, "", file)
     for k in ("name", "guesses"):
         if k not in raw:
             raise ConfigError(k, "missing (required)", file)
@@ -322,19 +322,19 @@ def scenario_from_dict(raw: dict, file: str | Path | None = None, base_dir: str 
     if not isinstance(desc, str):
         raise ConfigError("description", f"expected a string, got {desc!r}", file)
     if "data_root" in raw:
-        root = _path(raw["data_root"], "data_root", base, file)
+        root = relative_path(raw["data_root"], "data_root", base, file)
         if not root.is_dir():
             raise ConfigError("data_root", f"{root} is not a folder", file)
     else:
         root = paths.data_root()
     return Scenario(name=name, description=desc, data_root=root, model=_model(raw.get("model", {}), base, file),
                     problem=_problem(raw.get("problem", {}), file), guesses=_guesses(raw["guesses"], base, file),
-                    solver=_solver(raw.get("solver", {}), file), file=file, overrides=tuple(overrides),
+                    solver=solver_table(raw.get("solver", {}), file), file=file, overrides=tuple(overrides),
                     analysis=_analysis(raw.get("analysis", {}), file))
 
 
 def _analysis(table, file) -> AnalysisSpec:
-    t = _check_keys(table, ("right_heel_strike_threshold",), "analysis", file)
+    t = check_keys(table, ("right_heel_strike_threshold",), "analysis", file)
     thr = t.get("right_heel_strike_threshold")
     if thr is not None and (isinstance(thr, bool) or not isinstance(thr, (int, float)) or not 0 < thr < 1e4):
         raise ConfigError("analysis.right_heel_strike_threshold", f"expected a force in N > 0, got {thr!r}", file)

@@ -14,7 +14,7 @@ from typing import Any
 from .errors import ConfigError
 from .solve.options import FILE_OPTIONS, SolverOptions, check_ipopt_options
 
-__all__ = ["result_file"]
+__all__ = ["check_keys", "choice", "relative_path", "relocated", "result_file", "solver_table", "typed_table"]
 
 MU_STRATEGIES = ("adaptive", "monotone")
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
@@ -72,7 +72,7 @@ def _check_value(value, hint, where: str, file):
     raise TypeError(f"no scenario check for type {hint!r} ({where})")
 
 
-def _check_keys(table, allowed, where: str, file) -> dict:
+def check_keys(table, allowed, where: str, file) -> dict:
     if not isinstance(table, dict):
         raise ConfigError(where, f"expected a table, got {type(table).__name__} {table!r}", file)
     for k in table:
@@ -82,12 +82,12 @@ def _check_keys(table, allowed, where: str, file) -> dict:
     return table
 
 
-def _typed_table(table, cls, where: str, file, skip=(), nested=None) -> dict:
+def typed_table(table, cls, where: str, file, skip=(), nested=None) -> dict:
     """kwargs for dataclass ``cls`` from a TOML table, every value type-checked."""
     hints = _hints(cls)
     nested = nested or {}
     allowed = [f.name for f in fields(cls) if f.name not in skip]
-    _check_keys(table, allowed, where, file)
+    check_keys(table, allowed, where, file)
     out = {}
     for k, v in table.items():
         if k in nested:
@@ -97,7 +97,7 @@ def _typed_table(table, cls, where: str, file, skip=(), nested=None) -> dict:
     return out
 
 
-def _relocated(err: ConfigError, section: str, file) -> ConfigError:
+def relocated(err: ConfigError, section: str, file) -> ConfigError:
     """A dataclass's own ConfigError with its field under ``section`` and the file attached."""
     f = err.field
     if not f.startswith(section + "."):
@@ -106,14 +106,14 @@ def _relocated(err: ConfigError, section: str, file) -> ConfigError:
     return ConfigError(f, msg, file)
 
 
-def _path(value, where: str, base: Path, file) -> Path:
+def relative_path(value, where: str, base: Path, file) -> Path:
     if not isinstance(value, str) or not value:
         raise ConfigError(where, f"expected a path (string), got {value!r}", file)
     p = Path(value).expanduser()
     return (p if p.is_absolute() else base / p).resolve()
 
 
-def _choice(value, choices, where, file) -> str:
+def choice(value, choices, where, file) -> str:
     if not isinstance(value, str):
         raise ConfigError(where, f"expected a string, got {type(value).__name__} {value!r}", file)
     if value not in choices:
@@ -137,8 +137,8 @@ def result_file(value, where: str, file) -> str:
     return str(p)
 
 
-def _solver(table, file) -> SolverOptions:
-    kw = _typed_table(table, SolverOptions, "solver", file)
+def solver_table(table, file) -> SolverOptions:
+    kw = typed_table(table, SolverOptions, "solver", file)
     for k in FILE_OPTIONS:   # files IPOPT writes: inside the result folder
         if k in kw.get("extra", {}):
             kw["extra"][k] = result_file(kw["extra"][k], f"solver.extra.{k}", file)
@@ -146,7 +146,7 @@ def _solver(table, file) -> SolverOptions:
     checks = {"mu_strategy": MU_STRATEGIES, "linear_solver": LINEAR_SOLVERS}
     for k, choices in checks.items():
         if k in kw:
-            _choice(kw[k], choices, f"solver.{k}", file)
+            choice(kw[k], choices, f"solver.{k}", file)
     if kw.get("max_iter", 0) < 0:
         raise ConfigError("solver.max_iter", f"must be >= 0, got {kw['max_iter']}", file)
     if not 0 <= kw.get("print_level", 0) <= 12:
@@ -160,4 +160,4 @@ def _solver(table, file) -> SolverOptions:
     try:
         return SolverOptions(**kw)
     except ConfigError as e:
-        raise _relocated(e, "solver", file) from None
+        raise relocated(e, "solver", file) from None

@@ -365,12 +365,12 @@ def _validated(cls: type[_Strict], table, where: str, file, context: dict) -> _S
 def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = ()) -> Gait2DScenario:
     """Validate a parsed gait2d scenario (module docstring); relative data paths resolve against
     ``data_root`` (a folder relative to the file), else :func:`predgait.paths.data_root`."""
-    from .scenario_checks import _check_keys, _path, _solver
+    from .scenario_checks import check_keys, relative_path, solver_table
 
     file = None if file is None else Path(file).resolve()
-    _check_keys(raw, _TOP_KEYS, "", file)
+    check_keys(raw, _TOP_KEYS, "", file)
     base = file.parent if file else Path.cwd()
-    root = _path(raw["data_root"], "data_root", base, file) if "data_root" in raw else paths.data_root()
+    root = relative_path(raw["data_root"], "data_root", base, file) if "data_root" in raw else paths.data_root()
     if not root.is_dir():
         raise ConfigError("data_root", f"{root} is not a folder", file)
     name = raw.get("name", file.stem if file else "gait2d")
@@ -386,7 +386,7 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
     tracking = isinstance(p, dict) and p.get("mode") == "tracking"
     _validated(TrackingProblem if tracking else ProblemSection, p, "problem", file, ctx)
     guess = _validated(GuessSection, g, "guess", file, ctx)
-    solver = _solver(_check_keys(raw.get("solver", {}), [f.name for f in fields(SolverOptions)], "solver", file),
+    solver = solver_table(check_keys(raw.get("solver", {}), [f.name for f in fields(SolverOptions)], "solver", file),
                      file)
     # the tables as written, the files checked made absolute
     checked = copy.deepcopy({"model": m, "problem": p, "guess": g})

@@ -35,8 +35,6 @@ _FLEXION_FIRST = ("hip_flex", "knee", "ankle")   # preferred panels when the mod
 def load_result(folder: str | os.PathLike) -> tuple[GaitTrajectory, dict]:
     """(trajectory over the full cycle, summary dict) of a results folder; a symmetric half
     cycle (``summary.half_cycle_unfolded``) is unfolded."""
-    import json
-
     from .compare import load_summary
 
     p = Path(folder)

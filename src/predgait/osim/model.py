@@ -47,7 +47,7 @@ coordinate and no function given in the file, the reader uses ``LinearFunction(1
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping
 

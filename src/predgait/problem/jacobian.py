@@ -15,7 +15,6 @@ by interval k, then constraint row.
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
 
 def _blocks(M: ca.MX, n: int, width: int) -> list[ca.MX]:

@@ -169,7 +169,7 @@ class TranscribedNLP:
         for :meth:`initial_guess` of the same problem transcribed with ``n_to``: states and
         controls linearly resampled in normalized time t/tf, static parameters as they are."""
         sol = self.unpack(w)
-        N, d = self.layout.N, self.layout.d
+        N = self.layout.N
         out = {n: resample_mesh(v.T, N, n_to, with_end=True) for n, v in sol["states"].items()}
         # collocated states: every sample (mesh and collocation points) interpolated at the new
         # mesh's collocation times, so the guess starts close to the collocation equations
