@@ -557,11 +557,12 @@ def report_figures(curves: Sequence[Curve], measured=None, joints=None, muscles=
                          "generates energy.", lambda: _powers(curves, measured, joints)),
             ReportFigure("grf", "Ground reaction forces",
                          "Ground reaction forces on each foot in body weights (BW = m·9.81 N).",
-                         lambda: _grf_bw(curves, measured)),
-            ReportFigure("activations", "Activations and EMG",
-                         "Predicted muscle activations (–) against the EMG envelopes" +
-                         (" of the measured muscles" if with_emg else "") + "; EMG shows timing, not magnitude.",
-                         lambda: _activations(curves, measured, muscles, emg, agreement))]
+                         lambda: _grf_bw(curves, measured))]
+    if muscles and len(t0.muscles):   # a torque-driven model has none
+        out.append(ReportFigure("activations", "Activations and EMG",
+                                "Predicted muscle activations (–) against the EMG envelopes" +
+                                (" of the measured muscles" if with_emg else "") + "; EMG shows timing, not magnitude.",
+                                lambda: _activations(curves, measured, muscles, emg, agreement)))
     if stems:
         out.append(ReportFigure("muscle_lengths", "Muscle-tendon lengths",
                                 "Muscle-tendon lengths (m) of the hamstrings, psoas and gastrocnemii.",
