@@ -559,59 +559,56 @@ def solution_motions(problem: Problem, args, refs: References) -> dict:
     return out
 
 
-def write_figures(problem: Problem, args, refs: References, folder: Path) -> list[Path]:
-    """``<problem>_grf.png`` (N, per foot and component) and ``<problem>_coordinates.png`` (deg)
-    of the data and each tool's solution over the tracked window."""
+COLORS = {"data": "0.3", "predgait": "C3", "Moco": "C0"}
+
+
+def _draw_column(ax, sources, column: str, window_s, scale: float = 1.0) -> None:
+    """Column ``column`` of each (tool, Motion) in ``sources`` over the window, × ``scale``."""
+    lo, hi = window_s
+    for tool, motion in sources:
+        if column not in motion.labels:
+            continue
+        keep = (motion.time >= lo - TIME_TOLERANCE_S) & (motion.time <= hi + TIME_TOLERANCE_S)
+        ax.plot(motion.time[keep], scale * motion.column(column)[keep], color=COLORS[tool],
+                lw=2.2 if tool == "data" else 1.3, label=tool)
+
+
+def _panels(panels, sources, window_s, shape, ylabel: str, title: str, path: Path, scale: float = 1.0) -> Path:
+    """One figure of ``panels`` ((column, panel title), …) on a grid of ``shape``, saved to ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig, axes = plt.subplots(*shape, figsize=(4 * shape[1], 2.7 * shape[0]), sharex=True, layout="constrained")
+    for ax, (column, name) in zip(axes.ravel(), panels):
+        _draw_column(ax, sources, column, window_s, scale)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(ylabel)
+    axes.ravel()[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_figures(problem: Problem, args, refs: References, folder: Path) -> list[Path]:
+    """``<problem>_grf.png`` (N, per foot and component) and ``<problem>_coordinates.png`` (deg)
+    of the data and each tool's solution over the tracked window."""
     motions = solution_motions(problem, args, refs)
     if not motions:
         return []
     folder.mkdir(parents=True, exist_ok=True)
-    lo, hi = refs.window_s
-    colors = {"data": "0.3", "predgait": "C3", "Moco": "C0"}
-
-    def window(motion):
-        keep = (motion.time >= lo - TIME_TOLERANCE_S) & (motion.time <= hi + TIME_TOLERANCE_S)
-        return motion.time[keep], keep
-
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True, layout="constrained")
-    for i, side in enumerate(SIDES):
-        for j, comp in enumerate(FORCE_COMPONENTS):
-            ax, col = axes[i, j], f"ground_force_{side}_{comp}"
-            for tool, grf in [("data", refs.grf)] + [(t, m[1]) for t, m in motions.items()]:
-                t, keep = window(grf)
-                if col in grf.labels:
-                    ax.plot(t, grf.column(col)[keep], color=colors[tool], lw=2.2 if tool == "data" else 1.3,
-                            label=tool)
-            ax.set_title(f"{'right' if side == 'r' else 'left'} foot, {comp[1]}", fontsize=9)
-            ax.set_xlabel("time (s)")
-            ax.set_ylabel("force (N)")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{problem.name}: ground reaction forces (ground frame, on the foot)")
-    grf_png = folder / f"{problem.name}_grf.png"
-    fig.savefig(grf_png, dpi=110)
-    plt.close(fig)
-
-    fig, axes = plt.subplots(3, 3, figsize=(12, 8), sharex=True, layout="constrained")
-    for ax, name in zip(axes.ravel(), FIGURE_COORDINATES):
-        for tool, coords in [("data", refs.coordinates)] + [(t, m[0]) for t, m in motions.items()]:
-            t, keep = window(coords)
-            if name in coords.labels:
-                ax.plot(t, np.rad2deg(coords.column(name)[keep]), color=colors[tool],
-                        lw=2.2 if tool == "data" else 1.3, label=tool)
-        ax.set_title(name, fontsize=9)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("angle (deg)")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{problem.name}: coordinates")
-    coord_png = folder / f"{problem.name}_coordinates.png"
-    fig.savefig(coord_png, dpi=110)
-    plt.close(fig)
-    return [grf_png, coord_png]
+    forces = [("data", refs.grf)] + [(t, m[1]) for t, m in motions.items()]
+    coords = [("data", refs.coordinates)] + [(t, m[0]) for t, m in motions.items()]
+    grf_panels = [(f"ground_force_{s}_{c}", f"{'right' if s == 'r' else 'left'} foot, {c[1]}")
+                  for s in SIDES for c in FORCE_COMPONENTS]
+    return [_panels(grf_panels, forces, refs.window_s, (2, 3), "force (N)",
+                    f"{problem.name}: ground reaction forces (ground frame, on the foot)",
+                    folder / f"{problem.name}_grf.png"),
+            _panels([(c, c) for c in FIGURE_COORDINATES], coords, refs.window_s, (3, 3), "angle (deg)",
+                    f"{problem.name}: coordinates", folder / f"{problem.name}_coordinates.png", np.rad2deg(1.0))]
 
 
 # ---------------------------------------------------------------- command line
