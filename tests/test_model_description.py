@@ -229,3 +229,11 @@ def test_the_3d_prediction_config_builds_at_the_data_guess():
     w0 = np.asarray(run.nlp.initial_guess(overrides, tf=tf)).ravel()
     f, g = ca.Function("fg", [run.nlp.w], [run.nlp.f, run.nlp.g])(w0)
     assert math.isfinite(float(f)) and np.all(np.isfinite(np.asarray(g)))
+
+
+def test_a_name_the_model_lacks_names_the_description_file(tmp_path):
+    f = tmp_path / "walk3d_typo.toml"
+    f.write_text(DESCRIPTION.replace("knee_angle_l = 200.0", "knee_angle_x = 200.0"))
+    with pytest.raises(ConfigError, match="knee_angle_x") as e:
+        build_system(load_description(f))
+    assert e.value.file == str(f) and e.value.field == "model.actuators"

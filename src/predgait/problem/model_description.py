@@ -29,7 +29,7 @@ import functools
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from ..errors import ConfigError
 
@@ -231,7 +231,14 @@ class SeparationDeclaration(_Strict):
 
 
 class ModelDescription(_Strict):
-    """A validated model description (module docstring)."""
+    """A validated model description (module docstring); ``file`` is the TOML file it was read
+    from (None when built in memory), which the builder's errors name."""
+
+    _file: str | None = PrivateAttr(None)
+
+    @property
+    def file(self) -> str | None:
+        return self._file
 
     name: str = Field(min_length=1)
     osim: str = Field(min_length=1)
@@ -256,7 +263,9 @@ class ModelDescription(_Strict):
         d = self.model_dump()
         for k, v in sections.items():
             d[k] = {**d[k], **v} if isinstance(v, dict) and isinstance(d.get(k), dict) else v
-        return ModelDescription.model_validate(d)
+        out = ModelDescription.model_validate(d)
+        out._file = self._file
+        return out
 
 
 def _field(loc) -> str:
@@ -288,7 +297,9 @@ def load_description(path: str | Path) -> ModelDescription:
     from ..tomlfile import read_toml
 
     path = Path(path)
-    return description_from_dict(read_toml(path, "model description"), path)
+    desc = description_from_dict(read_toml(path, "model description"), path)
+    desc._file = str(path)
+    return desc
 
 
 @functools.lru_cache(maxsize=None)

@@ -212,7 +212,17 @@ def ground_coordinates(model) -> tuple[str, ...]:
 
 def build_system(desc: ModelDescription, data_root=None, name: str | None = None, polynomials=None) -> GaitSystem:
     """The :class:`GaitSystem` of ``desc`` (module docstring); ``name`` defaults to the description's;
-    ``polynomials``: fitted path polynomials to use instead of fitting (fitted geometry only)."""
+    ``polynomials``: fitted path polynomials to use instead of fitting (fitted geometry only).
+    A ConfigError names the description's file."""
+    try:
+        return _build_system(desc, data_root, name, polynomials)
+    except ConfigError as e:
+        if e.file is not None or desc.file is None:
+            raise
+        raise ConfigError(e.field, str(e).split(f"field '{e.field}': ", 1)[-1], desc.file) from None
+
+
+def _build_system(desc: ModelDescription, data_root, name, polynomials) -> GaitSystem:
     model = skeleton_model(desc, data_root)
     skel = Skeleton(model)
     coords = skel.coordinate_names
