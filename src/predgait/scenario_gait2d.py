@@ -152,11 +152,12 @@ class MuscleOptions(_Strict):
 
 class GeometryOptions(_Strict):
     """``[model.geometry]``: the fitted muscle-path polynomials (``ranges_deg``: coordinate →
-    [min, max], degrees)."""
+    [min, max], degrees; ``envelope``: the others over the gait envelope, default true)."""
 
     samples: Annotated[Count, Field(ge=8)] | None = None
     seed: Annotated[Count, Field(ge=0)] | None = None
     ranges_deg: dict[str, Interval] = {}
+    envelope: Annotated[bool, Strict()] | None = None
 
 
 class ContactSphere(_Strict):

@@ -198,13 +198,16 @@ class MuscleSection(_Strict):
 
 class GeometrySection(_Strict):
     """Muscle-path geometry: ``source``; for the subject's polynomials the ``sides``; for a fit the
-    ``samples``, ``seed`` and ``ranges_deg`` (coordinate → [min, max], degrees)."""
+    ``samples``, ``seed``, ``ranges_deg`` (coordinate → [min, max], degrees) and ``envelope``
+    (the other coordinates sampled over their model range clipped to the gait envelope, as
+    ``predgait check-model`` does; false: the model's ranges)."""
 
     source: Literal["fit", "subject_polynomials", "model_paths", "none"] = "fit"
     sides: tuple[str, ...] = ("l", "r")
     samples: int = Field(2000, ge=8)
     seed: int = Field(0, ge=0)
     ranges_deg: dict[str, tuple[float, float]] = {}
+    envelope: bool = True   # clip the other coordinates' model ranges to the gait envelope (docs/geometry.md)
 
 
 class PassiveSection(_Strict):

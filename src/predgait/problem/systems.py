@@ -173,8 +173,10 @@ def _rigid_muscles(desc: ModelDescription, params: MuscleParameters, coords, mod
     g = desc.geometry
     if polys is None:
         ranges = {k: tuple(np.deg2rad(v)) for k, v in g.ranges_deg.items()} or None
+        from ..physics.geometry_envelope import GAIT_ENVELOPE
+
         polys, _ = fit_polynomials(model_path, samples=g.samples, seed=g.seed, muscles=list(params.names),
-                                   ranges=ranges)
+                                   ranges=ranges, envelope=GAIT_ENVELOPE if g.envelope else None)
     legs: dict[str, list[int]] = {}
     for i, m in enumerate(params.names):
         s = side_of(m)
