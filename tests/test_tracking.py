@@ -79,7 +79,8 @@ def test_the_cost_terms_are_the_declared_integrals(system, reference):
         r, l = grf(q[:, k], qd[:, k])
         expected += h * (np.sum((np.asarray(r).ravel() - reference.grf["r"][:, k]) ** 2) +
                          np.sum((np.asarray(l).ravel() - reference.grf["l"][:, k]) ** 2))
-    assert cost["grf_tracking"] == pytest.approx(5e-3 * expected, rel=1e-9)
+    body_weight = system.mass * 9.80665   # N: Moco divides the GRF term by the model's weight
+    assert cost["grf_tracking"] == pytest.approx(5e-3 * expected / body_weight, rel=1e-9)
     assert cost["actuator_excitation"] == 0.0   # zero controls
 
 

@@ -62,6 +62,8 @@ class PlanarSetup:
                 guess = carry_load(self.system, guess, sum(f[1] for f in self.spec.reference.grf.values()))
             return guess
         if kind in ("quasi_random", "standing"):
+            if isinstance(self.spec, TrackingSpec):
+                raise ConfigError("guess.kinds", "a tracking problem starts from data: use 'data'")
             return standing_guess(self.system, self.spec)
         raise ConfigError("guess.kind", f"must be 'data' or 'quasi_random', got {kind!r}")
 
@@ -111,7 +113,13 @@ def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
         s = sec.get(name, {})
         r = np.deg2rad(s.get("rotational", [-860.0, 860.0]))
         t = np.asarray(s.get("translational", [-3.0, 3.0]), float)
-        return np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1])
+        lo_, up_ = np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1])
+        for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):   # a coordinate's own bounds
+            key = c if c in s else c[:-2] if c[-2:] in ("_l", "_r") and c[:-2] in s else None
+            if key is not None and key not in ("rotational", "translational"):
+                v = np.deg2rad(s[key]) if is_rot else np.asarray(s[key], float)
+                lo_[i], up_[i] = v
+        return lo_, up_
 
     return JointBounds(q=(np.array(lo), np.array(up)), qd=kind("qd"), qdd=kind("qdd"))
 
@@ -195,6 +203,7 @@ def tracking_spec(scenario: dict, system: GaitSystem, mesh_intervals: int | None
                         control_weight=tr["control_weight"], grf_weight=tr["grf_weight"],
                         initial_value_tolerance=tr["initial_value_tolerance"],
                         initial_speed_tolerance=tr["initial_speed_tolerance"], periodic=tr["periodic"],
+                        gravity=float(np.linalg.norm(system.extras["model"].gravity)),
                         exclude=tuple(sec.get("exclude", (system.forward_coordinate,))))
 
 

@@ -24,11 +24,12 @@ Overrides (``--set``) address a field by dotted path or unique leaf name
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, Strict, StrictBool, StringConstraints,
+from pydantic import (AfterValidator, BaseModel, model_validator, ConfigDict, Field, Strict, StrictBool, StringConstraints,
                       ValidationError, ValidationInfo, field_validator)
 from pydantic_core import PydanticCustomError
 
@@ -239,11 +240,22 @@ class DescribedModel(_Strict):
 
 
 # --------------------------------------------------------------------------- [problem]
-class RateBounds(_Strict):
-    """Bounds of the speeds (deg/s, m/s) or accelerations (deg/s², m/s²) by kind of coordinate."""
+class RateBounds(BaseModel):
+    """Bounds of the speeds (deg/s, m/s) or accelerations (deg/s², m/s²) by kind of coordinate,
+    and of single coordinates (by name, or by name without the side suffix)."""
 
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
     rotational: Interval | None = None
     translational: Interval | None = None
+
+    @model_validator(mode="after")
+    def _per_coordinate(self):
+        for k, v in (self.model_extra or {}).items():
+            ok = isinstance(v, list) and len(v) == 2 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+            if not ok or not v[0] < v[1]:
+                raise ValueError(f"{k}: expected [lower, upper] with lower below upper, got {v!r}")
+        return self
 
 
 class Bounds(_Strict):
@@ -441,9 +453,11 @@ def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
     p, m = sc.raw["problem"], sc.raw["model"]
     if "description" in m:   # its own names are checked when its system is built
         m = {}
-    for k in p.get("bounds", {}).get("q", {}):
-        if k not in coords and k not in stems:
-            fail(f"problem.bounds.q.{k}", f"no coordinate (or side-free stem) {k!r} in the model: {sorted(coords)}")
+    for block in ("q", "qd", "qdd"):
+        for k in p.get("bounds", {}).get(block, {}):
+            if k not in coords and k not in stems and (block == "q" or k not in ("rotational", "translational")):
+                fail(f"problem.bounds.{block}.{k}", f"no coordinate (or side-free stem) {k!r} in the model: "
+                                                    f"{sorted(coords)}")
     for where, names in (("model.geometry.ranges_deg", m.get("geometry", {}).get("ranges_deg", {})),
                          ("model.actuators", m.get("actuators", {})), ("problem.exclude", p.get("exclude", [])),
                          ("problem.antisymmetric", p.get("antisymmetric", []))):

@@ -8,7 +8,7 @@ The problem is the one that Moco's ``example3DWalking.py`` poses (described in
 docs/moco-walk3d.md): the model with its expression-based joint forces, the contact spheres
 raised by 2 cm and the 12 smooth sphere–half-space forces; MocoTrack of the coordinates and
 their derivatives (global weight 0.05; pelvis_ty value 0 and speed 0.1), control effort 0.1,
-GRF tracking 5e-3 per foot, 0.48–1.61 s, mesh interval 0.02 s, initial states within ±0.05
+GRF tracking of both feet (weight 5e-3), 0.48–1.61 s, mesh interval 0.02 s, initial states within ±0.05
 (values) and ±0.1 (speeds) of the data, Legendre–Gauss–Radau 3, Bordalba 2023 kinematic
 constraints, tolerances 1e-2 (optimality) and 1e-4 (constraints). The torque-driven problem
 removes the muscles and adds reserves (500 N·m, bound 1) and weak toe actuators (10 N·m); the

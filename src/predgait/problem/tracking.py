@@ -5,8 +5,8 @@ pieces over a fixed time window [t0, t0 + T]:
 
 * state tracking ``w_s · Σ_i w_i (x_i − x_ref,i)²`` over the coordinate values and speeds in
   the reference (per-state weights ``w_i``, default 1);
-* GRF tracking ``w_g · Σ_side ‖F_side − F_ref,side‖²`` (N²), F_side the summed force of that
-  side's contact spheres on the foot, in ground;
+* GRF tracking ``w_g · Σ_side ‖F_side − F_ref,side‖² / (m·g)`` (N), F_side the summed force of
+  that side's contact spheres on the foot, in ground, m·g the model's weight (N);
 * control effort ``w_c · Σ u²`` over muscle excitations and coordinate-actuator controls;
 * every term is integrated over time (s), not divided by distance;
 * the initial states within ``± tolerance`` of the reference at t0;
@@ -64,6 +64,7 @@ class TrackingSpec:
     initial_value_tolerance: float = 0.05      # rad or m
     initial_speed_tolerance: float = 0.1       # rad/s or m/s
     periodic: bool = False
+    gravity: float = 9.80665                    # m/s²: the model's, for the body weight of the GRF term
     exclude: tuple[str, ...] = ("pelvis_tx",)
     collocation_degree: int = 3
 
@@ -105,12 +106,13 @@ class StateTracking(Piece):
 
 
 class ContactTracking(Piece):
-    """``Σ_side ‖F_side − F_ref,side‖²`` (N²) per second, F_side the side's summed contact force."""
+    """``Σ_side ‖F_side − F_ref,side‖² / body_weight`` (N) per second, F_side the side's summed
+    contact force, ``body_weight`` in N (Moco's normalization of its contact tracking)."""
 
     name = "grf_tracking"
 
-    def __init__(self, sides: tuple[str, ...], weight: float):
-        self.sides, self.weight = tuple(sides), weight
+    def __init__(self, sides: tuple[str, ...], weight: float, body_weight: float):
+        self.sides, self.weight, self.body_weight = tuple(sides), weight, float(body_weight)
 
     def cost(self, ctx):
         grf = ctx["skeleton"].grf
@@ -118,7 +120,7 @@ class ContactTracking(Piece):
         for s in self.sides:
             e = grf[s] - ctx.data[f"grf_reference_{s}"]
             value = value + ca.sumsqr(e)
-        return [CostTerm("grf_tracking", value, self.weight, per_distance=False)]
+        return [CostTerm("grf_tracking", value / self.body_weight, self.weight, per_distance=False)]
 
 
 class InitialStates(Piece):
@@ -144,8 +146,13 @@ def _check_reference(system: GaitSystem, spec: TrackingSpec) -> None:
     if ref.q.shape != (n, N + 1) or ref.qd.shape != (n, N + 1):
         raise ValueError(f"tracking reference must be {n} × {N + 1}, got {ref.q.shape} and {ref.qd.shape}")
     for s, f in ref.grf.items():
-        if f.shape != (3, N + 1):
-            raise ValueError(f"GRF reference of side {s} must be 3 × {N + 1}, got {f.shape}")
+        if f.shape != (3, N + 1) or not np.all(np.isfinite(f)):
+            raise ValueError(f"GRF reference of side {s} must be 3 × {N + 1} finite values, got {f.shape}")
+    rows_q, rows_v = np.isnan(ref.q), np.isnan(ref.qd)
+    if np.any(rows_q != rows_v) or np.any(rows_q.any(axis=1) != rows_q.all(axis=1)):
+        raise ValueError("each coordinate's reference must be all values or all NaN (untracked), in q and qd alike")
+    if not np.allclose(ref.time, np.linspace(0.0, spec.duration, N + 1)):
+        raise ValueError(f"the reference must sit on the mesh 0 … {spec.duration} s")
 
 
 def tracking_problem(system: GaitSystem, spec: TrackingSpec) -> GaitProblem:
@@ -168,7 +175,7 @@ def tracking_problem(system: GaitSystem, spec: TrackingSpec) -> GaitProblem:
     wq, wv = state_weight_vectors(system, spec)
     pieces.append(StateTracking(wq, wv))
     if ref.grf:
-        pieces.append(ContactTracking(tuple(ref.grf), spec.grf_weight))
+        pieces.append(ContactTracking(tuple(ref.grf), spec.grf_weight, system.mass * spec.gravity))
     rows = [i for i in range(len(system.coordinates)) if not np.isnan(ref.q[i, 0])]
     pieces.append(InitialStates(rows, ref.q[rows, 0], ref.qd[rows, 0], spec.initial_value_tolerance,
                                 spec.initial_speed_tolerance))

@@ -189,7 +189,9 @@ def _gait2d(sc) -> PreparedRun:
     raw = {**sc.raw, "guess": {**sc.raw["guess"], "kind": sc.guesses[0]}}
     try:
         setup = gait2d_from_scenario(raw, data_root=sc.data_root)
-    except ConfigError as e:   # attach the scenario file to the builder's errors
+    except ConfigError as e:   # attach the scenario file to the builder's errors that name none
+        if e.file is not None:
+            raise
         raise ConfigError(e.field, str(e).split(f"field '{e.field}': ", 1)[-1], sc.file) from None
     opts = sc.solver
     check_memory(setup.problem.ocp, setup.spec.mesh_intervals, setup.spec.collocation_degree)
