@@ -1,6 +1,8 @@
 """Tracking of measured coordinates and GRFs (docs/moco-walk3d.md) on a model built from a TOML
 description alone: Moco's 3D walking model stripped down to a torque-driven legs-and-trunk model,
 with Moco's example data as references."""
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -14,6 +16,7 @@ from predgait.problem.nlp import transcribe
 from predgait.problem.pieces import JointBounds
 from predgait.problem.systems import build_system
 from predgait.problem.tracking import TrackingSpec, tracking_problem
+from predgait.scenario import load_scenario
 
 from test_model_description import DESCRIPTION, MOCO
 
@@ -102,3 +105,23 @@ def test_unknown_state_weights_and_short_data_are_named(system, reference):
     sec = {"coordinates": str(data_root() / MOCO / "coordinates.sto")}
     with pytest.raises(DataError, match="not the tracked window"):
         tracking_reference(system, sec, 0.0, T, N)
+
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "moco_walk3d_torque_tracking.toml"
+
+
+@pytest.mark.parametrize("override, field", [
+    ("problem.speed=1.2", "problem"),                       # a predictive problem's field
+    ('tracking.periodic="yes"', "tracking.periodic"),
+    ("problem.final_time=0.3", "problem.final_time"),       # ends before it starts
+    ("problem.bounds.qd.mtp_angle=[5, 1]", "problem.bounds.qd"),
+])
+def test_bad_tracking_fields_are_named(override, field):
+    with pytest.raises(ConfigError) as e:
+        load_scenario(CONFIG, [override])
+    assert e.value.field == field and e.value.file == str(CONFIG)
+
+
+def test_the_toes_have_their_own_speed_bounds():
+    sc = load_scenario(CONFIG)
+    assert sc.raw["problem"]["bounds"]["qd"]["mtp_angle"] == [-1145.92, 1145.92]   # deg/s: ±20 rad/s

@@ -183,18 +183,18 @@ def tracking_reference(system: GaitSystem, sec: dict, t0: float, T: float, N: in
             if t[0] < time[0] or t[-1] > time[-1]:
                 raise DataError(sec["external_loads"], f"force {name!r} covers {time[0]:.3f}-{time[-1]:.3f} s, not "
                                                        f"the tracked window", field=name)
-            grf[side] = np.vstack([np.interp(t, time, force[:, j]) for j in range(3)])
+            f = np.vstack([np.interp(t, time, force[:, j]) for j in range(3)])
+            grf[side] = grf[side] + f if side in grf else f   # e.g. a foot on two force plates
     return TrackingReference(t - t0, q, qd, grf)
 
 
 def tracking_spec(scenario: dict, system: GaitSystem, mesh_intervals: int | None = None) -> TrackingSpec:
-    """``[problem]`` (mode ``"tracking"``: ``initial_time``, ``final_time`` = [T, T, T] or a
-    number, s) and ``[tracking]`` → :class:`TrackingSpec`."""
+    """``[problem]`` (mode ``"tracking"``: the window from ``initial_time`` to ``final_time``, s)
+    and ``[tracking]`` → :class:`TrackingSpec`."""
     sec, tr = scenario.get("problem", {}), scenario["tracking"]
     N = int(mesh_intervals or sec.get("mesh_intervals", 50))
     t0 = float(sec["initial_time"])
-    ft = sec.get("final_time", 1.0)
-    T = float(ft[2] if isinstance(ft, (list, tuple)) else ft) - t0
+    T = float(sec["final_time"]) - t0
     if T <= 0:
         raise ConfigError("problem.final_time", f"the window ends at or before problem.initial_time {t0} s")
     ref = tracking_reference(system, tr, t0, T, N)

@@ -78,7 +78,7 @@ class Gait2DScenario:
         """This scenario on ``n`` mesh intervals (a mesh-continuation stage)."""
         raw = copy.deepcopy(self.raw)
         raw["problem"]["mesh_intervals"] = int(n)
-        return replace(self, raw=raw)
+        return replace(self, raw=raw, states=())   # a saved state belongs to the problem's own mesh
 
     def to_dict(self) -> dict:
         """The effective scenario as JSON-able data."""
@@ -307,6 +307,16 @@ class TrackingProblem(ProblemSection):
     initial_time: NonNegative
     final_time: Number
 
+    @model_validator(mode="after")
+    def _no_predictive_fields(self):
+        given = [k for k in ("antisymmetric", "speed", "excitation_weight", "excitation_exponent",
+                             "acceleration_weight", "metabolic_weight", "metabolic_exponent", "activation_weight",
+                             "activation_exponent", "actuator_weight", "actuator_exponent", "actuator_mean")
+                 if getattr(self, k) is not None]
+        if given:
+            raise ValueError(f"{given} belong to a predictive problem; a tracking problem's weights are in [tracking]")
+        return self
+
     @field_validator("final_time")
     @classmethod
     def _after_start(cls, v, info: ValidationInfo):
@@ -356,13 +366,13 @@ class TrackingSection(_Strict):
 
     coordinates: DataFile
     external_loads: DataFile | None = None
-    state_weight: float = Field(0.05, ge=0)
-    state_weights: dict[str, Annotated[float, Field(ge=0)]] = {}
-    control_weight: float = Field(0.1, ge=0)
-    grf_weight: float = Field(5e-3, ge=0)
-    initial_value_tolerance: float = Field(0.05, gt=0)
-    initial_speed_tolerance: float = Field(0.1, gt=0)
-    periodic: bool = False
+    state_weight: NonNegative = 0.05
+    state_weights: dict[str, NonNegative] = {}
+    control_weight: NonNegative = 0.1
+    grf_weight: NonNegative = 5e-3
+    initial_value_tolerance: Positive = 0.05
+    initial_speed_tolerance: Positive = 0.1
+    periodic: Annotated[bool, Strict()] = False
 
 
 # --------------------------------------------------------------------------- the scenario

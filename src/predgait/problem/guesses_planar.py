@@ -124,13 +124,13 @@ def symmetric_window(time: np.ndarray, q: np.ndarray, names, exclude=(), t_range
 
 def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float = 0.05,
                rate_hz: float = 200.0, penetration: float = 0.002, hold=(), start: float | None = None,
-               speed: float | None = None, per_frame_ground: bool = False) -> Guess:
+               per_frame_ground: bool = False) -> Guess:
     """Data-informed guess from the coordinates file ``path`` (see module docstring; columns named
     by coordinate or by OpenSim's absolute state name); the lowest contact sphere of the window
     penetrates the ground by ``penetration`` (m). ``hold``: coordinates the file lacks, kept at
     the model's default value. ``start`` (s, file time): the window's start for a full cycle
-    (default: the file's first sample); ``speed`` (m/s): the forward coordinate becomes
-    speed·t (default ``spec.speed``; None on a spec without speed keeps the data's).
+    (default: the file's first sample). The forward coordinate becomes ``spec.speed``·t (m/s);
+    a spec without a speed (a tracking window) keeps the data's.
     ``per_frame_ground``: shift the vertical coordinate at every pose so that its lowest sphere
     penetrates by ``penetration`` (a foot on the ground throughout), instead of one shift for
     the whole window."""
@@ -160,7 +160,7 @@ def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float =
     t = np.linspace(0.0, T, N + 1)
     q = np.vstack([np.interp(t0 + t, tu, qd_data[:, j]) for j in range(len(system.coordinates))])
     ix = system.coordinates.index(system.forward_coordinate)
-    v = getattr(spec, "speed", None) if speed is None else speed
+    v = getattr(spec, "speed", None)
     if v is not None:
         q[ix] = v * t
     vertical, shift = _vertical_coordinate(system), 0.0

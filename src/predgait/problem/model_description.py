@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
@@ -154,12 +154,19 @@ class MetabolicsSection(_Strict):
 
     slow_twitch_fraction: float = Field(0.5, ge=0, le=1)
     specific_tension: float = Field(0.25, gt=0)
-    slow_twitch_fractions: dict[str, float] = {}
-    specific_tensions: dict[str, float] = {}
+    slow_twitch_fractions: dict[str, Annotated[float, Field(ge=0, le=1)]] = {}
+    specific_tensions: dict[str, Annotated[float, Field(gt=0)]] = {}
 
     def per_muscle(self, names) -> tuple:
-        """(slow-twitch fractions, specific tensions in MPa) as arrays over ``names``."""
+        """(slow-twitch fractions, specific tensions in MPa) as arrays over ``names``; ConfigError
+        for a per-muscle value of a muscle the model lacks."""
         import numpy as np
+
+        known = set(names) | {n[:-2] for n in names if n[-2:] in ("_l", "_r")}
+        for key in ("slow_twitch_fractions", "specific_tensions"):
+            unknown = sorted(set(getattr(self, key)) - known)
+            if unknown:
+                raise ConfigError(f"muscles.metabolics.{key}", f"no muscle {unknown} in the model")
 
         def value(table, default, name):
             stem = name[:-2] if name[-2:] in ("_l", "_r") else name

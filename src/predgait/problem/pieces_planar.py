@@ -21,6 +21,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..errors import ConfigError
 from ..physics.activation import TAU_ACTIVATION, TAU_DEACTIVATION, activation_dynamics_degroote2016
 from .ocp import CONTROL, STATE, Constraint, CostTerm, Piece, Var
 from .system import GaitSystem
@@ -94,8 +95,9 @@ class MuscleEffort(Piece):
         if self.w_met:
             rate = ctx["muscle"].metabolic_rate
             if rate.numel() != n:
-                raise ValueError("a metabolic cost needs metabolic rates: declare [muscles.metabolics] in the "
-                                 "model description")
+                desc = getattr(self.system, "extras", {}).get("description")
+                raise ConfigError("problem.metabolic_weight", "a metabolic cost needs metabolic rates: declare "
+                                  "[muscles.metabolics] in the model description", getattr(desc, "file", None))
             out.append(CostTerm("metabolic_energy", ca.sum1(rate ** self.p_met) / n / self.system.mass, self.w_met))
         if self.w_act:
             out.append(CostTerm("muscle_activity", ca.sum1(a ** self.p_act) / n, self.w_act))
