@@ -48,6 +48,7 @@ import sys
 import time
 import tomllib
 from dataclasses import dataclass, replace
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -408,8 +409,23 @@ def moco_entry(problem: Problem, moco_dir: Path, refs: References, default_cap_s
         status = f"worker failed (rc={record.get('rc')}, see {files['log'].name})"
     else:
         status = "running (no wall time recorded)" if files["log"].is_file() else "not run"
-    return entry(status, False, last_iteration(files["log"], IPOPT_ITERATION), process_wall_s, None, cap_s,
-                 bool(record) and cap_was_hit(record), tracking, files) | {"process_wall_s": process_wall_s}
+    out = entry(status, False, last_iteration(files["log"], IPOPT_ITERATION), process_wall_s, None, cap_s,
+                bool(record) and cap_was_hit(record), tracking, files) | {"process_wall_s": process_wall_s}
+    started = moco_start(moco_dir, problem)
+    if not record and started is not None:   # still running: how long so far
+        out["running_for_s"] = time.time() - started
+        out["status"] = f"running ({out['running_for_s'] / 60:.0f} min at collection)"
+    return out
+
+
+def moco_start(moco_dir: Path, problem: Problem) -> float | None:
+    """When the worker started ``problem`` (epoch s): the first time stamp of its OpenSim log."""
+    log = moco_dir / f"opensim_{problem.moco_kind}.log"
+    if not log.is_file():
+        return None
+    with open(log, errors="replace") as fh:
+        m = re.match(r"\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)", fh.readline())
+    return datetime.strptime(m.group(1), "%Y-%m-%d %H:%M:%S").timestamp() if m else None
 
 
 def race_ratio(predgait: dict, moco: dict) -> dict:
@@ -420,6 +436,8 @@ def race_ratio(predgait: dict, moco: dict) -> dict:
         out["ratio"] = moco["wall_time_s"] / predgait["wall_time_s"]
     elif predgait["converged"] and moco["cap_hit"]:
         out["ratio_lower_bound"] = moco["wall_time_cap_s"] / predgait["wall_time_s"]
+    elif predgait["converged"] and moco.get("running_for_s"):   # Moco has not finished yet
+        out["ratio_lower_bound"] = moco["running_for_s"] / predgait["wall_time_s"]
     return out
 
 
