@@ -10,7 +10,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "predgait"
 
 #: lowest first; modules of one tuple form one layer
 LAYERS = (
-    ("errors", "paths", "fetch", "tomlfile"),   # fetch: the data lookup's last step (pinned GitHub files)
+    ("errors", "cache", "paths", "fetch", "tomlfile"),   # fetch: the data lookup's last step (pinned GitHub files)
     ("osim",),
     ("bridge",),            # the only OpenSim user (in a subprocess); caches path samples
     ("data",),

@@ -3,7 +3,7 @@
 The last step of the data lookup (:mod:`predgait.paths`): when no local copy of a repository is
 found, the files the scenarios read are downloaded from ``raw.githubusercontent.com`` at pinned
 commits and checked against their sha256, into ``<cache>/data/<repository>/`` in the repository's
-own layout (``<cache>`` is :func:`predgait.paths.cache_dir`), so the rest of the package reads
+own layout (``<cache>`` is :func:`predgait.cache.cache_dir`), so the rest of the package reads
 them like any data root. The list of files, commits and hashes is the package's
 ``data_registry.txt`` (its hashes were taken from the project's reference copy of the data);
 `pooch <https://www.fatiando.org/pooch>`_ downloads and verifies them.
@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 from urllib.parse import quote, urlsplit
 
-from . import paths
+from .cache import cache_data_root
 from .errors import DataError
 
 __all__ = ["GROUPS", "DEFAULT_GROUPS", "DEFAULT_BASE_URL", "Entry", "registry", "group_entries",
@@ -133,9 +133,9 @@ def _current(e: Entry, root: Path) -> bool:
 
 
 def missing(group: str, root: Path | None = None) -> list[Entry]:
-    """Entries of ``group`` absent from ``root`` (default :func:`predgait.paths.cache_data_root`)
+    """Entries of ``group`` absent from ``root`` (default :func:`predgait.cache.cache_data_root`)
     or whose sha256 differs from the registry's."""
-    root = paths.cache_data_root() if root is None else Path(root)
+    root = cache_data_root() if root is None else Path(root)
     return [e for e in group_entries(group) if not _current(e, root)]
 
 
@@ -199,7 +199,7 @@ def fetch_group(group: str, *, base: str | None = None, retries: int | None = No
     ``retries``: extra attempts per file after a failed one (default :data:`RETRIES`).
     ``reason`` is put in the group's log line (e.g. where the data were looked for), ``hint`` in
     the error. Raises :class:`DataError` naming the file on a network failure or a hash mismatch."""
-    root = paths.cache_data_root()
+    root = cache_data_root()
     todo = missing(group, root)
     entries = group_entries(group)
     if todo:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from .cache import cache_data, cache_data_root
 from .errors import DataError
 
 _CHECKOUT = Path(__file__).resolve().parents[2]
@@ -44,21 +45,10 @@ def data_root(root: str | os.PathLike | None = None) -> Path:
     return shared if shared.is_dir() else cache_data_root()
 
 
-def _cache_data() -> Path:
-    return cache_dir().resolve() / "data"
-
-
-def cache_data_root() -> Path:
-    """The data root of fetched files, ``<cache>/data`` (created; see :func:`cache_dir`)."""
-    p = _cache_data()
-    p.mkdir(parents=True, exist_ok=True)
-    return p
-
-
 def _may_fetch(root, base: Path) -> bool:
     """Whether a repository missing from ``base`` may come from the cache (or be fetched): only
     for the default data root (``root`` None, or naming the default root or the cache's)."""
-    return root is None or base == data_root() or base == _cache_data()
+    return root is None or base == data_root() or base == cache_data()
 
 
 def _repository_root(folder: str, marker: str, root) -> Path:
@@ -66,7 +56,7 @@ def _repository_root(folder: str, marker: str, root) -> Path:
     the data root itself (a plain clone), else from the cache, completed by a fetch if need be
     (the cache's copy is checked file by file against the registry's sha256)."""
     base = data_root(root)
-    cache = _cache_data()
+    cache = cache_data()
     if base != cache:
         for cand in (base, base / folder):
             if (cand / marker).is_dir():
@@ -109,12 +99,3 @@ def data_file(path: str | os.PathLike, root: str | os.PathLike | None = None) ->
     if (base / p).exists() or find is None or not _may_fetch(root, base):
         return base / p
     return find(root).joinpath(*p.parts[1:])
-
-
-def cache_dir() -> Path:
-    """On-disk cache (bridge results, compiled functions, fetched data under ``data/``):
-    ``$PREDGAIT_CACHE`` or ``~/.cache/predgait``."""
-    env = os.environ.get("PREDGAIT_CACHE")
-    p = Path(env).expanduser() if env else Path.home() / ".cache" / "predgait"
-    p.mkdir(parents=True, exist_ok=True)
-    return p

@@ -13,7 +13,7 @@ Usage::
         info = bridge.call("model_info", model=path)
         out = bridge.call("inverse_dynamics", model=path, coordinates=names, q=Q, qd=QD, qdd=QDD)
 
-Results are cached under ``predgait.paths.cache_dir()/bridge/`` keyed by the sha256 of
+Results are cached under ``predgait.cache.cache_dir()/bridge/`` keyed by the sha256 of
 (method, the model file's content hash, the canonical params, the handler version string);
 pass file paths in params as :class:`pathlib.Path` so their *content* enters the key too.
 Batch many states in one call with arrays of leading sample dimension ``S``, or several
@@ -40,7 +40,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .. import paths
+from ..cache import cache_dir
 from ._io import atomic_pickle
 from ..errors import BridgeError
 
@@ -172,7 +172,7 @@ def cache_key(method: str, model: str | os.PathLike | None, params: dict, versio
 
 
 def _cache_file(key: str) -> Path:
-    return paths.cache_dir() / "bridge" / key[:2] / f"{key}.pkl"
+    return cache_dir() / "bridge" / key[:2] / f"{key}.pkl"
 
 
 _atomic_pickle = atomic_pickle
@@ -303,7 +303,7 @@ def combined_model(base: str | os.PathLike, extra_sets: Iterable[str | os.PathLi
     if sphere_shift is not None:
         params["sphere_shift"] = [float(x) for x in sphere_shift]
     key = cache_key("moco_combine_model", base, params, handler_versions()["moco_combine_model"])
-    out = paths.cache_dir() / "moco" / f"{Path(base).stem}_combined_{key[:16]}.osim"
+    out = cache_dir() / "moco" / f"{Path(base).stem}_combined_{key[:16]}.osim"
     if not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(f".{os.getpid()}.tmp.osim")

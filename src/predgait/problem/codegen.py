@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..errors import PredgaitError
-from ..paths import cache_dir
+from ..cache import cache_dir
 
 __all__ = ["compiled", "CFLAGS"]
 
