@@ -67,9 +67,11 @@ def test_an_output_that_cannot_be_written_is_refused_before_the_work(tmp_path, c
     assert "--out" in err and "variables" not in err
 
 
-def test_resume_of_a_generated_guess_scenario_is_refused_with_the_reason(tmp_path, capsys):
-    assert main(["simulate", str(CONFIG), "--out", str(tmp_path / "r"), *QUICK, "--resume"]) == 2
-    assert "--resume" in capsys.readouterr().err
+def test_resume_with_nothing_saved_says_so_and_solves_from_the_guesses(tmp_path, capsys):
+    rc = main(["simulate", str(CONFIG), "--out", str(tmp_path / "r"), *QUICK, "--resume"])
+    assert rc in (0, 3) and "no interrupted solve" in capsys.readouterr().err
+    out = tmp_path / "r"
+    assert (out / "summary.json").is_file() or (staging_folder(out) / "summary.json").is_file()
 
 
 def test_a_corrupted_solver_state_is_an_error_naming_the_file(tmp_path, capsys):
