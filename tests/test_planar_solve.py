@@ -97,48 +97,6 @@ def test_lbfgs_restarts_continue_from_the_iterate():
     assert f[26] == pytest.approx(f[25], rel=0.2)
 
 
-def test_iteration_slowdown_compares_recent_iterations_with_the_start_of_the_run():
-    from predgait.solve.ipopt import SLOWDOWN_MIN_ITERATIONS, iteration_slowdown
-
-    steady = np.arange(60) * 2.0                         # 2 s per iteration throughout
-    assert iteration_slowdown(steady) == pytest.approx(1.0)
-    slow_end = np.concatenate([steady[:50], steady[49] + 4.0 * np.arange(1, 11)])   # last 10 at 4 s
-    assert iteration_slowdown(slow_end) == pytest.approx(2.0)
-    # cheap first iterations (before the reference window) do not count
-    cheap_start = np.concatenate([np.arange(10) * 0.5, 4.5 + np.arange(1, 51) * 2.0])
-    assert iteration_slowdown(cheap_start) == pytest.approx(1.0)
-    early = np.concatenate([steady[:31], steady[30] + 10.0 * np.arange(1, SLOWDOWN_MIN_ITERATIONS - 30)])
-    assert iteration_slowdown(early) is None   # too few iterations to judge
-
-
-def test_slowdown_restarts_the_lbfgs_run(monkeypatch):
-    """lbfgs_restart_slowdown: a run that slows down (here: reported slow from its 20th
-    iteration on) ends and a new warm-started L-BFGS run continues from its iterate."""
-    from dataclasses import replace
-
-    from predgait.planar_config import gait2d_from_scenario
-    from predgait.solve import ipopt
-
-    monkeypatch.setattr(ipopt, "iteration_slowdown", lambda times: 3.0 if len(times) > 20 else 1.0)
-    sc = tomllib.loads(CONFIG.read_text())
-    setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
-    nlp = transcribe(setup.problem.ocp, 10)
-    opts = replace(setup.solver, lbfgs_restart_slowdown=1.5, max_iter=50, max_wall_time_s=120.0)
-    res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), opts)
-    assert [(p["iterations"], p["slowdown"]) for p in res.phases] == [(20, 3.0), (20, 3.0), (10, None)]
-    assert res.status == "Maximum_Iterations_Exceeded" and res.iterations == 50
-    assert not res.interrupted and all(p["hessian_approximation"] == "limited-memory" for p in res.phases)
-
-
-def test_slowdown_factor_is_validated():
-    from predgait.solve.ipopt import SolverOptions
-    from predgait.errors import ConfigError
-
-    for bad in (1.0, 0.5, True, "2"):
-        with pytest.raises(ConfigError, match="lbfgs_restart_slowdown"):
-            SolverOptions(lbfgs_restart_slowdown=bad)
-
-
 def test_lbfgs_stall_measures_the_objective_decrease_over_the_window():
     from predgait.solve.ipopt import STALL_MIN_ITERATIONS, STALL_WINDOW, lbfgs_stall
 

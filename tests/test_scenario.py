@@ -51,21 +51,32 @@ def test_round_trip_through_toml(tmp_path):
     assert again.to_dict() == s2.to_dict()
     assert again.solver.exact_hessian_after == 500 and again.solver.mesh_continuation == (30, 60)
     def phases(o):
-        return (o.exact_hessian_after, o.lbfgs_restart_every, o.lbfgs_restart_slowdown, o.exact_hessian_on_stall,
-                o.stall_infeasibility)
+        return o.exact_hessian_after, o.lbfgs_restart_every, o.exact_hessian_on_stall, o.stall_infeasibility
 
-    assert again.solver.compiled is True and phases(s.solver) == (900, None, 1.5, 0.015, 0.02)
+    assert again.solver.compiled is True and phases(s.solver) == (900, None, 0.015, 0.02)
     def lbfgs(o):
         return o.lbfgs_mu_globalization, o.lbfgs_mu_oracle, o.lbfgs_aug_solver
 
     assert lbfgs(s.solver) == ("never-monotone-mode", "loqo", "extended")
     generic = load_scenario(PERSONALIZED.with_name("cp_child_generic.toml")).solver
-    assert phases(generic) == (900, 300, 1.5, 0.08, 0.05)
+    assert phases(generic) == (900, 300, 0.08, 0.05)
     assert lbfgs(generic) == ("never-monotone-mode", "loqo", "extended")
     # key=none removes a setting: the dataclass default, as if the file left it out
-    off = load_scenario(PERSONALIZED, ["solver.exact_hessian_on_stall=none", "solver.lbfgs_restart_slowdown=None",
+    off = load_scenario(PERSONALIZED, ["solver.exact_hessian_on_stall=none", "solver.lbfgs_restart_every=None",
                                        "solver.lbfgs_aug_solver=none"])
-    assert phases(off.solver) == (900, None, None, None, 0.02) and off.solver.lbfgs_aug_solver is None
+    assert phases(off.solver) == (900, None, None, 0.02) and off.solver.lbfgs_aug_solver is None
+
+
+def test_no_option_decides_on_measured_time(tmp_path):
+    """A restart on CPU time made the answer depend on the machine's load: the option does not
+    exist, and a file that still sets it is told what to use instead."""
+    from predgait.solve.options import SolverOptions
+
+    assert not [f for f in SolverOptions.__dataclass_fields__ if "slowdown" in f]
+    text = PERSONALIZED.read_text().replace("[solver]\n", "[solver]\nlbfgs_restart_slowdown = 1.5\n", 1)
+    with pytest.raises(ConfigError) as e:
+        load_scenario(_write(tmp_path, text))
+    assert e.value.field == "solver.lbfgs_restart_slowdown" and "lbfgs_restart_every" in str(e.value)
 
 
 def test_defaults_of_a_minimal_file(tmp_path):

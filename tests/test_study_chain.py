@@ -24,8 +24,7 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 CHILD = CONFIGS / "cp_child_personalized.toml"
 #: a child solve that converges in seconds (4 mesh intervals, loose tolerance): the runs'
 #: gaits mean nothing, their order, records and warm starts are what is tested
-TINY = ["mesh_intervals=4", "solver.tol=1e-2", "solver.max_iter=2000", "solver.guess_workers=1",
-        "solver.lbfgs_restart_slowdown=none"]
+TINY = ["mesh_intervals=4", "solver.tol=1e-2", "solver.max_iter=2000", "solver.guess_workers=1"]
 
 
 def _study(tmp_path: Path, runs: str, head: str = "") -> Path:
@@ -64,9 +63,9 @@ def test_profile_names_settings_only(tmp_path):
     spelled = StudyRun("a", CHILD, PROFILES["reference"] + tuple(TINY) + ('guesses=["td"]',))
     assert fingerprint(named.runs[0].load()) == fingerprint(spelled.load())
     sv = named.runs[0].load().solver
-    assert sv.exact_hessian_on_stall is None and sv.lbfgs_restart_slowdown is None and sv.lbfgs_aug_solver is None
+    assert sv.exact_hessian_on_stall is None and sv.lbfgs_restart_every is None and sv.lbfgs_aug_solver is None
     fast = StudyRun("b", CHILD, PROFILES["fast"]).load().solver
-    assert fast.lbfgs_restart_slowdown is None and fast.lbfgs_restart_every == 100
+    assert fast.lbfgs_restart_every == 100 and fast.exact_hessian_on_stall == 0.015
     with pytest.raises(ConfigError) as e:
         load_study(_study(tmp_path, _run("a"), head='profile = "quickest"'))
     assert e.value.field == "profile"

@@ -21,8 +21,7 @@ from .process import limit_blas_threads
 from .signals import handlers
 
 from .options import (  # noqa: F401 -- the options of a solve, also importable from solve.ipopt
-    SLOWDOWN_MIN_ITERATIONS, SLOWDOWN_REFERENCE, SLOWDOWN_WINDOW, STALL_MIN_ITERATIONS, STALL_WINDOW,
-    SUCCESS_STATUSES, WARM_START, SolverOptions)
+    STALL_MIN_ITERATIONS, STALL_WINDOW, SUCCESS_STATUSES, WARM_START, SolverOptions)
 
 
 @dataclass
@@ -44,7 +43,6 @@ class SolveResult:
     phases: list = field(default_factory=list)   # two-phase solves: one record per phase
     interrupted: bool = False   # stopped by SIGINT/SIGTERM (status User_Requested_Stop)
     switched: bool = False      # limited-memory phase ended by SIGUSR1 (continue with the exact Hessian)
-    slowed: float = 0.0         # limited-memory phase ended by lbfgs_restart_slowdown: the slowdown measured
     stalled: float | None = None   # limited-memory phase ended by exact_hessian_on_stall: the relative decrease
 
     def summary(self) -> dict:
@@ -65,15 +63,11 @@ class _Progress(ca.Callback):
         self.report = report
         self.every = max(1, every)
         self.t0 = time.perf_counter()
-        self.cpu0 = time.process_time()
         self.history: list[dict] = []
         self.last_w: np.ndarray | None = None
         self.switchable = False   # a limited-memory phase that SIGUSR1 may end
         self.checkpoint = None    # a state.Checkpoint: due(elapsed_s), and (w, lam_g, lam_x, iteration, elapsed_s, objective)
-        self.slowdown = None      # lbfgs_restart_slowdown factor of this run
         self.checkpoint_error = None   # (path, OSError) of a checkpoint that could not be written
-        self.slowed = 0.0         # the slowdown measured when it ended the run (0 = it did not)
-        self.cpu_times: list[float] = []   # CPU time (s) at each iteration's callback
         self.stall: StallWatch | None = None   # exact_hessian_on_stall's test, shared by the solve's L-BFGS runs
         self.stalled = None       # the relative decrease measured when it ended the run
         self.construct("progress", {})
@@ -108,7 +102,6 @@ class _Progress(ca.Callback):
         rec = {"iteration": len(self.history), "objective": f, "infeasibility": inf,
                "elapsed_s": time.perf_counter() - self.t0}
         self.history.append(rec)
-        self.cpu_times.append(time.process_time() - self.cpu0)
         self.last_w = x
         if self.report is not None and rec["iteration"] % self.every == 0:
             self.report(rec)
@@ -119,33 +112,10 @@ class _Progress(ca.Callback):
             except OSError as e:   # the solve stops; the caller raises DataError naming the file
                 self.checkpoint_error = (self.checkpoint.path, e)
                 return [1]
-        if self.slowdown is not None and not self.slowed:
-            ratio = iteration_slowdown(self.cpu_times)
-            if ratio is not None and ratio > self.slowdown:
-                self.slowed = ratio
         if self.stall is not None and self.stalled is None:
             self.stalled = self.stall.update(rec["iteration"], f, inf)
-        stop = _STOP.requested or (self.switchable and _STOP.switch) or self.slowed or self.stalled is not None
+        stop = _STOP.requested or (self.switchable and _STOP.switch) or self.stalled is not None
         return [1 if stop else 0]   # nonzero: IPOPT stops (User_Requested_Stop)
-
-
-def iteration_slowdown(times_s) -> float | None:
-    """How many times slower a run's latest iterations are than its early ones.
-
-    ``times_s[i]``: time (s) from the start of the run to the callback of iteration i; the
-    solve passes the process's CPU time, so that other work on the machine counts far less than
-    in wall time (heavy contention still shows: beside a CI run, install and test suite, the
-    CPU time per iteration once grew 1.5×, ``benchmarks/README.md``).
-    Returns the mean time per iteration over the last :data:`SLOWDOWN_WINDOW` iterations
-    divided by the mean over iterations :data:`SLOWDOWN_REFERENCE`, or None before
-    :data:`SLOWDOWN_MIN_ITERATIONS` iterations."""
-    n = len(times_s) - 1
-    if n < max(SLOWDOWN_MIN_ITERATIONS, SLOWDOWN_REFERENCE[1] + SLOWDOWN_WINDOW):
-        return None
-    i0, i1 = SLOWDOWN_REFERENCE
-    reference = (times_s[i1] - times_s[i0]) / (i1 - i0)
-    recent = (times_s[n] - times_s[n - SLOWDOWN_WINDOW]) / SLOWDOWN_WINDOW
-    return recent / reference if reference > 0 else None
 
 
 def lbfgs_stall(trace, fraction: float, infeasibility: float) -> float | None:
@@ -265,17 +235,14 @@ def solve_nlp(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions | None
                        extra=options.lbfgs_extra(warm=bool(runs)))
         res = _ipopt(nlp, w, opts, shifted_progress(progress, done), progress_every, lam_g, lam_x, switchable=True,
                      checkpoint=None if checkpoint is None else checkpoint.phase(done, wall, "limited-memory"),
-                     slowdown=options.lbfgs_restart_slowdown, stall=stall)
+                     stall=stall)
         runs.append(("limited-memory", res))
         done, wall = done + res.iterations, wall + res.wall_time_s
         w, lam_g, lam_x = res.w, res.lam_g, res.lam_x
         limit_hit = res.status == "Maximum_Iterations_Exceeded" and done >= stop_at
-        restart = res.slowed or (limit_hit and stop_at not in (options.max_iter, k))
+        restart = limit_hit and stop_at not in (options.max_iter, k)
         if res.success or res.interrupted or res.switched or res.stalled is not None or not restart:
             break
-        if res.slowed:
-            sys.stderr.write(f"  L-BFGS iterations {res.slowed:.1f}x slower (CPU time) than at the start of this "
-                             f"run: restarting IPOPT from iteration {done}\n")
     if res.stalled is not None and not res.interrupted:
         sys.stderr.write(f"  L-BFGS objective down only {100 * res.stalled:.2f} % over the last {STALL_WINDOW} "
                          f"iterations: switching to the exact Hessian at iteration {done}\n")
@@ -318,15 +285,14 @@ def phase_record(hessian: str, res: "SolveResult") -> dict:
     """One phase of a solve as a JSON-able record (``SolveResult.phases``)."""
     return {"hessian_approximation": hessian, "status": res.status, "iterations": int(res.iterations),
             "wall_time_s": float(res.wall_time_s), "objective": float(res.objective),
-            "slowdown": float(res.slowed) or None, "stall": res.stalled}
+            "stall": res.stalled}
 
 
 def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress, progress_every: int,
-           lam_g0, lam_x0, switchable: bool = False, checkpoint=None, slowdown: float | None = None,
+           lam_g0, lam_x0, switchable: bool = False, checkpoint=None,
            stall: StallWatch | None = None) -> SolveResult:
     """One IPOPT run (see :func:`solve_nlp`); ``switchable``: SIGUSR1 ends it (``switched``);
-    ``slowdown``: the run ends when its iterations slow down that much (``slowed``, see
-    :func:`iteration_slowdown`); ``stall``: the run ends when that watch, which the solve's
+    ``stall``: the run ends when that watch, which the solve's
     L-BFGS runs share, reports a stall (``stalled``)."""
     w0 = np.asarray(w0, dtype=float).reshape(-1)
     if w0.size != nlp.n_variables:
@@ -337,7 +303,6 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     cb = _Progress(nlp, progress, progress_every)
     cb.switchable = switchable
     cb.checkpoint = checkpoint
-    cb.slowdown = slowdown
     cb.stall = stall
     opts = {"ipopt": options.ipopt_dict(), "print_time": False, "iteration_callback": cb,
             "iteration_callback_ignore_errors": False}
@@ -350,7 +315,7 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
     build = time.perf_counter() - t_build
     w0c = np.clip(w0, nlp.lbw, nlp.ubw)
     t0 = time.perf_counter()
-    cb.t0, cb.cpu0 = t0, time.process_time()
+    cb.t0 = t0
     warm = {k: np.asarray(v, dtype=float).reshape(-1) for k, v in (("lam_g0", lam_g0), ("lam_x0", lam_x0))
             if v is not None}
     with _STOP:
@@ -377,5 +342,4 @@ def _ipopt(nlp: TranscribedNLP, w0: np.ndarray, options: SolverOptions, progress
                        build_time_s=build, timing=timing, max_infeasibility=inf, history=cb.history,
                        lam_g=np.asarray(sol["lam_g"]).reshape(-1), lam_x=np.asarray(sol["lam_x"]).reshape(-1),
                        interrupted=interrupted, switched=bool(switched),
-                       slowed=0.0 if interrupted else float(cb.slowed),
                        stalled=None if interrupted else cb.stalled)

@@ -30,12 +30,6 @@ FILE_OPTIONS = ("output_file",)
 #: IPOPT options of the exact-Hessian phase that continues from an L-BFGS iterate
 WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
-#: ``lbfgs_restart_slowdown``: iterations of a run whose mean CPU time is the reference
-#: (the first ones of a run are cheaper than the rest), the window compared with it, and the
-#: first iteration at which the comparison is made
-SLOWDOWN_REFERENCE = (10, 30)
-SLOWDOWN_WINDOW = 10
-SLOWDOWN_MIN_ITERATIONS = 40
 #: ``exact_hessian_on_stall``: the L-BFGS iterations over which the objective's relative
 #: decrease is measured, and the first iteration (of the whole solve) at which it is checked
 STALL_WINDOW = 50
@@ -139,12 +133,6 @@ class SolverOptions:
     linear-solver state. Measured on the CP guess of the child (``benchmarks/README.md``): a
     late L-BFGS iteration cost 5–30 s, the same iterate restarted 2.6 s. None = one run.
 
-    ``lbfgs_restart_slowdown``: with the limited-memory Hessian, also restart IPOPT (as above)
-    when its iterations have become this many times slower than they were at the start of the
-    run: when the mean CPU time of the last :data:`SLOWDOWN_WINDOW` iterations exceeds the
-    factor times the mean over the run's iterations :data:`SLOWDOWN_REFERENCE`. Checked from
-    iteration :data:`SLOWDOWN_MIN_ITERATIONS` of each run. None = no such restart.
-
     ``exact_hessian_on_stall``: with the limited-memory Hessian, also switch to the exact
     Hessian (as ``exact_hessian_after`` does) as soon as L-BFGS creeps: when the objective has
     decreased by less than this fraction of its value over the last :data:`STALL_WINDOW`
@@ -192,7 +180,6 @@ class SolverOptions:
     compiled: bool = False  # node functions as compiled C (problem/codegen.py); measured slower for the Jacobian
     exact_hessian_after: int | None = None
     lbfgs_restart_every: int | None = None
-    lbfgs_restart_slowdown: float | None = None
     exact_hessian_on_stall: float | None = None
     stall_infeasibility: float = 0.02
     lbfgs_mu_globalization: str | None = None
@@ -215,9 +202,6 @@ class SolverOptions:
         r = self.lbfgs_restart_every
         if r is not None and not (_is_int(r) and r >= 1):
             raise ConfigError("solver.lbfgs_restart_every", f"must be an integer >= 1, got {r!r}")
-        f = self.lbfgs_restart_slowdown
-        if f is not None and not (_is_real(f) and f > 1):
-            raise ConfigError("solver.lbfgs_restart_slowdown", f"must be a factor > 1, got {f!r}")
         f = self.exact_hessian_on_stall
         if f is not None and not (_is_real(f) and 0 < f < 1):
             raise ConfigError("solver.exact_hessian_on_stall",

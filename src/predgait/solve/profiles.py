@@ -26,8 +26,7 @@ from ..errors import ConfigError
 
 __all__ = ["PROFILES", "profile_overrides"]
 
-_PHASE_FIELDS = ("lbfgs_restart_every", "lbfgs_restart_slowdown", "exact_hessian_after", "exact_hessian_on_stall",
-                 "lbfgs_mu_globalization", "lbfgs_mu_oracle", "lbfgs_aug_solver")
+_PHASE_FIELDS = ("lbfgs_restart_every", "exact_hessian_after", "exact_hessian_on_stall", "lbfgs_mu_globalization", "lbfgs_mu_oracle", "lbfgs_aug_solver")
 _SPEC = ('solver.hessian_approximation="limited-memory"', 'solver.mu_strategy="adaptive"', "solver.tol=1e-4",
          "solver.max_iter=20000")
 
@@ -35,7 +34,7 @@ PROFILES: dict[str, tuple[str, ...]] = {
     "reference": _SPEC + tuple(f"solver.{f}=none" for f in _PHASE_FIELDS),
     "reference_extended": _SPEC + tuple(f"solver.{f}=none" for f in _PHASE_FIELDS if f != "lbfgs_aug_solver")
     + ('solver.lbfgs_aug_solver="extended"',),
-    "fast": _SPEC + ("solver.lbfgs_restart_slowdown=none", "solver.lbfgs_restart_every=100",
+    "fast": _SPEC + ("solver.lbfgs_restart_every=100",
                      "solver.exact_hessian_after=900", "solver.exact_hessian_on_stall=0.015",
                      "solver.stall_infeasibility=0.02", 'solver.lbfgs_mu_globalization="never-monotone-mode"',
                      'solver.lbfgs_mu_oracle="loqo"', 'solver.lbfgs_aug_solver="extended"'),
