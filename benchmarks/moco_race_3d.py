@@ -293,18 +293,34 @@ def moco_outputs(moco_dir: Path, problem: Problem) -> dict[str, Path]:
             "log": moco_dir / f"{problem.moco_kind}.out"}
 
 
-def run_moco(moco_dir: Path, data_dir: Path, cap_s: float) -> None:
-    """Moco's torque then muscle problem, each capped; an earlier run's outputs are removed first."""
+def run_moco(moco_dir: Path, data_dir: Path, cap_s: float, problems=PROBLEMS,
+             predgait_dir: Path | None = None) -> None:
+    """Moco's torque then muscle problem (or ``problems``), each capped; an earlier run's outputs
+    are removed first. The muscle problem starts from Moco's torque solution; where that is
+    missing (its run hit the cap), from predgait's torque-tracking kinematics in ``predgait_dir``."""
     write_machine(moco_dir)
-    for problem in PROBLEMS:
+    for problem in problems:
         files = moco_outputs(moco_dir, problem)
         for key in ("solution", "ground_reactions", "result"):
             files[key].unlink(missing_ok=True)
         command = [sys.executable, "-m", "predgait.bridge.moco_walk3d_worker", str(data_dir), str(moco_dir),
                    problem.moco_kind]
+        fallback = torque_kinematics(predgait_dir) if predgait_dir is not None else None
+        if problem is PROBLEMS[1] and fallback is not None:
+            command.append(str(fallback))
         exit_code, wall_s, capped = run_capped(command, files["log"], moco_dir, cap_s)
         append_wall(moco_dir / "walls.txt", problem.moco_kind, exit_code, wall_s, cap_s, capped)
         print(f"moco {problem.name}: rc={exit_code} wall={wall_s:.0f} s{' (cap)' if capped else ''}", flush=True)
+
+
+def selected(names: str) -> tuple[Problem, ...]:
+    """The problems named in a comma-separated list, in the race's order."""
+    wanted = {n.strip() for n in names.split(",") if n.strip()}
+    unknown = wanted - {p.name for p in PROBLEMS}
+    if unknown:
+        raise SystemExit(f"--moco-problems: unknown problem(s) {', '.join(sorted(unknown))}; "
+                         f"known: {', '.join(p.name for p in PROBLEMS)}")
+    return tuple(p for p in PROBLEMS if p.name in wanted)
 
 
 def predgait_executable() -> list[str]:
@@ -346,7 +362,7 @@ def run_both(args) -> None:
     args.moco_dir.mkdir(parents=True, exist_ok=True)
     command = [sys.executable, str(Path(__file__).resolve()), "--phase", "moco", "--no-collect",
                "--moco-cap-min", str(args.moco_cap_min), "--moco-dir", str(args.moco_dir),
-               "--data-dir", str(args.data_dir)]
+               "--data-dir", str(args.data_dir), "--predgait-dir", str(args.predgait_dir)]
     with open(args.moco_dir / "race.log", "w") as log:
         background = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
@@ -637,6 +653,8 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phase", choices=("moco", "predgait", "both", "table"), default="both")
     ap.add_argument("--moco-cap-min", type=float, default=120.0, help="Moco's wall-time cap per problem, min")
+    ap.add_argument("--moco-problems", default=",".join(p.name for p in PROBLEMS),
+                    help="the Moco problems to run, comma-separated (default: both, torque first)")
     ap.add_argument("--moco-dir", type=Path, default=ROOT / "results" / "moco_race_3d" / "moco")
     ap.add_argument("--predgait-dir", type=Path, default=ROOT / "results" / "moco_race_3d" / "predgait")
     ap.add_argument("--data-dir", type=Path, default=data_root() / EXAMPLE, help="Moco's example3DWalking folder")
@@ -652,7 +670,8 @@ def parse_args(argv=None):
 def main(argv=None) -> None:
     args = parse_args(argv)
     if args.phase == "moco":
-        run_moco(args.moco_dir, args.data_dir, args.moco_cap_min * 60)
+        run_moco(args.moco_dir, args.data_dir, args.moco_cap_min * 60, selected(args.moco_problems),
+                 args.predgait_dir)
     elif args.phase == "predgait":
         run_predgait(args.predgait_dir)
     elif args.phase == "both":

@@ -259,3 +259,23 @@ def test_section_is_appended_and_replaced_in_place(race):
     assert race.replace_section(last, race.SECTION, body) == "# B\n\n" + body
     similar = "# B\n\n## Moco race: example3DWalking (3D) notes\n\nkeep\n"
     assert race.replace_section(similar, race.SECTION, body) == similar + "\n" + body
+
+
+def test_moco_problems_are_chosen_by_name_in_the_race_order(race):
+    assert race.selected("muscle_tracking") == (race.PROBLEMS[1],)
+    assert race.selected(" muscle_tracking,torque_tracking ") == race.PROBLEMS
+    with pytest.raises(SystemExit, match="--moco-problems: unknown problem"):
+        race.selected("walking")
+
+
+def test_moco_muscle_problem_falls_back_on_predgaits_torque_kinematics(race, tmp_path, monkeypatch):
+    """Without Moco's torque solution the muscle-driven worker is given predgait's torque-tracking
+    kinematics; the torque-driven worker never is."""
+    kin = tmp_path / "predgait" / "torque_tracking"
+    kin.mkdir(parents=True)
+    (kin / "summary.json").write_text("{}")
+    (kin / "kinematics.mot").write_text("")
+    commands = []
+    monkeypatch.setattr(race, "run_capped", lambda command, log, cwd, cap: (commands.append(command), (0, 1.0, False))[1])
+    race.run_moco(tmp_path / "moco", tmp_path, 60.0, race.PROBLEMS, tmp_path / "predgait")
+    assert commands[0][-1] == "torque" and commands[1][-2:] == ["muscle", str(kin / "kinematics.mot")]

@@ -1,8 +1,10 @@
 """Moco's own example3DWalking tracking problems, solved by Moco (runs in its own process: it
 imports opensim, never casadi-built predgait).
 
-Usage: ``python -m predgait.bridge.moco_walk3d_worker DATA_DIR OUT_DIR {torque,muscle}``
-(used by ``benchmarks/moco_race_3d.py``).
+Usage: ``python -m predgait.bridge.moco_walk3d_worker DATA_DIR OUT_DIR {torque,muscle} [GUESS.mot]``
+(used by ``benchmarks/moco_race_3d.py``). ``GUESS.mot``: coordinates (in degrees, time from 0)
+whose values and derivatives the muscle-driven problem starts from when the torque-driven
+solution is not in ``OUT_DIR``.
 
 The problem is the one that Moco's ``example3DWalking.py`` poses (described in
 docs/moco-walk3d.md): the model with its expression-based joint forces, the contact spheres
@@ -14,7 +16,7 @@ constraints, tolerances 1e-2 (optimality) and 1e-4 (constraints). The torque-dri
 removes the muscles and adds reserves (500 N·m, bound 1) and weak toe actuators (10 N·m); the
 muscle-driven one uses rigid-tendon DeGrooteFregly2016 muscles without passive fiber force,
 active force width ×1.5, the FunctionBasedPathSet, periodicity of states and controls, and
-starts from the torque-driven solution with zero controls.
+starts from the torque-driven solution (or ``GUESS.mot``) with zero controls.
 
 Writes ``OUT_DIR/<name>_solution.sto``, ``<name>_ground_reactions.sto`` and
 ``<name>_result.json`` (status, success, iterations, wall time of ``study.solve()`` in s,
@@ -116,7 +118,30 @@ def periodicity(model: osim.Model) -> osim.MocoPeriodicityGoal:
     return goal
 
 
-def solve(data: Path, out: Path, muscle: bool) -> dict:
+def kinematics_states(path: Path, model: osim.Model, t0: float, tf: float) -> osim.TimeSeriesTable:
+    """The states table of a coordinates file (degrees, time from 0): shifted to start at ``t0``,
+    one row extrapolated linearly to ``tf`` when it ends before, values converted to radians and
+    coupled coordinates and speeds appended as Moco does for a tracking reference."""
+    table = osim.TimeSeriesTable(str(path))
+    times = list(table.getIndependentColumn())
+    for i in reversed(range(len(times))):   # last row first: the times stay increasing
+        table.setIndependentValueAtIndex(i, times[i] + t0)
+    end = times[-1] + t0
+    if end < tf - 1e-9:
+        a, b = table.getRowAtIndex(len(times) - 2), table.getRowAtIndex(len(times) - 1)
+        w = (tf - end) / (times[-1] - times[-2])
+        row = osim.RowVector(b.size())
+        for j in range(b.size()):
+            row[j] = b[j] + w * (b[j] - a[j])
+        table.appendRow(tf, row)
+    processor = osim.TableProcessor(table)
+    processor.append(osim.TabOpUseAbsoluteStateNames())
+    processor.append(osim.TabOpAppendCoupledCoordinateValues())
+    processor.append(osim.TabOpAppendCoordinateValueDerivativesAsSpeeds())
+    return processor.processAndConvertToRadians(model)
+
+
+def solve(data: Path, out: Path, muscle: bool, guess_kinematics: Path | None = None) -> dict:
     name = "muscle_driven_tracking" if muscle else "torque_driven_tracking"
     model = base_model(data)
     if not muscle:
@@ -172,9 +197,15 @@ def solve(data: Path, out: Path, muscle: bool) -> dict:
     solver.resetProblem(problem)
     guess = solver.createGuess()
     torque_solution = out / "torque_driven_tracking_solution.sto"
+    states, started_from = None, "Moco's default guess"
     if muscle and torque_solution.is_file():
-        previous = osim.MocoTrajectory(str(torque_solution))
-        guess.insertStatesTrajectory(previous.exportToStatesTable(), True)
+        states, started_from = osim.MocoTrajectory(str(torque_solution)).exportToStatesTable(), torque_solution.name
+    elif muscle and guess_kinematics is not None:
+        processed = mp.process()
+        processed.initSystem()
+        states, started_from = kinematics_states(guess_kinematics, processed, 0.48, 1.61), str(guess_kinematics)
+    if states is not None:
+        guess.insertStatesTrajectory(states, True)
         controls = guess.exportToControlsTable()
         controls.updMatrix().setToZero()
         guess.insertControlsTrajectory(controls, True)
@@ -193,7 +224,7 @@ def solve(data: Path, out: Path, muscle: bool) -> dict:
     osim.STOFileAdapter.write(loads, str(out / f"{name}_ground_reactions.sto"))
     res = {"name": name, "status": solution.getStatus(), "success": success,
            "iterations": int(solution.getNumIterations()), "wall_time_s": wall,
-           "solver_duration_s": float(solution.getSolverDuration()), "objective": float(solution.getObjective()),
+           "solver_duration_s": float(solution.getSolverDuration()), "objective": float(solution.getObjective()), "guess": started_from,
            "solution_file": f"{name}_solution.sto", "ground_reactions_file": f"{name}_ground_reactions.sto",
            "opensim_version": osim.GetVersionAndDate()}
     (out / f"{name}_result.json").write_text(json.dumps(res, indent=2))
@@ -204,7 +235,7 @@ def main(argv: list[str]) -> None:
     data, out, which = Path(argv[0]).resolve(), Path(argv[1]).resolve(), argv[2]
     out.mkdir(parents=True, exist_ok=True)
     osim.Logger.addFileSink(str(out / f"opensim_{which}.log"))
-    solve(data, out, which == "muscle")
+    solve(data, out, which == "muscle", Path(argv[3]).resolve() if len(argv) > 3 else None)
 
 
 if __name__ == "__main__":
