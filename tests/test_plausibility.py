@@ -48,3 +48,13 @@ def test_spikes_extra_contacts_sliding_bounds_violation_and_guess_spread_are_nam
     assert "right foot peaks at 4.1 body weights" in text and "2 stance phases of the right foot" in text
     assert "right calcaneus slides in stance" in text and "final time 2 s is at its upper bound" in text
     assert "constraint violation 0.02" in text and "differ by 5.0 % in objective" in text
+
+
+def test_a_flight_phase_is_named():
+    """Stance over 40 % of the cycle on each foot, half a cycle apart: both feet are off the
+    ground for 20 % of it (a run)."""
+    n = 20
+    v = np.where(np.arange(n) < 8, 300.0, 0.0)
+    x = np.where(np.arange(n) < 8, 0.0, np.linspace(0, 1, n))
+    w = plausibility_warnings(_traj(v, x), {"max_constraint_violation": 1e-6}, (0.1, 2.0))
+    assert w == ["both feet off the ground in 20 % of the cycle (a flight phase)"]

@@ -7,6 +7,8 @@
 * a vertical GRF peak above 3 body weights;
 * more than one stance phase of a foot in the cycle (vertical GRF ≥ 30 N, counted around the
   periodic cycle);
+* a flight phase: both feet off the ground (each below 30 N) at some sample, which makes the
+  gait a run or a hop, not a walk;
 * a foot that slides: its calcaneus never slower than 0.1 m/s horizontally during a stance phase;
 * the cycle duration at a bound of its range;
 * the largest constraint violation above 1e-3 (the residuals' own units: N, N·m, m, –);
@@ -62,6 +64,10 @@ def _grf_warnings(traj) -> list[str]:
         k = len(stance_phases(v))
         if k > 1:
             out.append(f"{k} stance phases of the {'right' if s == 'r' else 'left'} foot in one cycle")
+    if len(_sides(traj)) == 2:
+        off = np.logical_and(*(np.asarray(traj[f"grf_{s}"][:, 1]) < LIMITS["stance_threshold_n"] for s in ("r", "l")))
+        if off.any():
+            out.append(f"both feet off the ground in {100.0 * off.mean():.0f} % of the cycle (a flight phase)")
     return out
 
 
