@@ -5,7 +5,8 @@ Usage: ``.venv/bin/python benchmarks/moco_race_3d.py [--phase moco|predgait|both
 [--predgait-dir results/moco_race_3d/predgait] [--json FILE] [--readme FILE]``
 
 Two problems, solved by each tool in turn: the torque-driven tracking, then the muscle-driven
-tracking started from the torque-driven solution (as Moco's example does).
+tracking started from the torque-driven solution (as Moco's example does; Moco's from predgait's
+torque-driven kinematics when its own torque-driven run ended at the cap without a solution).
 
 * ``moco``: ``predgait.bridge.moco_walk3d_worker`` in its own process (opensim and casadi do not
   share one), torque then muscle, each killed after ``--moco-cap-min`` minutes (wall); a
@@ -63,6 +64,8 @@ GRAVITY_M_S2 = 9.81  # body weight = model mass × this
 SIDES = ("r", "l")
 FORCE_COMPONENTS = ("vx", "vy", "vz")
 TIME_TOLERANCE_S = 1e-6
+#: exit codes of a worker ended by a signal: as a subprocess (−N) or through a shell (128 + N)
+KILLED_CODES = {"-15": "SIGTERM", "143": "SIGTERM", "-9": "SIGKILL", "137": "SIGKILL", "-2": "SIGINT", "130": "SIGINT"}
 
 
 @dataclass(frozen=True)
@@ -239,10 +242,14 @@ def read_walls(path: Path) -> dict[str, dict]:
     return records
 
 
-def append_wall(path: Path, problem: str, exit_code: int, wall_s: float, cap_s: float | None, capped: bool) -> None:
+def append_wall(path: Path, problem: str, exit_code: int, wall_s: float, cap_s: float | None, capped: bool,
+                guess: str | None = None) -> None:
+    """One line of ``walls.txt``: the problem's exit code, wall time (s), cap (s), whether the cap
+    ended it and, for a Moco problem started from a file, that guess's path (no spaces)."""
     cap = f" cap={cap_s:.0f}" if cap_s is not None else ""
+    start = f" guess={guess}" if guess else ""
     with open(path, "a") as fh:
-        fh.write(f"{problem} rc={exit_code} wall={wall_s:.1f}{cap} capped={int(capped)}\n")
+        fh.write(f"{problem} rc={exit_code} wall={wall_s:.1f}{cap} capped={int(capped)}{start}\n")
 
 
 def cap_was_hit(record: dict) -> bool:
@@ -297,7 +304,8 @@ def run_moco(moco_dir: Path, data_dir: Path, cap_s: float, problems=PROBLEMS,
              predgait_dir: Path | None = None) -> None:
     """Moco's torque then muscle problem (or ``problems``), each capped; an earlier run's outputs
     are removed first. The muscle problem starts from Moco's torque solution; where that is
-    missing (its run hit the cap), from predgait's torque-tracking kinematics in ``predgait_dir``."""
+    missing (its run hit the cap), from predgait's converged torque-tracking kinematics in
+    ``predgait_dir``."""
     write_machine(moco_dir)
     for problem in problems:
         files = moco_outputs(moco_dir, problem)
@@ -305,11 +313,13 @@ def run_moco(moco_dir: Path, data_dir: Path, cap_s: float, problems=PROBLEMS,
             files[key].unlink(missing_ok=True)
         command = [sys.executable, "-m", "predgait.bridge.moco_walk3d_worker", str(data_dir), str(moco_dir),
                    problem.moco_kind]
-        fallback = torque_kinematics(predgait_dir) if predgait_dir is not None else None
-        if problem is PROBLEMS[1] and fallback is not None:
-            command.append(str(fallback))
+        own = (moco_dir / f"{PROBLEMS[0].moco_name}_solution.sto").is_file()
+        fallback = torque_kinematics(predgait_dir) if predgait_dir is not None and not own else None
+        guess = str(fallback) if problem is PROBLEMS[1] and fallback is not None else None
+        if guess is not None:
+            command.append(guess)
         exit_code, wall_s, capped = run_capped(command, files["log"], moco_dir, cap_s)
-        append_wall(moco_dir / "walls.txt", problem.moco_kind, exit_code, wall_s, cap_s, capped)
+        append_wall(moco_dir / "walls.txt", problem.moco_kind, exit_code, wall_s, cap_s, capped, guess)
         print(f"moco {problem.name}: rc={exit_code} wall={wall_s:.0f} s{' (cap)' if capped else ''}", flush=True)
 
 
@@ -342,8 +352,11 @@ def predgait_command(problem: Problem, out: Path, guess_file: Path | None) -> li
 
 
 def torque_kinematics(predgait_dir: Path) -> Path | None:
+    """The kinematics of predgait's torque-tracking solution when it converged, else None."""
     result = predgait_result_dir(predgait_dir / PROBLEMS[0].name)
-    return result / "kinematics.mot" if result is not None and (result / "kinematics.mot").is_file() else None
+    if result is None or not (result / "kinematics.mot").is_file():
+        return None
+    return result / "kinematics.mot" if json.loads((result / "summary.json").read_text()).get("success") else None
 
 
 def run_predgait(predgait_dir: Path) -> None:
@@ -418,15 +431,19 @@ def moco_entry(problem: Problem, moco_dir: Path, refs: References, default_cap_s
         result = json.loads(files["result"].read_text())
         return entry(result["status"], result["success"], result.get("iterations"), result.get("wall_time_s"),
                      result.get("objective"), cap_s, False, tracking, files) | {
-            "process_wall_s": process_wall_s, "opensim_version": result.get("opensim_version")}
+            "process_wall_s": process_wall_s, "opensim_version": result.get("opensim_version"),
+            "guess_file": result.get("guess")}
     if record and cap_was_hit(record):
         status = f"wall-time cap ({cap_s / 60:.0f} min) reached"
+    elif record and record.get("rc") in KILLED_CODES:
+        status = f"killed by signal {KILLED_CODES[record['rc']]} before it finished (not a measurement)"
     elif record:
         status = f"worker failed (rc={record.get('rc')}, see {files['log'].name})"
     else:
         status = "running (no wall time recorded)" if files["log"].is_file() else "not run"
     out = entry(status, False, last_iteration(files["log"], IPOPT_ITERATION), process_wall_s, None, cap_s,
-                bool(record) and cap_was_hit(record), tracking, files) | {"process_wall_s": process_wall_s}
+                bool(record) and cap_was_hit(record), tracking, files) | {"process_wall_s": process_wall_s,
+                                                                          "guess_file": record.get("guess")}
     started = moco_start(moco_dir, problem)
     if not record and started is not None:   # still running: how long so far
         out["running_for_s"] = time.time() - started
@@ -544,7 +561,8 @@ def readme_section(results: dict, json_name: str) -> str:
             f"predgait runs; `--phase table` rebuilds this section from the run folders). Machine: {m['machine']}, "
             f"{m['cpu_count']} CPUs, Python {m['python']}, OpenSim {m['opensim_version'] or '–'}; {runs}. "
             f"Moco's example3DWalking torque-driven tracking, then the muscle-driven one from the torque-driven "
-            f"solution, by each tool. Moco is killed at its wall-time cap of {results['moco_cap_min']:.0f} min "
+            f"solution, by each tool; where Moco's torque-driven run reached its cap without a solution, its "
+            f"muscle-driven run starts from predgait's converged torque-driven kinematics. Moco is killed at its wall-time cap of {results['moco_cap_min']:.0f} min "
             f"per problem. Wall time: predgait's IPOPT solve, Moco's `study.solve()`. Errors against "
             f"`coordinates.sto` and `grf_walk.mot` over {results['window_s'][0]}–{results['window_s'][1]} s: "
             f"rotational coordinates in deg (coupled knee_angle_*_beta left out), pelvis translations in cm, "

@@ -273,9 +273,25 @@ def test_moco_muscle_problem_falls_back_on_predgaits_torque_kinematics(race, tmp
     kinematics; the torque-driven worker never is."""
     kin = tmp_path / "predgait" / "torque_tracking"
     kin.mkdir(parents=True)
-    (kin / "summary.json").write_text("{}")
+    (kin / "summary.json").write_text('{"success": false}')
     (kin / "kinematics.mot").write_text("")
     commands = []
     monkeypatch.setattr(race, "run_capped", lambda command, log, cwd, cap: (commands.append(command), (0, 1.0, False))[1])
     race.run_moco(tmp_path / "moco", tmp_path, 60.0, race.PROBLEMS, tmp_path / "predgait")
-    assert commands[0][-1] == "torque" and commands[1][-2:] == ["muscle", str(kin / "kinematics.mot")]
+    assert commands[1][-1] == "muscle"   # an unconverged predgait solution is no guess
+    (kin / "summary.json").write_text('{"success": true}')
+    race.run_moco(tmp_path / "moco", tmp_path, 60.0, race.PROBLEMS, tmp_path / "predgait")
+    assert commands[2][-1] == "torque" and commands[3][-2:] == ["muscle", str(kin / "kinematics.mot")]
+    assert race.read_walls(tmp_path / "moco" / "walls.txt")["muscle"]["guess"] == str(kin / "kinematics.mot")
+    (tmp_path / "moco" / "torque_driven_tracking_solution.sto").write_text("")   # Moco's own solution
+    race.run_moco(tmp_path / "moco", tmp_path, 60.0, race.PROBLEMS[1:], tmp_path / "predgait")
+    assert commands[4][-1] == "muscle"
+
+
+def test_a_moco_run_ended_by_a_signal_is_no_measurement(race, refs, tmp_path):
+    moco = tmp_path / "moco"
+    moco.mkdir()
+    race.append_wall(moco / "walls.txt", "muscle", 143, 414.0, 7200.0, False, "/x/kinematics.mot")
+    entry = race.moco_entry(race.PROBLEMS[1], moco, refs, 7200.0)
+    assert entry["status"].startswith("killed by signal SIGTERM") and not entry["converged"]
+    assert entry["guess_file"] == "/x/kinematics.mot"

@@ -29,6 +29,8 @@ from .problem.systems import build_system
 from .problem.tracking import TrackingReference, TrackingSpec, tracking_problem
 from .problem.system import GaitSystem
 
+#: s: how far a tracked window's ends may lie outside a data file's time range (rounding of t0 + T)
+TIME_TOLERANCE_S = 1e-9
 CONTACT_KEYS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
                 "transition_velocity", "hertz_smoothing", "hunt_crossley_smoothing", "constant_contact_force",
                 "friction_law", "friction_smoothing")
@@ -160,18 +162,22 @@ def tracking_reference(system: GaitSystem, sec: dict, t0: float, T: float, N: in
     model = system.extras["model"]
     t = t0 + np.linspace(0.0, T, N + 1)
     mot = read_motion(sec["coordinates"]).with_coordinate_labels()
-    if t[0] < mot.time[0] or t[-1] > mot.time[-1]:
+    if t[0] < mot.time[0] - TIME_TOLERANCE_S or t[-1] > mot.time[-1] + TIME_TOLERANCE_S:
         raise DataError(sec["coordinates"], f"covers {mot.time[0]:.3f}-{mot.time[-1]:.3f} s, not the tracked "
                                             f"window {t[0]:.3f}-{t[-1]:.3f} s", field="time")
     rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational" and c in mot.labels]
     if mot.in_degrees:
         mot = mot.to_radians(rot)
+    if mot.time.size < 5:
+        raise DataError(sec["coordinates"], f"holds {mot.time.size} samples; a smoothing spline through the values "
+                                            f"needs at least 5", field="time")
+    ts = np.clip(t, mot.time[0], mot.time[-1])   # the window's ends within the file's, to the tolerance
     n = len(system.coordinates)
     q, qd = np.full((n, N + 1), np.nan), np.full((n, N + 1), np.nan)
     for i, c in enumerate(system.coordinates):
         if c in mot.labels:
             spline = make_smoothing_spline(mot.time, mot.column(c))
-            q[i], qd[i] = spline(t), spline.derivative()(t)
+            q[i], qd[i] = spline(ts), spline.derivative()(ts)
     grf = {}
     if sec.get("external_loads"):
         sides = {s.side for s in system.extras.get("spheres", ())}
@@ -180,7 +186,7 @@ def tracking_reference(system: GaitSystem, sec: dict, t0: float, T: float, N: in
             if side not in sides:
                 raise DataError(sec["external_loads"], f"force {name!r} is applied to {body!r}, which has no side "
                                                        f"with contact spheres ({sorted(sides)})", field=name)
-            if t[0] < time[0] or t[-1] > time[-1]:
+            if t[0] < time[0] - TIME_TOLERANCE_S or t[-1] > time[-1] + TIME_TOLERANCE_S:
                 raise DataError(sec["external_loads"], f"force {name!r} covers {time[0]:.3f}-{time[-1]:.3f} s, not "
                                                        f"the tracked window", field=name)
             f = np.vstack([np.interp(t, time, force[:, j]) for j in range(3)])

@@ -35,7 +35,7 @@ from pydantic_core import PydanticCustomError
 
 from . import paths
 from .errors import ConfigError
-from .solve.ipopt import SolverOptions
+from .solve.options import SolverOptions
 
 __all__ = ["Gait2DScenario", "gait2d_scenario_from_dict", "known_paths", "check_against_model", "ScenarioModel",
            "DescribedModel", "ProblemSection", "TrackingProblem", "GuessSection", "TrackingSection",

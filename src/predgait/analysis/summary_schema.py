@@ -101,8 +101,7 @@ def _schema_properties() -> dict:
         "iterations": _num("count", "iterations of this run", ["integer", "null"]),
         "wall_time_s": _num("s", "wall time of this run"),
         "objective": _num("1", "objective at the run's end"),
-        "slowdown": _num("1", "in records that have it: the CPU-time slowdown that ended the run (an option "
-                              "predgait no longer has), or null"),
+        "slowdown": _num("1", "in records that have it: the CPU-time slowdown that ended the run, or null"),
         "stall": _num("1", "relative objective decrease that ended the run (exact_hessian_on_stall), or null")})
     solver = _obj("the selected solve, gathered in one place (the same numbers as the top-level keys)", {
         "status": {"type": "string", "description": "IPOPT return status"},

@@ -231,7 +231,12 @@ def solve(data: Path, out: Path, muscle: bool, guess_kinematics: Path | None = N
     return res
 
 
+USAGE = "usage: python -m predgait.bridge.moco_walk3d_worker DATA_DIR OUT_DIR {torque,muscle} [GUESS.mot]"
+
+
 def main(argv: list[str]) -> None:
+    if len(argv) not in (3, 4) or argv[2] not in ("torque", "muscle"):
+        raise SystemExit(USAGE)
     data, out, which = Path(argv[0]).resolve(), Path(argv[1]).resolve(), argv[2]
     out.mkdir(parents=True, exist_ok=True)
     osim.Logger.addFileSink(str(out / f"opensim_{which}.log"))

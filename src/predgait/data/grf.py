@@ -145,6 +145,9 @@ def read_external_forces(path: str | os.PathLike) -> dict[str, tuple[str, np.nda
     out = {}
     for f in loads.iter("ExternalForce"):
         name = f.get("name", "")
+        if not name or name in out:
+            raise DataError(p, f"an ExternalForce {'without a name' if not name else f'named {name!r} twice'}; "
+                               f"each force needs its own name", field="ExternalForce.name")
         body = (f.findtext("applied_to_body") or "").strip()
         frame = (f.findtext("force_expressed_in_body") or "ground").strip()
         if frame != "ground":

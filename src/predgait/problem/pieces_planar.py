@@ -77,7 +77,7 @@ class ExcitationActivations(Piece):
 
 class MuscleEffort(Piece):
     """The reference's muscle cost terms on excitation-driven muscles (docs/formulation.md):
-    ``metabolic_weight · Σ Ėᵖ / (n·mass)`` (Ė in W, mass in kg) and ``activation_weight ·
+    ``metabolic_weight · Σ |Ė|ᵖ / (n·mass)`` (Ė in W, mass in kg) and ``activation_weight ·
     Σ aᵠ / n``, both per distance; a term with weight 0 is left out."""
 
     name = "muscle_effort"
@@ -98,7 +98,7 @@ class MuscleEffort(Piece):
                 desc = getattr(self.system, "extras", {}).get("description")
                 raise ConfigError("problem.metabolic_weight", "a metabolic cost needs metabolic rates: declare "
                                   "[muscles.metabolics] in the model description", getattr(desc, "file", None))
-            out.append(CostTerm("metabolic_energy", ca.sum1(rate ** self.p_met) / n / self.system.mass, self.w_met))
+            out.append(CostTerm("metabolic_energy", power_sum(rate, self.p_met) / n / self.system.mass, self.w_met))
         if self.w_act:
             out.append(CostTerm("muscle_activity", ca.sum1(a ** self.p_act) / n, self.w_act))
         return out
