@@ -60,7 +60,8 @@ DATA_GUESSES = ("td", "cp")
 #: "full" = every state, control and static parameter the result holds, and its tf (no multipliers)
 WARM_KINDS = ("kinematics", "full")
 #: ProblemSettings fields a scenario does not expose: the child's contact-body separations are
-#: fixed by the system (spec §2.7), so a value here would have no effect.
+#: fixed by the system (docs/formulation.md, "Transcription", constraint 6), so a value here
+#: would have no effect.
 _PROBLEM_HIDDEN: tuple[str, ...] = ()
 _TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver", "analysis")
 _MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction", "muscle_edits", "spasticity_gains")

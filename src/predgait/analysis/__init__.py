@@ -1,4 +1,4 @@
-"""predgait.analysis: post-processing of a solved gait cycle (spec §1.16, §5.3).
+"""predgait.analysis: post-processing of a solved gait cycle (docs/formulation.md, "Gait measures").
 
 Modules:
     metrics     pure metric functions on time-major arrays (COT, stride, step width, speed,

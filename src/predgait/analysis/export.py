@@ -1,8 +1,8 @@
 """OpenSim files of a predicted cycle: kinematics ``.mot``, GRF ``.mot`` and ExternalLoads ``.xml``.
 
 Both ``.mot`` files hold the full cycle (N rows, t = 0 … (N−1)h, s) re-ordered to start at
-right heel strike (spec §1.16), with the forward translation made continuous and zero at heel
-strike; the centre of pressure and foot positions get the same forward shift so kinematics and
+right heel strike (docs/formulation.md, "Gait measures"), with the forward translation made
+continuous and zero at heel strike; the centre of pressure and foot positions get the same forward shift so kinematics and
 loads stay consistent. The ExternalLoads apply the forces to the bodies carrying the contact
 spheres (default: the child model's calcaneus bodies ``foot_r``/``foot_l``), forces and points
 expressed in ground.

@@ -3,8 +3,8 @@
 Which joints and muscles are shown, and the experimental reference (the CP child's, or None
 for a model without gait data: the prediction alone), come from a
 :class:`~predgait.analysis.spec.ReportSpec`. The right leg is shown over the cycle from right heel strike, the left leg over the cycle from
-left heel strike (spec §1.16), each against ``ExperimentalData_r`` / ``_l`` (100 samples, heel
-strike to heel strike). Simulated samples sit at 100·k/N % of the cycle, the experimental at
+left heel strike (docs/formulation.md, "Gait measures"), each against ``ExperimentalData_r`` /
+``_l`` (100 samples, heel strike to heel strike). Simulated samples sit at 100·k/N % of the cycle, the experimental at
 0 … 100 %. EMG envelopes (arbitrary units) are scaled so the mean's peak equals the peak of the
 simulated activation of that muscle; they show timing, not magnitude.
 

@@ -1,4 +1,4 @@
-"""Gait metrics of a predicted cycle (spec §1.16, §5.3), as pure functions on numpy arrays.
+"""Gait metrics of a predicted cycle (docs/formulation.md, "Gait measures"), as pure functions on numpy arrays.
 
 Conventions: arrays are **time-major**, one row per mesh point k = 0 … N−1 (the points where
 the NLP evaluates its outputs; t_k = k·h, h = tf/N), shape (N,) or (N, C). Where the end
@@ -23,9 +23,9 @@ __all__ = [
     "knee_rmse_deg", "stance_mask", "stance_knee_flexion",
 ]
 
-#: Basal metabolic rate added to the muscles' rate in the COT (W/kg, spec §1.16).
+#: Basal metabolic rate added to the muscles' rate in the COT (W/kg; docs/formulation.md, "Gait measures").
 BASAL_W_PER_KG = 1.2
-#: Vertical-GRF threshold (N) separating stance from swing for heel strike (spec §1.16).
+#: Vertical-GRF threshold (N) separating stance from swing for heel strike (docs/formulation.md, "Gait measures").
 HEEL_STRIKE_THRESHOLD_N = 30.0
 
 
@@ -48,7 +48,7 @@ def forward_distance(forward_position, n: int | None = None) -> float:
 
     ``forward_position``: pelvis forward translation (m) at mesh points 0 …; ``n`` is the number
     of mesh intervals N (default: the length of the array, i.e. pass the N mesh points 0 … N−1).
-    D spans (N−1)/N of the cycle, like the speed constraint of spec §1.7.
+    D spans (N−1)/N of the cycle, like the speed constraint (docs/formulation.md, "Transcription").
     """
     x = _vec(forward_position, "forward_position")
     n = x.size if n is None else int(n)
@@ -59,7 +59,7 @@ def forward_distance(forward_position, n: int | None = None) -> float:
 
 def cost_of_transport(metabolic_rate, mass: float, time, forward_position,
                       basal_w_per_kg: float = BASAL_W_PER_KG) -> float:
-    """Metabolic cost of transport (J kg⁻¹ m⁻¹, basal rate **included**), spec §1.16.
+    """Metabolic cost of transport (J kg⁻¹ m⁻¹, basal rate **included**; docs/formulation.md, "Gait measures").
 
     Ė_tot,k = basal·m + Σ_muscles Ė_k (W) is integrated with the trapezoid rule over the N mesh
     times t = 0, h, …, (N−1)h, then divided by the mass m and by D = x[N−1] − x[0].
@@ -86,7 +86,8 @@ def cost_of_transport(metabolic_rate, mass: float, time, forward_position,
 
 
 def stride_length(calcn_r) -> float:
-    """Stride length (m): ‖(x, z) of the right calcaneus origin at row N−1 minus row 0‖ (§1.16).
+    """Stride length (m): ‖(x, z) of the right calcaneus origin at row N−1 minus row 0‖
+    (docs/formulation.md, "Gait measures").
 
     ``calcn_r``: (N, 3) positions (m, ground frame, y up) at mesh points 0 … N−1. Like D it spans
     (N−1)/N of the cycle (the reference's "mesh point N minus mesh point 1").
@@ -97,7 +98,8 @@ def stride_length(calcn_r) -> float:
 
 
 def step_width(calcn_r, calcn_l, ddof: int = 1) -> tuple[float, float]:
-    """Mean and standard deviation (m) of |z_calcn,r − z_calcn,l| over the N mesh points (§1.16).
+    """Mean and standard deviation (m) of |z_calcn,r − z_calcn,l| over the N mesh points
+    (docs/formulation.md, "Gait measures").
 
     ``calcn_r``, ``calcn_l``: (N, 3) positions, m, ground frame (z lateral). ``ddof=1`` is MATLAB's
     ``std`` (normalized by N−1).
@@ -110,7 +112,8 @@ def step_width(calcn_r, calcn_l, ddof: int = 1) -> tuple[float, float]:
 
 
 def gait_cycle_duration(time) -> float:
-    """Gait-cycle duration tf = N·h (s) from the N mesh times t_k = k·h (spec §5.3: N·tgrid(2))."""
+    """Gait-cycle duration tf = N·h (s) from the N mesh times t_k = k·h (docs/formulation.md, "Gait measures";
+    the reference's N·tgrid(2))."""
     t = _vec(time, "time")
     if t.size < 2:
         raise ValueError("need at least two mesh times")
@@ -124,8 +127,8 @@ def average_speed(forward_position, tf: float, full_cycle: bool = True) -> float
     """Average forward speed (m/s).
 
     ``full_cycle=True``: (x[N] − x[0]) / tf with ``forward_position`` holding the N+1 mesh points
-    0 … N (the true speed over the cycle). ``full_cycle=False``: the constrained quantity of
-    §1.7, D / tf with D = x[N−1] − x[0] (also from the N+1 points).
+    0 … N (the true speed over the cycle). ``full_cycle=False``: the constrained quantity
+    (docs/formulation.md, "Transcription"), D / tf with D = x[N−1] − x[0] (also from the N+1 points).
     """
     x = _vec(forward_position, "forward_position")
     if not tf > 0:
@@ -138,7 +141,8 @@ def average_speed(forward_position, tf: float, full_cycle: bool = True) -> float
 
 @dataclass(frozen=True)
 class CycleReconstruction:
-    """How to re-order a periodic cycle of N mesh points to start at a heel strike (§1.16).
+    """How to re-order a periodic cycle of N mesh points to start at a heel strike
+    (docs/formulation.md, "Gait measures").
 
     ``start``: mesh index of heel strike (0 when ``found`` is False); ``side``: 'r'/'l';
     ``offsets``: (N,) forward shift (m) that makes a forward position continuous and zero at
@@ -186,7 +190,8 @@ class CycleReconstruction:
 def reconstruct_cycle(vgrf, forward_position, side: str = "r",
                       threshold: float = HEEL_STRIKE_THRESHOLD_N) -> CycleReconstruction:
     """Cycle from heel strike of ``side``: first sample after the last one with vertical GRF
-    below ``threshold`` (N), with wrap-around (§1.16; :func:`~predgait.data.processing.heel_strike_index`).
+    below ``threshold`` (N), with wrap-around (docs/formulation.md, "Gait measures";
+    :func:`~predgait.data.processing.heel_strike_index`).
 
     Args:
         vgrf: (N,) vertical GRF of that foot, N, at mesh points 0 … N−1.
@@ -210,7 +215,8 @@ def reconstruct_cycle(vgrf, forward_position, side: str = "r",
 
 
 def knee_rmse_deg(knee_deg, experimental_mean_deg) -> float:
-    """RMSE (deg) of a simulated knee angle against the experimental mean cycle (spec §5.3).
+    """RMSE (deg) of a simulated knee angle against the experimental mean cycle
+    (docs/formulation.md, "Gait measures").
 
     ``knee_deg``: (N,) simulated knee flexion in deg, rotated to start at heel strike of the
     same leg. ``experimental_mean_deg``: (M,) mean cycle (heel strike to heel strike, M = 100

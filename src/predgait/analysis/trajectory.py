@@ -131,7 +131,8 @@ class GaitTrajectory:
         return np.append(q.values[:, i], q.end[i])
 
     def cycle(self, side: str, threshold: float = HEEL_STRIKE_THRESHOLD_N) -> CycleReconstruction:
-        """Cycle from heel strike of ``side`` ('r'/'l'), vertical GRF threshold in N (§1.16)."""
+        """Cycle from heel strike of ``side`` ('r'/'l'), vertical GRF threshold in N
+        (docs/formulation.md, "Gait measures")."""
         return reconstruct_cycle(self[f"grf_{side}"][:, 1], self.forward_position(), side, threshold)
 
     # ------------------------------------------------------------------ build

@@ -118,7 +118,8 @@ def bhargava_metabolics(model_path, muscle: dict, metabolics: dict, activation, 
     """``Bhargava2004SmoothedMuscleMetabolics`` of one rigid-tendon muscle at S states.
 
     ``muscle`` should set ``ignore_tendon_compliance`` and ``ignore_activation_dynamics`` true,
-    so the excitation equals the activation (as in the spec). ``metabolics``: dict with
+    so the excitation equals the activation (as in the reference;
+    docs/formulation.md, "Model constants"). ``metabolics``: dict with
     ``ratio_slow_twitch_fibers``, ``specific_tension`` (Pa), optional ``muscle_mass`` (kg) and
     ``properties`` (set_<name> values). Returns per state the OpenSim inputs (``activation``,
     ``excitation``, ``norm_fiber_length``, ``fiber_velocity`` m/s, ``active_fiber_force``,

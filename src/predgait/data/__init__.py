@@ -8,7 +8,8 @@ Modules:
     neuro         EMG envelopes, synergies, spasticity gains
     gait_trials   gait cycles of one leg (angles, torques, EMG) for the muscle-parameter estimation
     subject       :class:`SubjectFiles` (every path of the subject layout, ``.check()``)
-    processing    filtfilt low-pass, resampling, spline derivatives, §1.10 bounds, heel strike
+    processing    filtfilt low-pass, resampling, spline derivatives, joint bounds (docs/formulation.md,
+                  "Bounds"), heel strike
     names         DOF / muscle name lists, body weight, unit tags
 """
 from .motion import Motion, read_motion, write_motion  # noqa: F401

@@ -1,4 +1,5 @@
-"""Name lists and unit tags of the predictcpgait subject (spec §1.2, §2.0).
+"""Name lists and unit tags of the predictcpgait subject
+(docs/formulation.md, "Coordinates and muscles").
 
 Units are plain strings used throughout :mod:`predgait.data`: ``"deg"``, ``"rad"``, ``"m"``,
 ``"deg/s"``, ``"rad/s"``, ``"m/s"``, ``"deg/s^2"``, ``"rad/s^2"``, ``"m/s^2"``, ``"N"``, ``"N*m"``,
@@ -6,7 +7,8 @@ Units are plain strings used throughout :mod:`predgait.data`: ``"deg"``, ``"rad"
 """
 from __future__ import annotations
 
-#: The 21 generalized coordinates of the external-function model, in the §1.2 order (OpenSim names).
+#: The 21 generalized coordinates of the external-function model, in the order of
+#: docs/formulation.md, "Coordinates and muscles" (OpenSim names).
 DOF_NAMES: tuple[str, ...] = (
     "lower_torso_RX", "lower_torso_RY", "lower_torso_RZ",
     "lower_torso_TX", "lower_torso_TY", "lower_torso_TZ",
@@ -24,7 +26,8 @@ TRANSLATION_DOFS: frozenset[str] = frozenset({"lower_torso_TX", "lower_torso_TY"
 #: The three trunk DOFs, absent from the TD reference (ReferenceTracking.mat holds 18 DOFs).
 TRUNK_DOFS: tuple[str, ...] = ("lumbar_pitch", "lumbar_roll", "lumbar_yaw")
 
-#: The 43-muscle list of one leg (§2.0), without side suffix.
+#: The 43-muscle list of one leg (docs/formulation.md, "Coordinates and muscles"), without side
+#: suffix.
 MUSCLES_43: tuple[str, ...] = (
     "glut_max1", "glut_max2", "glut_max3", "glut_med1", "glut_med2", "glut_med3",
     "glut_min1", "glut_min2", "glut_min3", "add_long", "add_brev", "add_mag1", "add_mag2",
@@ -37,10 +40,11 @@ MUSCLES_43: tuple[str, ...] = (
 #: The 86 muscles: 43 left (``_l``) then 43 right (``_r``).
 MUSCLE_NAMES: tuple[str, ...] = tuple(f"{m}_l" for m in MUSCLES_43) + tuple(f"{m}_r" for m in MUSCLES_43)
 
-#: Body mass of the external-function model (§1.2), kg, and the gravity used with it, m/s².
+#: Body mass of the external-function model (docs/formulation.md, "Coordinates and muscles"), kg,
+#: and the gravity used with it, m/s².
 BODY_MASS_KG: float = 33.01394
 GRAVITY: float = 9.81
-#: Body weight used by ExperimentalData to normalize GRFs (§4.2), N.
+#: Body weight used by ExperimentalData to normalize GRFs (docs/formulation.md, "Data files"), N.
 BODY_WEIGHT_N: float = BODY_MASS_KG * GRAVITY
 
 

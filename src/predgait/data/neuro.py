@@ -1,4 +1,5 @@
-"""Readers of the neural data of the predictcpgait subject: EMG, synergies, spasticity gains (§1.14, §3.2, §4.1)."""
+"""Readers of the neural data of the predictcpgait subject: EMG, synergies, spasticity gains
+(docs/formulation.md, "Data files" and "Impairments"; docs/spasticity-estimation.md)."""
 from __future__ import annotations
 
 import os
@@ -113,7 +114,8 @@ SPASTIC_MUSCLES = {
 
 @dataclass(frozen=True)
 class SpasticityGains:
-    """Force- and force-rate-feedback gains of the spastic muscles (right-leg estimates, §1.14).
+    """Force- and force-rate-feedback gains of the spastic muscles (right-leg estimates;
+    docs/formulation.md, "Model constants").
 
     All arrays have one entry per muscle in ``muscles`` (BFLH, SM, ST, GM, GL):
     gFf (dimensionless, multiplies normalized tendon force), gdFf (s, multiplies dF̃T in s⁻¹),

@@ -1,4 +1,4 @@
-"""Readers for the predictcpgait data layout (spec §4), with units made explicit.
+"""Readers for the predictcpgait data layout (docs/formulation.md, "Data files"), with units made explicit.
 
 Every reader takes a file path (see :class:`~predgait.data.subject.SubjectFiles` for where the
 files live) and returns a frozen dataclass. Neuro readers (EMG, synergies, spasticity gains) are
@@ -229,7 +229,8 @@ def load_experimental_data(path_or_root: str | os.PathLike | None = None, side: 
 # ---------------------------------------------------------------------------------- TD reference
 @dataclass(frozen=True)
 class ReferenceTracking:
-    """The TD child's tracking result (``ReferenceTracking.mat``), 100 samples, 21 DOFs (§1.2 order).
+    """The TD child's tracking result (``ReferenceTracking.mat``), 100 samples, 21 DOFs
+    (in the order of docs/formulation.md, "Coordinates and muscles").
 
     Attributes:
         time: (100,) s (1.61–2.3822). joint_names: the 21 DOF names.
@@ -293,9 +294,11 @@ def load_reference_tracking(path: str | os.PathLike) -> ReferenceTracking:
 
 # ---------------------------------------------------------------------------------- CP IK, kinematics
 def load_cp_ik(path: str | os.PathLike) -> Motion:
-    """Read ``KS_Gait_average_r.mot`` (no inDegrees entry: deg assumed, per §4.1; translations m).
+    """Read ``KS_Gait_average_r.mot`` (no inDegrees entry: deg assumed, as docs/formulation.md,
+    "Data files" says; translations m).
 
-    Returns a :class:`Motion` holding the 21 DOFs in the §1.2 order, ``in_degrees=True``.
+    Returns a :class:`Motion` holding the 21 DOFs in the order of
+    docs/formulation.md, "Coordinates and muscles", ``in_degrees=True``.
     """
     m = read_motion(path, in_degrees=True)
     missing = [n for n in DOF_NAMES if n not in m.labels]
@@ -306,14 +309,16 @@ def load_cp_ik(path: str | os.PathLike) -> Motion:
 
 def motion_kinematics(motion: Motion, cutoff: float, n_points: int = 150, names=DOF_NAMES,
                       qddot_cutoff: float = 10.0) -> Kinematics:
-    """Preprocess a kinematics :class:`Motion` (§1.10/§1.11): rad conversion, filter, resample, splines."""
+    """Preprocess a kinematics :class:`Motion` (docs/formulation.md, "Bounds" and "Initial
+    guesses"): rad conversion, filter, resample, splines."""
     rot = [n for n in names if not is_translation(n)]
     mr = motion.select(list(names)).to_radians(rot)
     return preprocess_kinematics(mr.time, mr.values, names, cutoff, n_points, qddot_cutoff)
 
 
 def reference_kinematics(which: str, files: SubjectFiles | None = None, n_points: int = 150) -> Kinematics:
-    """The §1.10 input trajectories: ``"td"`` (ReferenceTracking, 20 Hz) or ``"cp"`` (CP IK, 6 Hz).
+    """The input trajectories of the bounds (docs/formulation.md, "Bounds"): ``"td"``
+    (ReferenceTracking, 20 Hz) or ``"cp"`` (CP IK, 6 Hz).
 
     Returns :class:`Kinematics` on ``n_points`` samples (rad, m; q̈ filtered at 10 Hz).
     """
@@ -327,6 +332,7 @@ def reference_kinematics(which: str, files: SubjectFiles | None = None, n_points
 
 
 def load_gait_bounds(files: SubjectFiles | None = None, n_points: int = 150, **kw) -> GaitBounds:
-    """§1.10 joint bounds from the subject's TD reference and CP IK (keywords go to :func:`gait_bounds`)."""
+    """Joint bounds (docs/formulation.md, "Bounds") from the subject's TD reference and CP IK
+    (keywords go to :func:`gait_bounds`)."""
     files = files or SubjectFiles.locate()
     return gait_bounds(reference_kinematics("td", files, n_points), reference_kinematics("cp", files, n_points), **kw)

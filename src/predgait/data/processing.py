@@ -1,4 +1,5 @@
-"""Trajectory preprocessing of the reference (spec §1.10, §1.11, §1.16, §5.3), in numpy/scipy.
+"""Trajectory preprocessing of the reference, in numpy/scipy (docs/formulation.md,
+"Bounds", "Initial guesses" and "Gait measures").
 
 All functions are pure. Arrays are time-major: shape (T,) or (T, C). Units are whatever the
 caller passes, except where a docstring says otherwise (e.g. ``fs`` in Hz, ``cutoff`` in Hz).
@@ -86,7 +87,8 @@ def _lowpass_below_nyquist(x, fs: float, cutoff: float, order: int) -> np.ndarra
 
 def preprocess_kinematics(time, q, names: Sequence[str], cutoff: float, n_points: int = 150,
                           qddot_cutoff: float = 10.0, order: int = 2) -> Kinematics:
-    """The §1.10/§1.11 pipeline: filter q, resample, spline q̇ and q̈, filter q̈.
+    """The preprocessing of docs/formulation.md ("Bounds", "Initial guesses"): filter q, resample,
+    spline q̇ and q̈, filter q̈.
 
     1. ``lowpass`` each column at ``cutoff`` Hz with fs from the mean sample interval of ``time``
        (no filtering where ``cutoff`` is at or above fs/2);
@@ -108,7 +110,8 @@ def preprocess_kinematics(time, q, names: Sequence[str], cutoff: float, n_points
     return Kinematics(time=grid, names=tuple(names), q=qs, qdot=qd, qddot=qdd)
 
 
-#: §1.10 manual bounds, (lower, upper) per coordinate, physical units (m, rad, rad/s, rad/s²).
+#: Fixed bounds (docs/formulation.md, "Bounds"), (lower, upper) per coordinate, physical units
+#: (m, rad, rad/s, rad/s²).
 DEFAULT_BOUND_OVERRIDES: dict[str, dict[str, tuple[float, float]]] = {
     "q": {
         "lower_torso_TX": (-2.0, 2.0), "lower_torso_TY": (0.55, 1.1), "lower_torso_TZ": (-5.0, 5.0),
@@ -122,7 +125,7 @@ DEFAULT_BOUND_OVERRIDES: dict[str, dict[str, tuple[float, float]]] = {
 
 
 def bound_scale(lower, upper) -> np.ndarray:
-    """The §1.9 scale factor: max(|lower|, |upper|) elementwise."""
+    """The scale factor (docs/formulation.md, "Bounds"): max(|lower|, |upper|) elementwise."""
     return np.maximum(np.abs(np.asarray(lower, dtype=float)), np.abs(np.asarray(upper, dtype=float)))
 
 
@@ -186,7 +189,8 @@ def gait_bounds(td_q: Kinematics, cp_q: Kinematics, names: Sequence[str] | None 
                 widen_q: float = 3.0, widen_qdot: float = 3.0, widen_qddot: float = 1.0,
                 overrides: Mapping[str, Mapping[str, tuple[float, float]]] | None = None,
                 pool_sides: bool = True) -> GaitBounds:
-    """The §1.10 bound rule from two preprocessed trajectories (TD reference and CP IK).
+    """The bound rule (docs/formulation.md, "Bounds") from two preprocessed trajectories (TD
+    reference and CP IK).
 
     For each coordinate: take min/max over both trajectories (pooling left and right of a leg DOF,
     paired by the ``_l``/``_r`` suffix, so both sides get identical bounds), widen by ``widen_*``
@@ -220,7 +224,8 @@ def gait_bounds(td_q: Kinematics, cp_q: Kinematics, names: Sequence[str] | None 
 
 
 def interp_to_grid(values, n_grid: int = 150) -> np.ndarray:
-    """Linear interpolation of M samples onto an ``n_grid``-sample index grid (§5.3).
+    """Linear interpolation of M samples onto an ``n_grid``-sample index grid
+    (docs/formulation.md, "Gait measures").
 
     The M knots sit at 1 : (n_grid−1)/(M−1) : n_grid (MATLAB indexing) and the result is evaluated
     at 1..n_grid, i.e. both ends coincide. ``values``: (M,) or (M, C); returns (n_grid,) or (n_grid, C).
@@ -242,7 +247,8 @@ def rmse(a, b) -> float:
 
 
 def heel_strike_index(vgrf, threshold: float = 30.0) -> int:
-    """Index (0-based) of heel strike in a periodic vertical-GRF series (§1.16).
+    """Index (0-based) of heel strike in a periodic vertical-GRF series
+    (docs/formulation.md, "Gait measures").
 
     Heel strike is the first sample after the last sample with ``vgrf < threshold`` (N). If that
     last sample is the final one (the series ends in swing), the contact wraps around and heel
@@ -264,7 +270,8 @@ def heel_strike_index(vgrf, threshold: float = 30.0) -> int:
 
 def rotate_cycle(array, start: int, translation_columns: Sequence[int] = (), final_row=None,
                  rezero: bool = True) -> np.ndarray:
-    """Rotate a periodic cycle of N samples so it starts at ``start`` (§1.16).
+    """Rotate a periodic cycle of N samples so it starts at ``start``
+    (docs/formulation.md, "Gait measures").
 
     Args:
         array: (N,) or (N, C), one sample per mesh point 0..N−1.

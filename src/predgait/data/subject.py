@@ -1,4 +1,5 @@
-"""Every file of the predictcpgait subject, located from the repository root (spec §4)."""
+"""Every file of the predictcpgait subject, located from the repository root
+(docs/formulation.md, "Data files")."""
 from __future__ import annotations
 
 import os
@@ -89,7 +90,7 @@ class SubjectFiles:
         return self.experimental_dir / f"ExperimentalData_{side}.mat"
 
     def muscle_info(self, side: str) -> Path:
-        """Polynomial coefficients of one leg (§2.5)."""
+        """Polynomial coefficients of one leg (docs/formulation.md, "Muscle–tendon geometry")."""
         return self.subject_dir / "Polynomials" / f"MuscleInfo_{self.subject}_{side}.mat"
 
     def muscle_spanning(self, side: str) -> Path:

@@ -1,8 +1,8 @@
 """Pure model edits: each function returns an edited *copy* of a :class:`Model`.
 
 They serve to derive simplified skeletons (e.g. the reference implementation's external-
-function model, spec §2.7) and later "in-silico treatments". Nothing here imports casadi or
-opensim; joint functions are evaluated numerically. All lengths in m, angles in rad, masses in
+function model, docs/formulation.md, "Model") and later "in-silico treatments". Nothing here
+imports casadi or opensim; joint functions are evaluated numerically. All lengths in m, angles in rad, masses in
 kg, inertias in kg·m², gravity in m/s².
 
 Pose algebra: a pose ``X = (R, p)`` maps child-frame points into the parent frame,
@@ -254,7 +254,7 @@ def opensim4_rounding(model: Model) -> Model:
     the knee child orientations move by up to 3e-7 rad and HeadArmsTrunk's Ixx
     0.215542616846467 becomes 0.215543 kg·m² (verified against OpenSim 4.6 with the bridge's
     ``joint_frames`` and ``osim_model_info``; masses and COMs are kept as written). Compare with
-    OpenSim on this model; the reference external function (spec §2.7) uses the
+    OpenSim on this model; the reference external function (docs/formulation.md, "Model") uses the
     full-precision file values. Files of Version >= 30505 are returned unchanged.
     """
     if model.version >= 30505:

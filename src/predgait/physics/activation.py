@@ -1,4 +1,5 @@
-"""Muscle activation dynamics and trunk actuator dynamics (spec §1.6.4, §1.16, §2.1, §2.3).
+"""Muscle activation dynamics and trunk actuator dynamics (docs/formulation.md,
+"Model", "Transcription" and "Model constants").
 
 Every function takes casadi ``SX``/``MX``/``DM`` or numpy inputs (column vectors over muscles
 for casadi; any broadcastable arrays for numpy) and returns the same kind.
@@ -19,9 +20,9 @@ __all__ = [
     "trunk_activation_dynamics",
 ]
 
-TAU_ACTIVATION = 0.015  #: activation time constant τa (s), spec §1.6.4
-TAU_DEACTIVATION = 0.060  #: deactivation time constant τd (s), spec §1.6.4
-TAU_TRUNK = 0.035  #: trunk actuator time constant (s), spec §2.3
+TAU_ACTIVATION = 0.015  #: activation time constant τa (s), docs/formulation.md, "Model constants"
+TAU_DEACTIVATION = 0.060  #: deactivation time constant τd (s), docs/formulation.md, "Model constants"
+TAU_TRUNK = 0.035  #: trunk actuator time constant (s), docs/formulation.md, "Model constants"
 
 _CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
 
@@ -36,7 +37,8 @@ def xp(*args) -> types.ModuleType:
 
 
 def raasch_activation_bounds(a, vA, tau_a: float = TAU_ACTIVATION, tau_d: float = TAU_DEACTIVATION):
-    """Implicit activation-rate bounds of De Groote et al. 2009 (spec §1.6.4).
+    """Implicit activation-rate bounds of De Groote et al. 2009
+    (docs/formulation.md, "Transcription", constraint 4).
 
     Returns ``(lower, upper)`` with the constraints ``lower >= 0`` and ``upper <= 1/tau_a``:
     ``lower = vA + a/tau_d`` (1/s) and ``upper = vA + a/tau_a`` (1/s). They are the activation
@@ -52,7 +54,8 @@ def activation_rate_bounds(a, tau_a: float = TAU_ACTIVATION, tau_d: float = TAU_
 
 
 def excitation_from_activation_rate(a, vA, tau_a: float = TAU_ACTIVATION, tau_d: float = TAU_DEACTIVATION):
-    """Excitation recovered from activation and its rate by the Raasch inversion (spec §1.16).
+    """Excitation recovered from activation and its rate by the Raasch inversion
+    (docs/formulation.md, "Transcription", constraint 4).
 
     ``vA <= 0``: ``e = tau_d*vA + a``; otherwise, with ``c1 = 1/tau_a - 1/tau_d`` and
     ``c2 = 1/tau_d``: ``e = (a*c1 - c2 + sqrt((c2 + c1*a)^2 + 4*c1*vA)) / (2*c1)``.
@@ -74,10 +77,11 @@ def excitation_from_activation_rate(a, vA, tau_a: float = TAU_ACTIVATION, tau_d:
 
 def activation_dynamics_degroote2016(e, a, tau_a: float = TAU_ACTIVATION, tau_d: float = TAU_DEACTIVATION,
                                      b: float = 0.1):
-    """Smooth explicit activation dynamics of De Groote et al. 2016 (spec §2.1), da/dt in 1/s.
+    """Smooth explicit activation dynamics of De Groote et al. 2016, da/dt in 1/s
+    (docs/formulation.md, "Model constants").
 
     ``da/dt = [(f + 1/2)/(tau_a*(0.5 + 1.5a)) + (0.5 + 1.5a)*(1/2 - f)/tau_d]*(e - a)`` with
-    ``f = tanh(b*(e - a))/2`` and ``b = 0.1`` (the spec's value, also OpenSim's
+    ``f = tanh(b*(e - a))/2`` and ``b = 0.1`` (the reference's value, also OpenSim's
     DeGrooteFregly2016Muscle ``tanhSteepness``).
     """
     m = xp(e, a)
@@ -87,7 +91,8 @@ def activation_dynamics_degroote2016(e, a, tau_a: float = TAU_ACTIVATION, tau_d:
 
 
 def trunk_activation_dynamics(e_b, a_b, tau: float = TAU_TRUNK):
-    """First-order trunk actuator dynamics (spec §2.3): ``da_b/dt = (e_b - a_b)/tau`` in 1/s.
+    """First-order trunk actuator dynamics (docs/formulation.md, "Model"):
+    ``da_b/dt = (e_b - a_b)/tau`` in 1/s.
 
     ``e_b, a_b`` are in [-1, 1]; the torque is ``150*a_b`` N·m (applied by the caller).
     """

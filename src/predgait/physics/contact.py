@@ -1,4 +1,5 @@
-"""Smooth Hunt-Crossley sphere / half-space contact (spec §2.7; Simbody's SmoothSphereHalfSpaceForce).
+"""Smooth Hunt-Crossley sphere / half-space contact (docs/formulation.md, "Model";
+Simbody's SmoothSphereHalfSpaceForce).
 
 Positions in m, velocities in m/s, forces in N, all expressed in ground. The plane is
 ``{x : n·x = offset}`` with unit outward normal ``n`` (the solid half-space is ``n·x < offset``).
@@ -47,7 +48,8 @@ __all__ = ["ContactParameters", "contact_point", "contact_force", "contact_force
 
 @dataclass(frozen=True)
 class ContactParameters:
-    """Sphere/half-space contact parameters; defaults are the spec's (§2.7).
+    """Sphere/half-space contact parameters; defaults are the reference's
+    (docs/formulation.md, "Model constants").
 
     ``radius`` (m), ``stiffness`` (N/m; the Hertz k is ½·stiffness^(2/3)), ``dissipation`` c
     (s/m), ``static_friction`` μs, ``dynamic_friction`` μd, ``viscous_friction`` μv (s/m),

@@ -1,10 +1,12 @@
-"""Least-squares fit of the §2.5 polynomials to muscle–tendon lengths and moment arms.
+"""Least-squares fit of the geometry polynomials to muscle–tendon lengths and moment arms
+(docs/formulation.md, "Muscle–tendon geometry").
 
 This module is pure numpy: it fits one muscle from sampled poses (``q``, rad), lengths (m)
 and moment arms (m). Sampling the model through the OpenSim bridge is in
 :mod:`predgait.physics.geometry_sampling`.
 
-Least squares (spec §2.5): for an order p, numpy's SVD least squares solves the stacked system::
+Least squares, as the reference fits (docs/formulation.md, "Muscle–tendon geometry"): for an
+order p, numpy's SVD least squares solves the stacked system::
 
     [ Phi(z)               ]       [ lMT  ]
     [ -dPhi/dq_1 (z)       ]  c  = [ MA_1 ]

@@ -1,4 +1,5 @@
-"""Fit §2.5 path polynomials for any OpenSim model from path samples taken through the bridge.
+"""Fit path polynomials for any OpenSim model from path samples taken through the bridge
+(basis: docs/formulation.md, "Muscle–tendon geometry").
 
 Pipeline of :func:`fit_polynomials`:
 
@@ -7,9 +8,9 @@ Pipeline of :func:`fit_polynomials`:
    locked coordinates (e.g. the child's toe_angle) stay at their default values.
 2. Crossing detection on a pilot of ``pilot`` random poses over all candidates: muscle m
    crosses coordinate k when ``max_s |MA_mk(s)| > crossing_tol`` (1e-4 m). This per-sample
-   criterion replaces §2.5's ``|sum_s MA| > 1e-4``, which a moment arm changing sign can
-   cancel and which grows with the sample count for numerical noise. It is re-checked on the
-   training poses.
+   criterion replaces the reference's ``|sum_s MA| > 1e-4`` (docs/formulation.md, "Muscle–tendon
+   geometry"), which a moment arm changing sign can cancel and which grows with the sample
+   count for numerical noise. It is re-checked on the training poses.
 3. Training and held-out poses: uniform within the sampled ranges of the crossed coordinates
    (:func:`sampling_ranges`: ``ranges`` where given, else the model's range clipped to
    ``envelope`` -- :data:`~predgait.physics.geometry_envelope.GAIT_ENVELOPE` for
@@ -151,7 +152,7 @@ def fit_polynomials(model_path, samples: int = 2000, seed: int = 0, held_out: in
         idx = np.flatnonzero(mask)
         names = [used[k] for k in idx]
         if not 1 <= len(idx) <= MAX_DOFS:
-            raise ModelError(model, f"crosses {len(idx)} coordinates {names}; the §2.5 basis needs 1..{MAX_DOFS}",
+            raise ModelError(model, f"crosses {len(idx)} coordinates {names}; the polynomial basis (docs/formulation.md, 'Muscle–tendon geometry') needs 1..{MAX_DOFS}",
                              element="Muscle", name=name)
         poly, rep = fit_muscle(
             name, names, center[idx], scale[idx],

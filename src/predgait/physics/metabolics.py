@@ -1,4 +1,4 @@
-"""Smooth Bhargava et al. 2004 metabolic energy model (spec §2.6).
+"""Smooth Bhargava et al. 2004 metabolic energy model (docs/formulation.md, "Model").
 
 All rates are in W per muscle (n-vectors, casadi columns or numpy arrays); masses in kg,
 forces in N, fiber velocity in m/s (positive = lengthening), l̃M dimensionless.
@@ -24,7 +24,7 @@ __all__ = ["SLOW_TWITCH_FRACTION", "SPECIFIC_TENSION_MPA", "base_muscle_name", "
            "specific_tensions", "MetabolicRates", "bhargava2004_smooth", "total_metabolic_rate",
            "BASAL_COEFFICIENT"]
 
-BASAL_COEFFICIENT = 1.2  #: basal metabolic rate (W/kg of body mass), exponent 1 (spec §2.6)
+BASAL_COEFFICIENT = 1.2  #: basal metabolic rate (W/kg of body mass), exponent 1 (docs/formulation.md, "Model constants")
 
 _GROUPS = {
     0.55: ["glut_med1", "glut_med2", "glut_med3", "glut_min1", "glut_min2", "glut_min3",
@@ -100,11 +100,11 @@ def _opensim_length_dependence(m, l):
 
 def bhargava2004_smooth(u, a, lM_tilde, vM, Fce, Fpass, f_L, fmax, muscle_mass, slow_twitch_fraction,
                         b: float = 10.0, variant: Literal["spec", "opensim"] = "spec") -> MetabolicRates:
-    """Smooth Bhargava 2004 metabolic rates (spec §2.6).
+    """Smooth Bhargava 2004 metabolic rates (docs/formulation.md, "Model").
 
-    ``u`` excitation (the spec passes the activation here), ``a`` activation, ``lM_tilde``
+    ``u`` excitation (the reference passes the activation here), ``a`` activation, ``lM_tilde``
     normalized fiber length, ``vM`` fiber velocity (m/s), ``Fce`` contractile force (N; the
-    spec's includes the fiber damping term), ``Fpass`` passive elastic fiber force (N), ``f_L``
+    reference's includes the fiber damping term), ``Fpass`` passive elastic fiber force (N), ``f_L``
     active force-length multiplier, ``fmax`` (N), ``muscle_mass`` (kg), ``slow_twitch_fraction``
     (–); ``b`` is the tanh smoothing constant. Parameters may be numpy vectors; they are
     shaped like the inputs.

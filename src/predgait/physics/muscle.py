@@ -1,4 +1,5 @@
-"""De Groote et al. 2016 Hill-type muscle with normalized tendon force as state (spec §2.2).
+"""De Groote et al. 2016 Hill-type muscle with normalized tendon force as state
+(docs/formulation.md, "Model").
 
 Conventions: vectors run over muscles (casadi column vectors ``n x 1``; numpy arrays of
 shape ``(n,)`` or ``(n, S)`` for S samples). Lengths in m, velocities in m/s (positive =
@@ -6,7 +7,7 @@ lengthening), forces in N; a tilde (``_tilde``) marks a normalized, dimensionles
 (lengths by ``lopt`` or ``ltslack``, velocities by ``vmax``, forces by ``fmax``).
 
 The curve constants are grouped in :class:`CurveConstants`; :data:`SPEC_CURVES` holds the
-spec's (predictcpgait) values and :data:`OPENSIM_CURVES` those of OpenSim 4.6's
+reference's (predictcpgait) values and :data:`OPENSIM_CURVES` those of OpenSim 4.6's
 ``DeGrooteFregly2016Muscle`` (see ``docs/physics-vs-opensim.md`` for the differences).
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ __all__ = [
     "MUSCLE_DENSITY",
 ]
 
-MUSCLE_DENSITY = 1059.7  #: muscle density (kg/m^3) used for the muscle mass (spec §2.2)
+MUSCLE_DENSITY = 1059.7  #: muscle density (kg/m^3) used for the muscle mass (docs/formulation.md, "Model constants")
 
 
 @dataclass(frozen=True)
@@ -55,7 +56,8 @@ class CurveConstants:
 
 _PE_OFFSET = math.exp(4.0 * (0.2 - 1.0) / 0.6)  # both: the passive curve is 0 at l = 0.2
 
-#: The spec's constants (``Faparam.mat``, ``Fvparam.mat``, ``Fpparam.mat``, §2.2).
+#: The reference's constants (``Faparam.mat``, ``Fvparam.mat``, ``Fpparam.mat``;
+#: docs/physics-vs-opensim.md, "Muscle: DeGroote 2016 curves").
 SPEC_CURVES = CurveConstants(
     fl=((0.8144834783430084, 1.0550334289705745, 0.16238457359957373, 0.06330344846546464),
         (0.43300498439264734, 0.7167754133977603, -0.029947116970695593, 0.20035684729618783),
@@ -85,7 +87,7 @@ class MuscleOptions:
     """Modelling options of :func:`hill_equilibrium`.
 
     - ``tendon``: ``"compliant"`` (normalized tendon force state, default) or ``"rigid"``.
-    - ``tendon_stiffness``: kT (dimensionless), 35 in the spec.
+    - ``tendon_stiffness``: kT (dimensionless), 35 in the reference.
     - ``tendon_shift``: added to the normalized tendon force curve; ``None`` = PredSim's
       ``getShift(kT)`` convention (:func:`tendon_shift`), which is 0 for kT = 35.
     - ``ignore_passive_fiber_force``: F̃pe = 0.
@@ -130,7 +132,7 @@ class MuscleParameters:
 
     ``fmax`` maximal isometric force (N), ``lopt`` optimal fiber length (m), ``ltslack``
     tendon slack length (m), ``alpha0`` pennation at optimal length (rad, in [0, π/2)),
-    ``vmax`` maximal contraction velocity (m/s; the spec uses 10·lopt).
+    ``vmax`` maximal contraction velocity (m/s; the reference uses 10·lopt).
     """
 
     names: tuple[str, ...]
@@ -173,7 +175,8 @@ class MuscleParameters:
         """A copy with parameters scaled: ``edits`` maps a muscle name, or a stem naming both
         legs' muscles (``"gastroc"`` → ``gastroc_l``, ``gastroc_r``), to ``{parameter: factor}``
         over :data:`EDITABLE` (e.g. ``{"ltslack": 1.05}`` lengthens the tendon by 5 %, an
-        in-silico treatment). Scaling ``lopt`` scales ``vmax`` too (vmax = 10·lopt, spec §2.1)
+        in-silico treatment). Scaling ``lopt`` scales ``vmax`` too (vmax = 10·lopt,
+        docs/formulation.md, "Model constants")
         unless ``vmax`` has its own factor. Raises ConfigError for an unknown muscle, parameter
         or a factor that is not a positive finite number."""
         vals = {f: np.array(getattr(self, f), dtype=float) for f in self.EDITABLE}
@@ -196,7 +199,8 @@ class MuscleParameters:
 
     @classmethod
     def from_table(cls, names: Sequence[str], table) -> "MuscleParameters":
-        """From the spec's MTParameters layout: a 5 x n array (FMo, lMo, lTs, α0, vMmax)."""
+        """From the MTParameters layout (docs/formulation.md, "Model constants"): a 5 x n array
+        (FMo, lMo, lTs, α0, vMmax)."""
         t = np.asarray(table, dtype=float)
         if t.ndim != 2 or t.shape[0] != 5:
             raise _err("MuscleParameters.table", f"expected shape (5, n), got {t.shape}")
@@ -238,7 +242,7 @@ def active_force_length(lM_tilde, width_scale: float = 1.0, curves: CurveConstan
     """Active force-length multiplier f_L(l̃M) (dimensionless), sum of three Gaussian-like terms.
 
     ``b1*exp(-0.5*(x - b2)^2/(b3 + b4*x)^2)`` summed over the rows of ``curves.fl``, at
-    ``x = (l̃M - 1)/width_scale + 1`` (OpenSim's ``active_force_width_scale``; 1 = the spec).
+    ``x = (l̃M - 1)/width_scale + 1`` (OpenSim's ``active_force_width_scale``; 1 = the reference).
     """
     m = xp(lM_tilde)
     x = (lM_tilde - 1.0) / width_scale + 1.0
@@ -248,7 +252,7 @@ def active_force_length(lM_tilde, width_scale: float = 1.0, curves: CurveConstan
 def passive_force_length(lM_tilde, curves: CurveConstants = SPEC_CURVES):
     """Passive fiber force-length multiplier F̃pe(l̃M) (dimensionless); 0 at l̃M = 0.2.
 
-    Spec: ``(exp(kpe*(l̃M - 1)/e0) - 1 - Fp1)/Fp2`` with ``Fp1 = exp(kpe*(0.2-1)/e0) - 1`` and
+    Reference: ``(exp(kpe*(l̃M - 1)/e0) - 1 - Fp1)/Fp2`` with ``Fp1 = exp(kpe*(0.2-1)/e0) - 1`` and
     ``Fp2 = exp(kpe) - 1``. OpenSim divides by ``exp(kpe) - exp(kpe*(0.2-1)/e0)`` instead.
     """
     m = xp(lM_tilde)
@@ -313,7 +317,8 @@ class HillState:
 
 def hill_equilibrium(params: MuscleParameters, a, lMT, vMT, FT_tilde=None, dFT_tilde=None,
                      options: MuscleOptions = MuscleOptions()) -> HillState:
-    """Implicit Hill equilibrium of De Groote 2016 with the tendon force as state (spec §2.2).
+    """Implicit Hill equilibrium of De Groote 2016 with the tendon force as state
+    (docs/formulation.md, "Model").
 
     ``params`` may hold casadi columns for ``fmax``, ``lopt``, ``ltslack`` and ``vmax`` (any
     object with those attributes and ``alpha0``): the parameters are then unknowns of the program

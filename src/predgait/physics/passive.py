@@ -1,4 +1,5 @@
-"""Passive joint torques (spec §2.4, ``PassiveTorquesData.m`` / ``f_PassiveTorques``).
+"""Passive joint torques (docs/formulation.md, "Model constants"; ``PassiveTorquesData.m`` /
+``f_PassiveTorques``).
 
 ``τ_pass(q, q̇) = k1·exp(k2·(q - θ2)) + k3·exp(k4·(q - θ1)) - 0.001·q̇``  (N·m), q in rad,
 q̇ in rad/s. θ1 is the lower and θ2 the upper limit: the parameter vector is ``[θ1 θ2]`` but
@@ -43,7 +44,8 @@ def _p(k1, k2, k3, k4, t1, t2):
     return PassiveJointParameters(k1, k2, k3, k4, t1, t2)
 
 
-#: Spec §2.4 table, keyed by joint type (same parameters for left and right).
+#: The table of docs/formulation.md, "Model constants", keyed by joint type (same parameters for
+#: left and right).
 PASSIVE_TORQUE_TABLE: dict[str, PassiveJointParameters] = {
     "hip_flexion": _p(-2.44, 5.05, 1.51, -21.88, -0.6981, 1.81),
     "hip_adduction": _p(-0.03, 14.94, 0.03, -14.94, -0.5, 0.5),

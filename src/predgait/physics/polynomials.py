@@ -1,4 +1,5 @@
-"""Polynomial muscle–tendon length and moment-arm approximation (spec §2.5).
+"""Polynomial muscle–tendon length and moment-arm approximation
+(docs/formulation.md, "Muscle–tendon geometry").
 
 For a muscle crossing ``n <= 4`` coordinates with polynomial order ``p`` the basis is every
 monomial ``prod_i z_i**e_i`` with ``e_i >= 0`` and ``sum e_i <= p``, in nested-loop order
@@ -8,7 +9,8 @@ coordinate is the outermost loop). There are ``C(p+n, n)`` coefficients.
 Basis change. ``z_i = (q_i - center_i) / scale_i`` with ``center`` (rad) and ``scale`` (rad)
 one pair per *coordinate* of a :class:`MusclePolynomials`, shared by all its muscles so that
 every monomial is computed once. The reference polynomials of predictcpgait use
-``center = 0``, ``scale = 1`` (``z = q`` in rad, the exact basis of §2.5). Fitted polynomials
+``center = 0``, ``scale = 1`` (``z = q`` in rad, the exact basis of
+docs/formulation.md, "Muscle–tendon geometry"). Fitted polynomials
 use the mid-range and half-range of the sampled coordinate ranges, so ``z`` lies in
 ``[-1, 1]`` and the least-squares problem stays well conditioned up to order 9. Since the
 polynomial in ``z`` is again a polynomial of order ``p`` in ``q``, the model class is the same.
@@ -35,7 +37,8 @@ MAX_DOFS = 4
 
 
 def monomial_exponents(n_dofs: int, order: int) -> np.ndarray:
-    """Exponents of the §2.5 basis, shape ``(C(order+n_dofs, n_dofs), n_dofs)``, nested-loop order.
+    """Exponents of the basis (docs/formulation.md, "Muscle–tendon geometry"), shape
+    ``(C(order+n_dofs, n_dofs), n_dofs)``, nested-loop order.
 
     The first column is the outermost loop. ``n_dofs`` must be 1..4 (missing DOFs of the
     original 4-DOF code are padded with zero exponents, i.e. simply absent here).
@@ -299,7 +302,7 @@ class MusclePolynomials:
         return tuple(self.casadi_function()(q, qd))
 
 
-# ---------------------------------------------------------------------- reference data (§2.5)
+# ------------------------------------- reference data (docs/formulation.md, "Muscle–tendon geometry")
 #: Columns of ``muscle_spanning_joint_INFO_subject1_{l,r}.mat`` as coordinate-name templates.
 REFERENCE_DOFS = ("hip_flex_{s}", "hip_add_{s}", "hip_rot_{s}", "knee_flex_{s}", "ankle_flex_{s}",
                   "subt_angle_{s}")
@@ -324,7 +327,8 @@ def _scalar_str(file, v, fld) -> str:
 
 def load_reference_polynomials(side: str, root=None, coordinate_map: dict[str, str] | None = None,
                                check_crossing: bool = True) -> MusclePolynomials:
-    """Load predictcpgait's ``Polynomials/MuscleInfo_subject1_<side>.mat`` (spec §2.5).
+    """Load predictcpgait's ``Polynomials/MuscleInfo_subject1_<side>.mat``
+    (docs/formulation.md, "Muscle–tendon geometry").
 
     Args:
         side: ``'l'`` or ``'r'``.
@@ -335,7 +339,8 @@ def load_reference_polynomials(side: str, root=None, coordinate_map: dict[str, s
             each muscle's DOF list to equal its row of the 43×6 crossing matrix.
     Returns:
         :class:`MusclePolynomials` over the 6 leg coordinates (hip flex, hip add, hip rot, knee,
-        ankle, subtalar; rad) with the 43 muscles of §2.0, ``center = 0``, ``scale = 1``.
+        ankle, subtalar; rad) with the 43 muscles of docs/formulation.md, "Coordinates and muscles",
+        ``center = 0``, ``scale = 1``.
     Raises:
         DataError naming the file and field when the file is missing or malformed.
     """

@@ -1,4 +1,5 @@
-"""Muscle-spindle feedback dynamics of the spasticity variant (spec §1.14, ``spindleDynamics.m``).
+"""Muscle-spindle feedback dynamics of the spasticity variant (docs/formulation.md, "Impairments";
+``spindleDynamics.m``).
 
 ``da/dt = (-a + g·s·σ(s))/τ`` with ``σ(s) = ½·tanh(b·(s - θ)) + ½``, ``b = 100``, ``τ = 0.03 s``.
 For force feedback ``s = F̃T`` (–) with gain gFf and threshold θFf; for force-rate feedback
@@ -24,7 +25,7 @@ class SpasticityParameters:
     """Feedback parameters of ``n`` spastic muscles (1-D arrays of length n).
 
     ``g_force`` gFf (–), ``g_force_rate`` gdFf (s), ``theta_force`` θFf (–),
-    ``theta_force_rate`` (1/s, 0 in the spec), ``tau`` (s), ``b`` steepness of σ (per unit of s).
+    ``theta_force_rate`` (1/s, 0 in the reference), ``tau`` (s), ``b`` steepness of σ (per unit of s).
     """
 
     muscles: tuple[str, ...]
@@ -51,7 +52,7 @@ class SpasticityParameters:
                 raise ConfigError(f"SpasticityParameters.{name}", f"must be finite and > 0, got {v!r}")
 
     def mirrored(self, sides: Sequence[str] = ("l", "r")) -> "SpasticityParameters":
-        """Same parameters for every side: muscles ``m_<side>`` for each side in order (spec: L then R)."""
+        """Same parameters for every side: muscles ``m_<side>`` for each side in order (the reference: L then R)."""
         k = len(sides)
         return SpasticityParameters(tuple(f"{m}_{s}" for s in sides for m in self.muscles),
                                     np.tile(self.g_force, k), np.tile(self.g_force_rate, k),
@@ -59,7 +60,8 @@ class SpasticityParameters:
                                     self.tau, self.b)
 
 
-#: Spec §1.14 table (subject1, bilateral): gains and gait thresholds (minimum over 3 trials).
+#: The table of docs/formulation.md, "Model constants" (subject1, bilateral): gains and gait
+#: thresholds (minimum over 3 trials).
 SUBJECT1_SPASTICITY = SpasticityParameters(
     muscles=("bi_fem_lh", "semimem", "semiten", "gas_med", "gas_lat"),
     g_force=np.array([0.3335317015, 0.3122133173, 0.0539109947, 0.2264930820, 0.1317475831]),

@@ -26,7 +26,8 @@ from .settings import ProblemSettings
 from .system import GaitSystem
 from .systems import build_system, muscle_parameters_of
 
-#: Data trajectories are preprocessed on the reference's 150-sample grid (§1.10), then
+#: Data trajectories are preprocessed on the reference's 150-sample grid
+#: (docs/formulation.md, "Bounds"), then
 #: resampled to the mesh when it differs, so bounds do not depend on the mesh size.
 REFERENCE_SAMPLES = 150
 
@@ -57,8 +58,8 @@ def cp_child_description(mt_variant: str = "personalized", contact: ContactParam
 def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
                     contact: ContactParameters | None = None, min_separation_calcn: float = 0.09,
                     min_separation_tibia: float = 0.11, muscle_edits=None) -> GaitSystem:
-    """The child's :class:`GaitSystem`: reference skeleton (§2.7), 8 contact spheres, 86 muscles
-    with the reference polynomials (§2.5), passive torques (§2.4), trunk actuators (§2.3);
+    """The child's :class:`GaitSystem`: reference skeleton, 8 contact spheres, 86 muscles
+    with the reference polynomials, passive torques, trunk actuators (docs/formulation.md, "Model");
     calcaneus and tibia origins kept ``min_separation_*`` (m) apart in the transverse plane.
     ``muscle_edits``: parameter factors per muscle (:meth:`MuscleParameters.edited`)."""
     desc = cp_child_description(mt_variant, contact, min_separation_calcn, min_separation_tibia, muscle_edits)
@@ -80,12 +81,14 @@ def _on_mesh(kin, N: int):
 
 
 def mesh_kinematics(files: SubjectFiles, which: str, N: int):
-    """'td' or 'cp' kinematics preprocessed as the reference (§1.10/§1.11), on N samples."""
+    """'td' or 'cp' kinematics preprocessed as the reference
+    (docs/formulation.md, "Bounds" and "Initial guesses"), on N samples."""
     return _on_mesh(reference_kinematics(which, files, REFERENCE_SAMPLES), N)
 
 
 def joint_bounds(files: SubjectFiles, system: GaitSystem, N: int) -> JointBounds:
-    """§1.10 bounds in the system's coordinate order (computed on the 150-sample grid)."""
+    """Bounds (docs/formulation.md, "Bounds") in the system's coordinate order (computed on the
+    150-sample grid)."""
     gb = load_gait_bounds(files, n_points=REFERENCE_SAMPLES)
     idx = [gb.names.index(c) for c in system.coordinates]
     return JointBounds(q=(gb.q_lower[idx], gb.q_upper[idx]), qd=(gb.qdot_lower[idx], gb.qdot_upper[idx]),
@@ -94,7 +97,7 @@ def joint_bounds(files: SubjectFiles, system: GaitSystem, N: int) -> JointBounds
 
 def kinematic_guess(system: GaitSystem, kin, N: int) -> dict[str, np.ndarray]:
     """q, q̇, q̈ guesses (coordinates × N+1) from a preprocessed trajectory of N samples; trunk
-    zero; mesh point N repeats sample N−1 (§1.11)."""
+    zero; mesh point N repeats sample N−1 (docs/formulation.md, "Initial guesses")."""
     out = {}
     for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot")):
         arr = np.zeros((len(system.coordinates), N + 1))
@@ -138,7 +141,7 @@ def solution_guess(system: GaitSystem, kinematics_mot, N: int) -> dict[str, np.n
 
 
 def tracking_reference(files: SubjectFiles, system: GaitSystem, N: int) -> TrackingSpec:
-    """The TD reference (20 Hz, N samples), all coordinates but pelvis height (§1.15)."""
+    """The TD reference (20 Hz, N samples), all coordinates but pelvis height (docs/formulation.md, "Cost")."""
     kin = mesh_kinematics(files, "td", N)
     coords = tuple(c for c in DOF_NAMES if c != "lower_torso_TY")
     q = np.vstack([kin.q[:, kin.names.index(c)] for c in coords])
@@ -172,7 +175,7 @@ class CpChildProblem:
 def cp_child_problem(files: SubjectFiles, settings: ProblemSettings, mt_variant: str = "personalized",
                      contact: ContactParameters | None = None, muscle_edits=None,
                      spasticity_gains=None) -> GaitProblem:
-    """The full-cycle problem of spec §1 for the child with the given settings (and muscle
+    """The full-cycle problem (docs/formulation.md) for the child with the given settings (and muscle
     parameter edits, see :func:`cp_child_system`; ``spasticity_gains``: a gains.json file)."""
     system = cp_child_system(files, mt_variant, contact, settings.min_separation_calcn,
                              settings.min_separation_tibia, muscle_edits)

@@ -48,7 +48,7 @@ class GaitProblem:
 def build_gait_problem(system: GaitSystem, settings: ProblemSettings, bounds: JointBounds,
                        spasticity: SpasticitySpec | None = None,
                        tracking: TrackingSpec | None = None) -> GaitProblem:
-    """The full-cycle predictive problem of spec §1 for ``system``."""
+    """The full-cycle predictive problem (docs/formulation.md) for ``system``."""
     w = settings.weights
     skeleton = Skeleton(system, bounds, w.acceleration, periodic_exclude=(system.forward_coordinate,))
     pieces = [skeleton]

@@ -1,4 +1,5 @@
-"""Pieces of the predictive gait problem (spec §1.3–§1.8, §1.13–§1.15).
+"""Pieces of the predictive gait problem (docs/formulation.md, "Variables" to "Cost",
+and "Impairments").
 
 Each piece owns its variables, dynamics, constraints and cost terms; impairments are added
 as pieces (``SynergyActivations`` instead of ``MuscleActivations``, ``SpasticFeedback``,
@@ -129,8 +130,8 @@ class MuscleActivations(_RaaschStates):
 
 
 class SynergyActivations(_RaaschStates):
-    """N synergies per leg (spec §1.13): synergy activations with Raasch dynamics and free
-    weights W_leg ∈ [0, 1] (muscles × N, column-major); a_ff = W_leg·a_syn per leg.
+    """N synergies per leg (docs/formulation.md, "Impairments"): synergy activations with Raasch
+    dynamics and free weights W_leg ∈ [0, 1] (muscles × N, column-major); a_ff = W_leg·a_syn per leg.
 
     As in the reference, columns of W are not normalized and muscle activation is not capped.
     """
@@ -214,8 +215,9 @@ class Muscles(Piece):
 
 
 class MuscleDrivenJoints(Piece):
-    """τ_i = Σ MA·F^T + τ_pass,i − d·q̇_i on the muscle-driven coordinates (§1.6.2), and the
-    passive-torque cost w·mean(τ_pass²) over all passive coordinates (§1.8).
+    """τ_i = Σ MA·F^T + τ_pass,i − d·q̇_i on the muscle-driven coordinates
+    (docs/formulation.md, "Transcription", constraint 2), and the
+    passive-torque cost w·mean(τ_pass²) over all passive coordinates (docs/formulation.md, "Cost").
 
     The damping has the same sign on every joint (the reference's hip_add_r sign slip is
     not reproduced; docs/reference-differences.md)."""
@@ -275,7 +277,8 @@ class TorqueActuators(Piece):
 
 
 class Separations(Piece):
-    """Transverse-plane (x–z) separation of body points (no inter-penetration, §1.6.7)."""
+    """Transverse-plane (x–z) separation of body points (no inter-penetration;
+    docs/formulation.md, "Transcription", constraint 6)."""
 
     name = "separations"
 
@@ -310,7 +313,7 @@ class AverageSpeed(Piece):
 
 
 class SpasticFeedback(Piece):
-    """Muscle-force and force-rate feedback on spastic muscles (spec §1.14).
+    """Muscle-force and force-rate feedback on spastic muscles (docs/formulation.md, "Impairments").
 
     ȧ = (−a + g·s·σ(s))/τ with σ(s) = ½ tanh(b(s − θ)) + ½; s = F̃T at the interval's mesh
     point (force) or dF̃T (force rate). a_tot = a_ff + a_F + a_dF on the spastic muscles,
@@ -365,7 +368,8 @@ class SpasticFeedback(Piece):
 
 class KinematicsTracking(Piece):
     """w·mean(((q − q_ref)/s_q)²) over the tracked coordinates; time-normalized reference
-    (mesh point k ↔ sample k); not divided by distance (spec §1.15)."""
+    (mesh point k ↔ sample k); not divided by distance
+    (docs/formulation.md, "Cost")."""
 
     name = "tracking"
 

@@ -1,8 +1,8 @@
 """Typed settings of the predictive gait problem, validated on construction.
 
-Defaults are the reference's (spec §1.2, §1.8–§1.10): N = 150, 1 m/s, weights
-metabolic 0.25, activation 2500 (exponent 10), acceleration 50, passive torque 1000,
-trunk excitation 0.1, rates 0.001, TD tracking 0 (100 when tracking).
+Defaults are the reference's (docs/formulation.md, "Transcription", "Cost" and "Bounds"):
+N = 150, 1 m/s, weights metabolic 0.25, activation 2500 (exponent 10), acceleration 50,
+passive torque 1000, trunk excitation 0.1, rates 0.001, TD tracking 0 (100 when tracking).
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ def _check_nonneg(obj, prefix: str) -> None:
 
 @dataclass
 class Weights:
-    """Cost weights (dimensionless multipliers of the §1.8 terms)."""
+    """Cost weights (dimensionless multipliers of the terms of docs/formulation.md, "Cost")."""
 
     metabolic: float = 0.25
     activation: float = 2500.0

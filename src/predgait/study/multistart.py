@@ -1,7 +1,7 @@
 """Multi-start in parallel: solve a scenario's guesses in separate processes, one per core.
 
-A scenario's guesses are independent solves of the same NLP (spec §1.2, "best optimal cost
-among guesses"). With ``solver.guess_workers = W > 1`` :func:`solve_guesses` runs up to W of
+A scenario's guesses are independent solves of the same NLP (the reference's "best optimal cost
+among guesses"; docs/formulation.md, "Cases"). With ``solver.guess_workers = W > 1`` :func:`solve_guesses` runs up to W of
 them at once, each in a fresh process (``spawn``) that rebuilds the problem from the scenario
 (a second or so) and returns its :class:`~predgait.solve.ipopt.SolveResult` through a pipe. The
 CasADi/IPOPT solve itself is single-process, so on a 2-core machine two guesses take about the

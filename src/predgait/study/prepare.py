@@ -48,8 +48,8 @@ class PreparedRun:
 
 
 def previous_guess(folder, nlp: TranscribedNLP) -> tuple[dict[str, np.ndarray], float]:
-    """Guess from an earlier result's ``trajectories.nc`` (spec §1.11 IG = 3, but every variable,
-    not only the kinematics): each NLP state and control block the file holds, resampled in
+    """Guess from an earlier result's ``trajectories.nc`` (an earlier solution as in
+    docs/formulation.md, "Initial guesses", but every variable, not only the kinematics): each NLP state and control block the file holds, resampled in
     normalized time t/tf to this mesh, static parameters (synergy weights) when their sizes match,
     and the final time tf (s).
 

@@ -7,8 +7,8 @@ models. :func:`continue_saved` sets a scenario's guesses to continue the solves 
 run left in its result folder.
 
 :func:`run_scenario` is what ``predgait simulate`` calls. Multi-start follows the reference
-("best optimal cost among guesses", spec §1.2): every guess of the scenario is solved with the
-same NLP; the converged solve with the lowest objective is written with
+("best optimal cost among guesses"; docs/formulation.md, "Cases"): every guess of the scenario is
+solved with the same NLP; the converged solve with the lowest objective is written with
 :func:`predgait.analysis.report.write_results`, together with each guess's outcome. When no
 guess converges, the best partial result (lowest constraint violation, then objective) is
 still written, with its IPOPT status, and :class:`~predgait.errors.SolverError` is raised.
