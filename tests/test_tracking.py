@@ -125,3 +125,30 @@ def test_bad_tracking_fields_are_named(override, field):
 def test_the_toes_have_their_own_speed_bounds():
     sc = load_scenario(CONFIG)
     assert sc.raw["problem"]["bounds"]["qd"]["mtp_angle"] == [-1145.92, 1145.92]   # deg/s: ±20 rad/s
+
+
+def test_carry_load_places_the_body_so_the_spheres_bear_the_load(system, reference):
+    """Each mesh point's pelvis height puts the measured vertical load on the spheres of the
+    sides named; a point without load keeps its height."""
+    from predgait.problem.guesses_planar import Guess, carry_load
+
+    q = np.nan_to_num(reference.q)
+    qd = np.zeros_like(q)
+    guess = Guess("data", T, reference.time, {"q": q, "qd": qd, "qdd": np.zeros_like(q)})
+    load = reference.grf["r"][1] + reference.grf["l"][1]
+    load[2] = 0.0   # no foot on the ground there
+    out = carry_load(system, guess, load, sides=("r", "l"))
+    n = len(system.coordinates)
+    Q, QD = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    sk = system.skeleton(Q, QD, ca.SX.zeros(n))
+    fy = ca.Function("fy", [Q, QD], [sk.grf["r"][1] + sk.grf["l"][1]])
+    iv = system.coordinates.index("pelvis_ty")
+    for k in range(N + 1):
+        if k == 2:
+            assert out.blocks["q"][iv, k] == q[iv, k]
+        else:
+            assert float(fy(out.blocks["q"][:, k], qd[:, k])) == pytest.approx(load[k], rel=1e-3, abs=1.0)
+    right_only = carry_load(system, guess, reference.grf["r"][1], sides=("r",))
+    fr = ca.Function("fr", [Q, QD], [sk.grf["r"][1]])
+    k = int(np.argmax(reference.grf["r"][1]))
+    assert float(fr(right_only.blocks["q"][:, k], qd[:, k])) == pytest.approx(reference.grf["r"][1][k], rel=1e-3)
