@@ -152,3 +152,21 @@ def test_carry_load_places_the_body_so_the_spheres_bear_the_load(system, referen
     fr = ca.Function("fr", [Q, QD], [sk.grf["r"][1]])
     k = int(np.argmax(reference.grf["r"][1]))
     assert float(fr(right_only.blocks["q"][:, k], qd[:, k])) == pytest.approx(reference.grf["r"][1][k], rel=1e-3)
+
+
+@pytest.mark.parametrize("override, field", [
+    ('guess.hold=["mtp_angle_x"]', "guess.hold"),
+    ("tracking.state_weights.pelvis_height=0.0", "tracking.state_weights.pelvis_height"),
+    ("tracking.state_weights.knee_angle_r/speeds=0.0", "tracking.state_weights.knee_angle_r/speeds"),
+])
+def test_names_the_model_lacks_are_named_before_the_build(override, field):
+    from predgait.planar_config import model_description
+    from predgait.problem.systems import skeleton_model
+    from predgait.scenario_gait2d import check_against_model
+
+    sc = load_scenario(CONFIG)
+    model = skeleton_model(model_description(sc.raw["model"], sc.data_root), sc.data_root)
+    check_against_model(sc, model.independent_coordinates(), model.bodies)
+    with pytest.raises(ConfigError) as e:
+        check_against_model(load_scenario(CONFIG, [override]), model.independent_coordinates(), model.bodies)
+    assert e.value.field == field and e.value.file == str(CONFIG)

@@ -474,6 +474,13 @@ def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
         for k in names:
             if k not in coords:
                 fail(f"{where}.{k}" if isinstance(names, dict) else where, f"no coordinate {k!r} in the model")
+    for k in sc.raw.get("guess", {}).get("hold", []):
+        if k not in coords:
+            fail("guess.hold", f"no coordinate {k!r} in the model")
+    for k in (sc.raw.get("tracking") or {}).get("state_weights", {}):
+        if k.removesuffix("/speed") not in coords:
+            fail(f"tracking.state_weights.{k}", f"no state {k!r} in the model (a coordinate, or "
+                                                f"'<coordinate>/speed')")
     if "description" not in sc.raw["model"] and m.get("forward_coordinate", "pelvis_tx") not in coords:
         fail("model.forward_coordinate", f"no coordinate {m.get('forward_coordinate')!r} in the model")
     for i, s in enumerate(m.get("contact", {}).get("spheres", [])):
