@@ -299,6 +299,11 @@ class ProblemSection(_Strict):
         return v
 
 
+#: [problem] fields of a predictive problem only: the symmetry, the imposed speed and the cost terms
+PREDICTIVE_ONLY = tuple(k for k in ProblemSection.model_fields
+                        if k not in ("mode", "initial_time", "final_time", "exclude", "mesh_intervals", "bounds"))
+
+
 class TrackingProblem(ProblemSection):
     """``[problem]`` with ``mode = "tracking"``: the tracked window ``initial_time`` to
     ``final_time`` (s)."""
@@ -309,10 +314,7 @@ class TrackingProblem(ProblemSection):
 
     @model_validator(mode="after")
     def _no_predictive_fields(self):
-        given = [k for k in ("antisymmetric", "speed", "excitation_weight", "excitation_exponent",
-                             "acceleration_weight", "metabolic_weight", "metabolic_exponent", "activation_weight",
-                             "activation_exponent", "actuator_weight", "actuator_exponent", "actuator_mean")
-                 if getattr(self, k) is not None]
+        given = [k for k in PREDICTIVE_ONLY if getattr(self, k) is not None]
         if given:
             raise ValueError(f"{given} belong to a predictive problem; a tracking problem's weights are in [tracking]")
         return self
