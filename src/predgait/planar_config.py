@@ -96,21 +96,24 @@ def model_description(sec: dict, root=None) -> ModelDescription:
     return description_from_dict(raw, prefix="model")
 
 
+def coordinate_bound(c: str, rotational: bool, table: dict) -> np.ndarray | None:
+    """The [lower, upper] bound of coordinate ``c`` in ``table`` (rad or m), keyed by its full
+    name or by its name without the side suffix (degrees for a rotational one); None if absent."""
+    key = c if c in table else c[:-2] if c[-2:] in ("_l", "_r") and c[:-2] in table else None
+    if key is None or key in ("rotational", "translational"):
+        return None
+    return np.deg2rad(table[key]) if rotational else np.asarray(table[key], float)
+
+
 def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
     """``[problem.bounds]`` → :class:`JointBounds` (rad, m). q entries are matched by full
-    coordinate name or by the name without its side suffix; speeds/accelerations by kind."""
+    coordinate name or by the name without its side suffix, else the model's range; speeds and
+    accelerations by kind (``rotational`` in deg/s or deg/s², ``translational`` in m/s or m/s²)
+    unless a coordinate has its own entry."""
     model = system.extras["model"]
     rot = np.array([model.coordinates[c].motion_type == "rotational" for c in system.coordinates])
-    qsec = sec.get("q", {})
-    lo, up = [], []
-    for c, r in zip(system.coordinates, rot):
-        key = c if c in qsec else c[:-2] if c[-2:] in ("_l", "_r") and c[:-2] in qsec else None
-        if key is None:
-            rng = model.coordinates[c].range
-            lo.append(rng[0]); up.append(rng[1])
-            continue
-        v = np.deg2rad(qsec[key]) if r else np.asarray(qsec[key], float)
-        lo.append(v[0]); up.append(v[1])
+    q = [coordinate_bound(c, r, sec.get("q", {})) for c, r in zip(system.coordinates, rot)]
+    q = [model.coordinates[c].range if v is None else v for c, v in zip(system.coordinates, q)]
 
     def kind(name):
         s = sec.get(name, {})
@@ -118,13 +121,12 @@ def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
         t = np.asarray(s.get("translational", [-3.0, 3.0]), float)
         lo_, up_ = np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1])
         for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):   # a coordinate's own bounds
-            key = c if c in s else c[:-2] if c[-2:] in ("_l", "_r") and c[:-2] in s else None
-            if key is not None and key not in ("rotational", "translational"):
-                v = np.deg2rad(s[key]) if is_rot else np.asarray(s[key], float)
+            v = coordinate_bound(c, is_rot, s)
+            if v is not None:
                 lo_[i], up_[i] = v
         return lo_, up_
 
-    return JointBounds(q=(np.array(lo), np.array(up)), qd=kind("qd"), qdd=kind("qdd"))
+    return JointBounds(q=(np.array([v[0] for v in q]), np.array([v[1] for v in q])), qd=kind("qd"), qdd=kind("qdd"))
 
 
 def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None) -> PlanarProblemSpec:
