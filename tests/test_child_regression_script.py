@@ -1,15 +1,5 @@
 """benchmarks/child_regression.py: the regression criteria and where two solver paths part."""
-import importlib.util
-from pathlib import Path
-
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "child_regression.py"
-
-
-def _module():
-    spec = importlib.util.spec_from_file_location("child_regression", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from benchmark_scripts import load
 
 
 def _facts(objective, knee_r, knee_l, trace, success=True):
@@ -18,7 +8,7 @@ def _facts(objective, knee_r, knee_l, trace, success=True):
 
 
 def test_criteria_and_the_iteration_where_paths_part():
-    m = _module()
+    m = load("child_regression")
     trace = [[0, 1.0, 9.0], [10, 0.5, 1.0], [20, 0.2, 0.1]]
     parted = [[0, 1.0, 9.0], [10, 0.5 * (1 + 1e-9), 1.0], [20, 0.21, 0.1]]
     c = m.compare(_facts(0.1, 20.0, 7.0, trace), _facts(0.1004, 20.9, 7.5, parted))

@@ -1,16 +1,8 @@
 """benchmarks/study_records.py: what of a study folder is copied into the repository."""
-import importlib.util
 import json
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "study_records.py"
-
-
-def _module():
-    spec = importlib.util.spec_from_file_location("study_records", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from benchmark_scripts import load
 
 
 def _write(path: Path, text: str = "x") -> None:
@@ -27,7 +19,7 @@ def test_checkpoints_of_unfinished_runs_are_copied_and_stale_ones_removed(tmp_pa
     _write(src / "runs" / "going.partial" / "attempt.json", "{}")
     _write(src / "runs" / "going.partial" / "solver_states" / "td.npz", "state")
     _write(dst / "runs" / "done.partial" / "solver_states" / "td.npz", "older state")   # committed before it finished
-    records = _module()
+    records = load("study_records")
     assert records.main(str(src), str(dst)) == 0
     assert not (dst / "runs" / "going.partial").exists()   # without --checkpoints: no solver states
     assert records.main(str(src), str(dst), checkpoints=True) == 0
