@@ -69,7 +69,7 @@ def test_round_trip_through_toml(tmp_path):
 
 def test_no_option_decides_on_measured_time(tmp_path):
     """A restart on CPU time made the answer depend on the machine's load: the option does not
-    exist, and a file that still sets it is told what to use instead."""
+    exist, and a file that sets it gets the unknown-key error, which lists lbfgs_restart_every."""
     from predgait.solve.options import SolverOptions
 
     assert not [f for f in SolverOptions.__dataclass_fields__ if "slowdown" in f]

@@ -138,9 +138,6 @@ def result_file(value, where: str, file) -> str:
 
 
 def solver_table(table, file) -> SolverOptions:
-    if isinstance(table, dict) and "lbfgs_restart_slowdown" in table:
-        raise ConfigError("solver.lbfgs_restart_slowdown", "no such option: no solver decision depends on measured "
-                          "time (use lbfgs_restart_every, an iteration count)", file)
     kw = typed_table(table, SolverOptions, "solver", file)
     for k in FILE_OPTIONS:   # files IPOPT writes: inside the result folder
         if k in kw.get("extra", {}):
