@@ -135,9 +135,10 @@ def test_carry_load_places_the_body_so_the_spheres_bear_the_load(system, referen
     q = np.nan_to_num(reference.q)
     qd = np.zeros_like(q)
     guess = Guess("data", T, reference.time, {"q": q, "qd": qd, "qdd": np.zeros_like(q)})
-    load = reference.grf["r"][1] + reference.grf["l"][1]
-    load[2] = 0.0   # no foot on the ground there
-    out = carry_load(system, guess, load, sides=("r", "l"))
+    grf = {side: f.copy() for side, f in reference.grf.items()}
+    grf["r"][1, 2] = grf["l"][1, 2] = 0.0   # no foot on the ground there
+    load = grf["r"][1] + grf["l"][1]
+    out = carry_load(system, guess, grf)
     n = len(system.coordinates)
     Q, QD = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     sk = system.skeleton(Q, QD, ca.SX.zeros(n))
@@ -148,7 +149,7 @@ def test_carry_load_places_the_body_so_the_spheres_bear_the_load(system, referen
             assert out.blocks["q"][iv, k] == q[iv, k]
         else:
             assert float(fy(out.blocks["q"][:, k], qd[:, k])) == pytest.approx(load[k], rel=1e-3, abs=1.0)
-    right_only = carry_load(system, guess, reference.grf["r"][1], sides=("r",))
+    right_only = carry_load(system, guess, {"r": reference.grf["r"]})
     fr = ca.Function("fr", [Q, QD], [sk.grf["r"][1]])
     k = int(np.argmax(reference.grf["r"][1]))
     assert float(fr(right_only.blocks["q"][:, k], qd[:, k])) == pytest.approx(reference.grf["r"][1][k], rel=1e-3)

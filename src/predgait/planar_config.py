@@ -61,8 +61,7 @@ class PlanarSetup:
             guess = data_guess(self.system, self.spec, self.data_file, hold=tuple(g.get("hold", ())), start=start,
                                level=0.0 if tracking else 0.05, per_frame_ground=tracking)
             if tracking and self.spec.reference.grf:   # the feet carry the measured vertical load
-                grf = self.spec.reference.grf
-                guess = carry_load(self.system, guess, sum(f[1] for f in grf.values()), sides=tuple(grf))
+                guess = carry_load(self.system, guess, self.spec.reference.grf)
             return guess
         if kind in ("quasi_random", "standing"):
             if isinstance(self.spec, TrackingSpec):

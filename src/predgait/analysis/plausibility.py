@@ -65,7 +65,7 @@ def _grf_warnings(traj) -> list[str]:
         if k > 1:
             out.append(f"{k} stance phases of the {'right' if s == 'r' else 'left'} foot in one cycle")
     if len(_sides(traj)) == 2:
-        off = np.logical_and(*(np.asarray(traj[f"grf_{s}"][:, 1]) < LIMITS["stance_threshold_n"] for s in ("r", "l")))
+        off = np.all([np.asarray(traj[f"grf_{s}"][:, 1]) < LIMITS["stance_threshold_n"] for s in _sides(traj)], axis=0)
         if off.any():
             out.append(f"both feet off the ground in {100.0 * off.mean():.0f} % of the cycle (a flight phase)")
     return out

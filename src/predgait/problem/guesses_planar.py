@@ -181,13 +181,15 @@ def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float =
 LOAD_MIN_N = 1.0
 
 
-def carry_load(system: GaitSystem, guess: Guess, load: np.ndarray, sides=None, span: float = 0.1,
+def carry_load(system: GaitSystem, guess: Guess, grf: dict[str, np.ndarray], span: float = 0.1,
                steps: int = 40) -> Guess:
     """``guess`` with its vertical coordinate shifted at every mesh point so that the contact
-    spheres of ``sides`` (default: every side) carry the vertical ``load`` (N+1,) in N there
-    (bisection within ± ``span`` m, at the guess's speeds); q̇ and q̈ of that coordinate follow.
-    A mesh point whose load is below :data:`LOAD_MIN_N` (no foot on the ground) keeps its
-    height. A tracking guess whose feet bear the measured vertical ground reaction force."""
+    spheres of the sides in ``grf`` (side → (3, N+1) measured force, N) carry the sum of their
+    vertical forces there (bisection within ± ``span`` m, at the guess's speeds); q̇ and q̈ of
+    that coordinate follow. A mesh point whose load is below :data:`LOAD_MIN_N` (no foot on the
+    ground) keeps its height. A tracking guess whose feet bear the measured vertical ground
+    reaction force."""
+    load = sum(np.asarray(f, float)[1] for f in grf.values())
     vertical = _vertical_coordinate(system)
     if vertical is None or not system.extras.get("spheres"):
         return guess
@@ -196,8 +198,7 @@ def carry_load(system: GaitSystem, guess: Guess, load: np.ndarray, sides=None, s
     n = len(system.coordinates)
     Q, QD = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     out = system.skeleton(Q, QD, ca.SX.zeros(n))
-    fy = ca.Function("vertical_load", [Q, QD], [sum(f[1] for side, f in out.grf.items()
-                                                    if sides is None or side in sides)]).map(q.shape[1])
+    fy = ca.Function("vertical_load", [Q, QD], [sum(out.grf[side][1] for side in grf)]).map(q.shape[1])
     lo, hi = np.full(q.shape[1], -span), np.full(q.shape[1], span)
     for _ in range(steps):   # the load falls as the body rises
         mid = 0.5 * (lo + hi)
@@ -206,7 +207,7 @@ def carry_load(system: GaitSystem, guess: Guess, load: np.ndarray, sides=None, s
         too_high = np.asarray(fy(trial, qd)).ravel() < load
         hi = np.where(too_high, mid, hi)
         lo = np.where(too_high, lo, mid)
-    q[iv] += np.where(np.asarray(load) >= LOAD_MIN_N, 0.5 * (lo + hi), 0.0)
+    q[iv] += np.where(load >= LOAD_MIN_N, 0.5 * (lo + hi), 0.0)
     t = guess.time
     qd[iv] = np.gradient(q[iv], t)
     qdd = np.array(guess.blocks["qdd"], float)
