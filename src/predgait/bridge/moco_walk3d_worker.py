@@ -31,6 +31,8 @@ from pathlib import Path
 
 import opensim as osim
 
+#: s: the tracked window of Moco's example
+WINDOW_S = (0.48, 1.61)
 FOOT_SPHERES = ("Heel", "LateralRearfoot", "LateralMidfoot", "MedialMidfoot", "LateralToe", "MedialToe")
 
 
@@ -160,8 +162,8 @@ def solve(data: Path, out: Path, muscle: bool, guess_kinematics: Path | None = N
     track.set_control_effort_weight(0.1)
     track.set_allow_unused_references(True)
     track.set_track_reference_position_derivatives(True)
-    track.set_initial_time(0.48)
-    track.set_final_time(1.61)
+    track.set_initial_time(WINDOW_S[0])
+    track.set_final_time(WINDOW_S[1])
     track.set_mesh_interval(0.02)
     weights = osim.MocoWeightSet()
     weights.cloneAndAppend(osim.MocoWeight("/jointset/ground_pelvis/pelvis_ty/value", 0.0))
@@ -181,7 +183,7 @@ def solve(data: Path, out: Path, muscle: bool, guess_kinematics: Path | None = N
     problem.addGoal(grf)
 
     coords = table.process(model)
-    row = coords.getNearestRowIndexForTime(0.48)
+    row = coords.getNearestRowIndexForTime(WINDOW_S[0])
     for label in coords.getColumnLabels():
         v = coords.getDependentColumn(label).to_numpy()[row]
         d = 0.1 if "/speed" in label else 0.05
@@ -196,14 +198,14 @@ def solve(data: Path, out: Path, muscle: bool, guess_kinematics: Path | None = N
     solver.set_optim_constraint_tolerance(1e-4)
     solver.resetProblem(problem)
     guess = solver.createGuess()
+    processed = mp.process()   # the model as solved: the guess's state names and the GRFs of the solution
+    processed.initSystem()
     torque_solution = out / "torque_driven_tracking_solution.sto"
     states, started_from = None, "Moco's default guess"
     if muscle and torque_solution.is_file():
         states, started_from = osim.MocoTrajectory(str(torque_solution)).exportToStatesTable(), torque_solution.name
     elif muscle and guess_kinematics is not None:
-        processed = mp.process()
-        processed.initSystem()
-        states, started_from = kinematics_states(guess_kinematics, processed, 0.48, 1.61), str(guess_kinematics)
+        states, started_from = kinematics_states(guess_kinematics, processed, *WINDOW_S), str(guess_kinematics)
     if states is not None:
         guess.insertStatesTrajectory(states, True)
         controls = guess.exportToControlsTable()
@@ -218,13 +220,12 @@ def solve(data: Path, out: Path, muscle: bool, guess_kinematics: Path | None = N
     if not success:
         solution.unseal()
     solution.write(str(out / f"{name}_solution.sto"))
-    processed = mp.process()
-    processed.initSystem()
     loads = osim.createExternalLoadsTableForGait(processed, solution, contact_paths("r"), contact_paths("l"))
     osim.STOFileAdapter.write(loads, str(out / f"{name}_ground_reactions.sto"))
     res = {"name": name, "status": solution.getStatus(), "success": success,
            "iterations": int(solution.getNumIterations()), "wall_time_s": wall,
-           "solver_duration_s": float(solution.getSolverDuration()), "objective": float(solution.getObjective()), "guess": started_from,
+           "solver_duration_s": float(solution.getSolverDuration()), "objective": float(solution.getObjective()),
+           "guess": started_from,
            "solution_file": f"{name}_solution.sto", "ground_reactions_file": f"{name}_ground_reactions.sto",
            "opensim_version": osim.GetVersionAndDate()}
     (out / f"{name}_result.json").write_text(json.dumps(res, indent=2))
