@@ -313,14 +313,22 @@ def run_moco(moco_dir: Path, data_dir: Path, cap_s: float, problems=PROBLEMS,
             files[key].unlink(missing_ok=True)
         command = [sys.executable, "-m", "predgait.bridge.moco_walk3d_worker", str(data_dir), str(moco_dir),
                    problem.moco_kind]
-        own = (moco_dir / f"{PROBLEMS[0].moco_name}_solution.sto").is_file()
-        fallback = torque_kinematics(predgait_dir) if predgait_dir is not None and not own else None
-        guess = str(fallback) if problem is PROBLEMS[1] and fallback is not None else None
+        guess = muscle_guess(moco_dir, predgait_dir) if problem is PROBLEMS[1] else None
         if guess is not None:
             command.append(guess)
         exit_code, wall_s, capped = run_capped(command, files["log"], moco_dir, cap_s)
         append_wall(moco_dir / "walls.txt", problem.moco_kind, exit_code, wall_s, cap_s, capped, guess)
         print(f"moco {problem.name}: rc={exit_code} wall={wall_s:.0f} s{' (cap)' if capped else ''}", flush=True)
+
+
+def muscle_guess(moco_dir: Path, predgait_dir: Path | None) -> str | None:
+    """What Moco's muscle-driven problem is given to start from: nothing while Moco's own
+    torque-driven solution is there (the worker uses it), else predgait's converged
+    torque-driven kinematics, when there are any."""
+    if (moco_dir / f"{PROBLEMS[0].moco_name}_solution.sto").is_file() or predgait_dir is None:
+        return None
+    kinematics = torque_kinematics(predgait_dir)
+    return None if kinematics is None else str(kinematics)
 
 
 def selected(names: str) -> tuple[Problem, ...]:

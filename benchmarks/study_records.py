@@ -33,18 +33,19 @@ def _copy(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
+def _converged(s: Path, staged: str) -> bool:
+    """Whether the run whose staging folder is named ``staged`` (``<run>.partial``) has converged in ``s``."""
+    return (s / "runs" / staged.removesuffix(".partial") / "run.json").is_file()
+
+
 def copy_checkpoints(s: Path, d: Path) -> None:
     """Each unfinished run's ``.partial`` staging folder (its attempt and solver states); a
     staged copy whose run has since converged is removed."""
-    for run in sorted(p for p in (s / "runs").iterdir() if p.is_dir() and p.name.endswith(".partial")):
-        finished = s / "runs" / run.name[: -len(".partial")] / "run.json"
-        if finished.is_file():
-            continue
+    for run in sorted(p for p in (s / "runs").glob("*.partial") if p.is_dir() and not _converged(s, p.name)):
         for name in ("attempt.json", "solver_states"):
             _copy(run / name, d / "runs" / run.name / name)
-    for staged in sorted(p for p in (d / "runs").glob("*.partial") if p.is_dir()):
-        if (s / "runs" / staged.name[: -len(".partial")] / "run.json").is_file():
-            shutil.rmtree(staged)
+    for staged in sorted(p for p in (d / "runs").glob("*.partial") if p.is_dir() and _converged(s, p.name)):
+        shutil.rmtree(staged)
 
 
 def main(src: str, dst: str, checkpoints: bool = False) -> int:
