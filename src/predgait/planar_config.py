@@ -104,28 +104,67 @@ def coordinate_bound(c: str, rotational: bool, table: dict) -> np.ndarray | None
     return np.deg2rad(table[key]) if rotational else np.asarray(table[key], float)
 
 
+def data_ranges(sec: dict, system: GaitSystem) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``[problem.bounds.data]`` (validated, defaults filled) → the widened ranges (rad, m, per s, per s²) of q, q̇ and q̈
+    (keys ``"q"``, ``"qd"``, ``"qdd"``) per coordinate of the system by the rule of
+    docs/formulation.md, "Bounds"; NaN for coordinates no file holds."""
+    from .data.motion import read_motion
+    from .data.processing import preprocess_kinematics, widened_ranges
+    from .errors import DataError
+
+    model = system.extras["model"]
+    t0, t1 = sec.get("start_time"), sec.get("end_time")
+    trajs = []
+    for f in sec["files"]:
+        mot = read_motion(f).with_coordinate_labels()
+        names = [c for c in system.coordinates if c in mot.labels]
+        if not names:
+            raise DataError(f, f"holds none of the model's coordinates {list(system.coordinates)}", field="labels")
+        if mot.in_degrees:
+            mot = mot.to_radians([c for c in names if model.coordinates[c].motion_type == "rotational"])
+        keep = (mot.time >= (mot.time[0] if t0 is None else t0) - TIME_TOLERANCE_S) & \
+               (mot.time <= (mot.time[-1] if t1 is None else t1) + TIME_TOLERANCE_S)
+        if keep.sum() < 5:
+            raise DataError(f, f"holds {int(keep.sum())} samples between problem.bounds.data.start_time and "
+                               f"end_time; the rule needs at least 5", field="time")
+        trajs.append(preprocess_kinematics(mot.time[keep], mot.columns(names)[keep], names, float(sec["cutoff_hz"]),
+                                           int(sec["samples"])))
+    ranges = widened_ranges(trajs, system.coordinates, tuple(sec["widen"]))
+    return {key: ranges[attr][2:] for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot"))}
+
+
 def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
-    """``[problem.bounds]`` → :class:`JointBounds` (rad, m). q entries are matched by full
-    coordinate name or by the name without its side suffix, else the model's range; speeds and
-    accelerations by kind (``rotational`` in deg/s or deg/s², ``translational`` in m/s or m/s²)
-    unless a coordinate has its own entry."""
+    """``[problem.bounds]`` → :class:`JointBounds` (rad, m). A coordinate's own entry (by full
+    name or by the name without its side suffix) wins; then the ranges derived from measured data
+    (``data``, :func:`data_ranges`); then, for q, the model's range and for speeds and
+    accelerations the entry by kind (``rotational`` in deg/s or deg/s², ``translational`` in m/s
+    or m/s²)."""
     model = system.extras["model"]
     rot = np.array([model.coordinates[c].motion_type == "rotational" for c in system.coordinates])
-    q = [coordinate_bound(c, r, sec.get("q", {})) for c, r in zip(system.coordinates, rot)]
-    q = [model.coordinates[c].range if v is None else v for c, v in zip(system.coordinates, q)]
+    data = data_ranges(sec["data"], system) if sec.get("data") else {}
+
+    def from_data(key, i):
+        lo_, up_ = data.get(key, (np.full(rot.size, np.nan),) * 2)
+        return (lo_[i], up_[i]) if np.isfinite(lo_[i]) and np.isfinite(up_[i]) else None
+
+    q_lo, q_up = np.empty(rot.size), np.empty(rot.size)
+    for i, (c, r) in enumerate(zip(system.coordinates, rot)):
+        own = coordinate_bound(c, r, sec.get("q", {}))
+        q_lo[i], q_up[i] = own if own is not None else from_data("q", i) or model.coordinates[c].range
 
     def kind(name):
         s = sec.get(name, {})
         r = np.deg2rad(s.get("rotational", [-860.0, 860.0]))
         t = np.asarray(s.get("translational", [-3.0, 3.0]), float)
         lo_, up_ = np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1])
-        for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):   # a coordinate's own bounds
+        for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):
             v = coordinate_bound(c, is_rot, s)
+            v = v if v is not None else from_data(name, i)
             if v is not None:
                 lo_[i], up_[i] = v
         return lo_, up_
 
-    return JointBounds(q=(np.array([v[0] for v in q]), np.array([v[1] for v in q])), qd=kind("qd"), qdd=kind("qdd"))
+    return JointBounds(q=(q_lo, q_up), qd=kind("qd"), qdd=kind("qdd"))
 
 
 def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None) -> PlanarProblemSpec:

@@ -258,13 +258,37 @@ class RateBounds(BaseModel):
         return self
 
 
+class DataBounds(_Strict):
+    """``[problem.bounds.data]``: bounds of q, q̇ and q̈ from measured coordinates by the rule of
+    docs/formulation.md, "Bounds". The ``files`` (.sto/.mot, relative to the data root) between
+    ``start_time`` and ``end_time`` (s, default: all samples) are filtered at ``cutoff_hz``,
+    resampled to ``samples`` points with spline derivatives (q̈ filtered at 10 Hz), left and
+    right pooled, and each range widened on each side by ``widen`` = [q, q̇, q̈] times its width."""
+
+    files: Annotated[list[DataFile], Field(min_length=1)]
+    cutoff_hz: Positive = 6.0
+    samples: Annotated[Count, Field(ge=5)] = 150
+    widen: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [3.0, 3.0, 1.0]
+    start_time: NonNegative | None = None
+    end_time: Positive | None = None
+
+    @model_validator(mode="after")
+    def _window(self):
+        if self.start_time is not None and self.end_time is not None and self.end_time <= self.start_time:
+            raise ValueError(f"end_time {self.end_time} s must lie after start_time {self.start_time} s")
+        return self
+
+
 class Bounds(_Strict):
     """``[problem.bounds]``: ``q`` (coordinate, or its name without the side suffix → [lower,
-    upper], deg or m), ``qd`` and ``qdd``."""
+    upper], deg or m), ``qd`` and ``qdd``, and ``data``, the bounds derived from measured
+    coordinates (:class:`DataBounds`). A coordinate's own entry wins over the data, the data over
+    an entry by kind (``rotational``, ``translational``) and over the model's range."""
 
     q: dict[str, Interval] = {}
     qd: RateBounds = RateBounds()
     qdd: RateBounds = RateBounds()
+    data: DataBounds | None = None
 
 
 class ProblemSection(_Strict):
@@ -409,7 +433,7 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
     described = isinstance(m, dict) and "description" in m
     model = _validated(DescribedModel if described else ScenarioModel, m, "model", file, ctx)
     tracking = isinstance(p, dict) and p.get("mode") == "tracking"
-    _validated(TrackingProblem if tracking else ProblemSection, p, "problem", file, ctx)
+    problem = _validated(TrackingProblem if tracking else ProblemSection, p, "problem", file, ctx)
     guess = _validated(GuessSection, g, "guess", file, ctx)
     solver = solver_table(check_keys(raw.get("solver", {}), [f.name for f in fields(SolverOptions)], "solver", file),
                      file)
@@ -421,6 +445,8 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
         checked["model"]["file"] = model.file
     if "file" in g:
         checked["guess"]["file"] = guess.file
+    if problem.bounds.data is not None:
+        checked["problem"]["bounds"]["data"] = problem.bounds.data.model_dump(exclude_none=True)
     if tracking:
         if raw.get("tracking") is None:
             raise ConfigError("tracking", "missing: a tracking problem needs a [tracking] table", file)

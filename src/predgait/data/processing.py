@@ -18,7 +18,7 @@ from .names import side_pair_key
 
 __all__ = [
     "lowpass", "resample_linear", "spline_derivatives", "Kinematics", "preprocess_kinematics",
-    "GaitBounds", "gait_bounds", "bound_scale", "DEFAULT_BOUND_OVERRIDES",
+    "GaitBounds", "gait_bounds", "widened_ranges", "bound_scale", "DEFAULT_BOUND_OVERRIDES",
     "interp_to_grid", "rmse", "heel_strike_index", "rotate_cycle",
 ]
 
@@ -185,6 +185,21 @@ def _pooled_extremes(trajs: Sequence[Kinematics], attr: str, names: Sequence[str
     return lo, hi
 
 
+def widened_ranges(trajs: Sequence[Kinematics], names: Sequence[str], widen=(3.0, 3.0, 1.0),
+                   pool_sides: bool = True) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """The bound rule (docs/formulation.md, "Bounds") before its fixed values: for each of q, q̇
+    and q̈ (keys ``"q"``, ``"qdot"``, ``"qddot"``), the minimum and maximum per name over all
+    trajectories (``_l``/``_r`` pooled when ``pool_sides``), and that range widened on each side
+    by ``widen`` (q, q̇, q̈) times its width. Returns attr → (data_min, data_max, lower, upper),
+    NaN where no trajectory holds the name."""
+    out = {}
+    for attr, w in zip(("q", "qdot", "qddot"), widen):
+        lo, hi = _pooled_extremes(trajs, attr, names, pool_sides)
+        rng = hi - lo
+        out[attr] = (lo, hi, lo - w * rng, hi + w * rng)
+    return out
+
+
 def gait_bounds(td_q: Kinematics, cp_q: Kinematics, names: Sequence[str] | None = None,
                 widen_q: float = 3.0, widen_qdot: float = 3.0, widen_qddot: float = 1.0,
                 overrides: Mapping[str, Mapping[str, tuple[float, float]]] | None = None,
@@ -202,13 +217,9 @@ def gait_bounds(td_q: Kinematics, cp_q: Kinematics, names: Sequence[str] | None 
     """
     names = tuple(names or td_q.names)
     ov = DEFAULT_BOUND_OVERRIDES if overrides is None else overrides
+    ranges = widened_ranges((td_q, cp_q), names, (widen_q, widen_qdot, widen_qddot), pool_sides)
     out = {}
-    data = {}
-    for attr, w in (("q", widen_q), ("qdot", widen_qdot), ("qddot", widen_qddot)):
-        lo, hi = _pooled_extremes((td_q, cp_q), attr, names, pool_sides)
-        data[attr] = (lo, hi)
-        rng = hi - lo
-        lower, upper = lo - w * rng, hi + w * rng
+    for attr, (_, _, lower, upper) in ranges.items():
         for n, (a, b) in ov.get(attr, {}).items():
             if n in names:
                 lower[names.index(n)], upper[names.index(n)] = a, b
@@ -216,7 +227,7 @@ def gait_bounds(td_q: Kinematics, cp_q: Kinematics, names: Sequence[str] | None 
         if missing:
             raise ValueError(f"no data and no override for {attr} of {missing}")
         out[attr] = (lower, upper)
-    return GaitBounds(names=names, data_min=data["q"][0], data_max=data["q"][1],
+    return GaitBounds(names=names, data_min=ranges["q"][0], data_max=ranges["q"][1],
                       q_lower=out["q"][0], q_upper=out["q"][1],
                       qdot_lower=out["qdot"][0], qdot_upper=out["qdot"][1],
                       qddot_lower=out["qddot"][0], qddot_upper=out["qddot"][1],

@@ -1,0 +1,108 @@
+"""Joint bounds derived from measured coordinates by the rule of docs/formulation.md, "Bounds"
+(``[problem.bounds.data]``), on Moco's 3D model stripped to a torque-driven legs-and-trunk model."""
+import math
+
+import numpy as np
+import pytest
+
+from predgait.data.motion import Motion, write_motion
+from predgait.errors import ConfigError, DataError
+from predgait.planar_config import joint_bounds
+from predgait.scenario import load_scenario
+from predgait.scenario_gait2d import DataBounds
+
+from test_tracking import CONFIG, system  # noqa: F401  (the torque-driven model)
+
+AMPLITUDE = {"hip_flexion_r": 0.5, "hip_flexion_l": 0.3, "knee_angle_r": 0.6, "pelvis_ty": 0.02}   # rad, m
+FREQUENCY = 1.0   # Hz: two cycles in the file (each extreme also away from its ends), well below the 6 Hz filter
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    """Two seconds of sinusoids at 1 kHz (OpenSim absolute state names, radians)."""
+    t = np.arange(0.0, 2.0 + 1e-9, 1e-3)
+    labels = [f"/jointset/x/{c}/value" for c in AMPLITUDE]
+    values = np.column_stack([a * np.sin(2 * math.pi * FREQUENCY * t) + (0.9 if c == "pelvis_ty" else 0.0)
+                              for c, a in AMPLITUDE.items()])
+    f = tmp_path_factory.mktemp("data") / "coordinates.sto"
+    write_motion(f, Motion(t, tuple(labels), values, in_degrees=False))
+    return f
+
+
+def _section(measured, **kw):
+    data = DataBounds.model_validate({"files": [str(measured)], **kw}).model_dump(exclude_none=True)
+    return {"data": data, "q": {"pelvis_ty": [0.7, 1.1]}, "qd": {"rotational": [-100.0, 100.0]}}
+
+
+def test_each_range_is_widened_by_the_rule_and_the_sides_are_pooled(system, measured):  # noqa: F811
+    """A sinusoid of amplitude A: q in ±A widened by 3 widths on each side (±7A). q̇ and q̈ are the
+    extremes of the preprocessed data (filtered, resampled, splined) widened by 3 and 1 widths; the
+    left hip takes the right's wider range."""
+    from predgait.data.motion import read_motion
+    from predgait.data.processing import preprocess_kinematics
+
+    jb = joint_bounds(_section(measured), system)
+    mot = read_motion(measured).with_coordinate_labels()
+    kin = preprocess_kinematics(mot.time, mot.values, mot.labels, 6.0, 150)
+    for c in ("hip_flexion_r", "hip_flexion_l", "knee_angle_r"):
+        i = system.coordinates.index(c)
+        group = [j for j, n in enumerate(kin.names) if n[:-2] == c[:-2]]
+        a = max(AMPLITUDE[kin.names[j]] for j in group)
+        assert jb.q[0][i] == pytest.approx(-7 * a, rel=0.01) and jb.q[1][i] == pytest.approx(7 * a, rel=0.01)
+        for (lo, up), x, widen in ((jb.qd, kin.qdot, 3), (jb.qdd, kin.qddot, 1)):
+            low, high = x[:, group].min(), x[:, group].max()
+            assert lo[i] == pytest.approx(low - widen * (high - low), rel=1e-12)
+            assert up[i] == pytest.approx(high + widen * (high - low), rel=1e-12)
+    r, l_ = system.coordinates.index("knee_angle_r"), system.coordinates.index("knee_angle_l")
+    assert jb.q[0][l_] == jb.q[0][r] and jb.qdd[1][l_] == jb.qdd[1][r]
+
+
+def test_own_entries_win_over_the_data_and_the_data_over_kinds_and_model_ranges(system, measured):  # noqa: F811
+    jb = joint_bounds(_section(measured), system)
+    model = system.extras["model"]
+    ty, ankle = system.coordinates.index("pelvis_ty"), system.coordinates.index("ankle_angle_r")
+    hip = system.coordinates.index("hip_flexion_r")
+    assert (jb.q[0][ty], jb.q[1][ty]) == (0.7, 1.1)                                  # its own entry
+    assert jb.qd[1][ty] == pytest.approx(7 * 0.02 * 2 * math.pi, rel=0.05)          # from the data
+    assert jb.q[0][ankle] == model.coordinates["ankle_angle_r"].range[0]            # not in the data
+    assert jb.qd[1][ankle] == pytest.approx(math.radians(100.0))                   # by kind
+    assert jb.qd[1][hip] != pytest.approx(math.radians(100.0))                      # the data, not the kind
+
+
+def test_a_window_cuts_the_data(system, measured):  # noqa: F811
+    """The first quarter period (0 to 0.25 s, rising from 0 to A) alone makes the knee's range."""
+    from predgait.data.motion import read_motion
+    from predgait.data.processing import preprocess_kinematics
+
+    jb = joint_bounds(_section(measured, start_time=0.0, end_time=0.25), system)
+    mot = read_motion(measured).with_coordinate_labels()
+    keep = mot.time <= 0.25 + 1e-9
+    kin = preprocess_kinematics(mot.time[keep], mot.column("knee_angle_r")[keep, None], ["knee_angle_r"], 6.0, 150)
+    low, high = kin.q.min(), kin.q.max()
+    i = system.coordinates.index("knee_angle_r")
+    assert 0.0 <= low < 0.05 and 0.4 < high <= AMPLITUDE["knee_angle_r"]
+    assert (jb.q[0][i], jb.q[1][i]) == pytest.approx((low - 3 * (high - low), high + 3 * (high - low)), rel=1e-12)
+
+
+def test_a_window_without_samples_names_the_file(system, measured):  # noqa: F811
+    with pytest.raises(DataError, match="at least 5") as e:
+        joint_bounds(_section(measured, start_time=0.5, end_time=0.501), system)
+    assert str(measured) in str(e.value)
+
+
+@pytest.mark.parametrize("override, field", [
+    ("problem.bounds.data.files=['no/such/file.sto']", "problem.bounds.data.files"),
+    ("problem.bounds.data.widen=[3, 3]", "problem.bounds.data.widen"),
+    ("problem.bounds.data.cutoff_hz=0", "problem.bounds.data.cutoff_hz"),
+])
+def test_bad_data_bounds_are_named(override, field):
+    """In the predictive 3D scenario, which derives its bounds from Moco's coordinates."""
+    config = CONFIG.parent / "moco_walk3d_predictive.toml"
+    with pytest.raises(ConfigError) as e:
+        load_scenario(config, [override])
+    assert e.value.field.startswith(field) and e.value.file == str(config)
+
+
+def test_a_window_that_ends_before_it_starts_is_named():
+    with pytest.raises(ValueError, match="must lie after start_time"):
+        DataBounds.model_validate({"files": [str(CONFIG)], "start_time": 1.0, "end_time": 0.5})
