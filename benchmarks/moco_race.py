@@ -158,12 +158,12 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     if a.moco_cap_min < 30:
         raise SystemExit("the Moco wall-time cap must be at least 30 minutes")
-    from predgait.planar_config import gait2d_from_scenario
+    from predgait.scenario_setup import setup_from_scenario
 
     scenario = tomllib.loads(Path(a.config).read_text())
     if a.exact_hessian_after is not None:
         scenario.setdefault("solver", {})["exact_hessian_after"] = a.exact_hessian_after
-    setup = gait2d_from_scenario(scenario)
+    setup = setup_from_scenario(scenario)
     results = {"config": os.path.relpath(a.config, ROOT), "moco_cap_min": a.moco_cap_min, "tol": setup.solver.tol,
                "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
                "predgait_solver": {k: v for k, v in vars(setup.solver).items() if v not in (None, {}, ())},

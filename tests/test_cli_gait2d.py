@@ -12,7 +12,7 @@ import pytest
 from predgait.cli import main
 from predgait.errors import ConfigError
 from predgait.scenario import load_scenario
-from predgait.scenario_gait2d import Gait2DScenario
+from predgait.scenario_osim import OsimScenario
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.toml"
 SMOKE_N = 40          # mesh of the smoke solve: 285 iterations, 28 s of IPOPT on a busy 2-core machine
@@ -34,7 +34,7 @@ def _edited(tmp_path, old: str, new: str) -> Path:
 
 def test_config_loads_with_both_guesses_and_overrides():
     sc = load_scenario(CONFIG, ["mesh_intervals=20", "solver.max_iter=123", 'guess.kinds=["quasi_random"]'])
-    assert isinstance(sc, Gait2DScenario) and sc.kind == "gait2d"
+    assert isinstance(sc, OsimScenario) and sc.kind == "gait2d"
     assert sc.mesh_intervals == 20 and sc.solver.max_iter == 123 and sc.guesses == ("quasi_random",)
     assert load_scenario(CONFIG).guesses == ("data",)  # the quick demo: one data-informed start
     both = load_scenario(CONFIG, ['guess.kinds=["data", "quasi_random"]'])

@@ -7,9 +7,9 @@ import pytest
 
 from predgait.data.motion import Motion, write_motion
 from predgait.errors import ConfigError, DataError
-from predgait.planar_config import joint_bounds
+from predgait.scenario_setup import joint_bounds
 from predgait.scenario import load_scenario
-from predgait.scenario_gait2d import DataBounds
+from predgait.scenario_osim import DataBounds
 
 from test_tracking import CONFIG, system  # noqa: F401  (the torque-driven model)
 

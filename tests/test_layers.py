@@ -18,7 +18,7 @@ LAYERS = (
     ("problem",),
     ("solve",),
     ("analysis",),
-    ("scenario", "scenario_gait2d", "scenario_checks", "planar_config"),   # TOML configuration → typed settings
+    ("scenario", "scenario_osim", "scenario_checks", "scenario_setup"),   # TOML configuration → typed settings
     ("study",),
     ("cli", "__init__", "__main__"),
 )

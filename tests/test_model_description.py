@@ -12,7 +12,7 @@ from predgait.errors import ConfigError
 from predgait.problem.model_description import load_description, packaged_description
 from predgait.problem.nlp import transcribe
 from predgait.problem.pieces import JointBounds
-from predgait.problem.planar import PlanarProblemSpec, planar_problem
+from predgait.problem.predictive import PredictiveSpec, predictive_problem
 from predgait.problem.systems import build_system
 
 MOCO = "opensim-core/OpenSim/Examples/Moco/example3DWalking"
@@ -82,9 +82,9 @@ def _at_a_guess(system):
     q[0][system.coordinates.index("pelvis_ty")], q[1][system.coordinates.index("pelvis_ty")] = 0.7, 1.2
     qd = (np.where(rot, -15.0, -3.0), np.where(rot, 15.0, 3.0))
     qdd = (np.where(rot, -500.0, -50.0), np.where(rot, 500.0, 50.0))
-    spec = PlanarProblemSpec(JointBounds(q, qd, qdd), mesh_intervals=6, speed=1.2, final_time=(0.8, 1.4, 1.1),
+    spec = PredictiveSpec(JointBounds(q, qd, qdd), mesh_intervals=6, speed=1.2, final_time=(0.8, 1.4, 1.1),
                              symmetric=False, excitation_weight=1.0, excitation_exponent=2.0, acceleration_weight=1.0)
-    nlp = transcribe(planar_problem(system, spec).ocp, spec.mesh_intervals)
+    nlp = transcribe(predictive_problem(system, spec).ocp, spec.mesh_intervals)
     glide = np.zeros((n, spec.mesh_intervals + 1))
     glide[system.coordinates.index("pelvis_ty")] = 0.95
     glide[system.coordinates.index("pelvis_tx")] = np.linspace(0.0, 1.2 * 1.1, spec.mesh_intervals + 1)   # the

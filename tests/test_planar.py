@@ -25,9 +25,9 @@ def scenario():
 
 @pytest.fixture(scope="module")
 def setup(scenario):
-    from predgait.planar_config import gait2d_from_scenario
+    from predgait.scenario_setup import setup_from_scenario
 
-    return gait2d_from_scenario(scenario, mesh_intervals=20)
+    return setup_from_scenario(scenario, mesh_intervals=20)
 
 
 def test_mirror_names():
@@ -112,7 +112,7 @@ def test_guesses(setup):
     q = setup.make_guess("quasi_random")
     ix = s.coordinates.index("pelvis_tx")
     assert np.allclose(np.diff(q.blocks["q"][ix]) / np.diff(q.time), setup.spec.speed)
-    from predgait.problem.guesses_planar import foot_clearance
+    from predgait.problem.guesses import foot_clearance
 
     assert -0.003 < foot_clearance(s, q.blocks["q"][:, 0]) < 0.0  # feet just touch
     d = setup.make_guess("data")

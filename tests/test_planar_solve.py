@@ -19,11 +19,11 @@ N = 20
 
 @pytest.fixture(scope="module")
 def solved():
-    from predgait.planar_config import gait2d_from_scenario
+    from predgait.scenario_setup import setup_from_scenario
 
     sc = tomllib.loads(CONFIG.read_text())
     sc["solver"]["max_wall_time_s"] = 150.0
-    setup = gait2d_from_scenario(sc, mesh_intervals=N, guess="data")
+    setup = setup_from_scenario(sc, mesh_intervals=N, guess="data")
     nlp = transcribe(setup.problem.ocp, N)
     res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), setup.solver)
     return setup, nlp, res
@@ -55,10 +55,10 @@ def test_two_phase_solve_records_both_phases():
     that iterate (and its multipliers); iterations, wall time and history are the totals."""
     from dataclasses import replace
 
-    from predgait.planar_config import gait2d_from_scenario
+    from predgait.scenario_setup import setup_from_scenario
 
     sc = tomllib.loads(CONFIG.read_text())
-    setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
+    setup = setup_from_scenario(sc, mesh_intervals=10, guess="data")
     nlp = transcribe(setup.problem.ocp, 10)
     opts = replace(setup.solver, exact_hessian_after=60, max_iter=400, max_wall_time_s=120.0)
     res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), opts)
@@ -77,10 +77,10 @@ def test_lbfgs_restarts_continue_from_the_iterate():
     iterations, each warm-started where the previous one stopped, then the exact Hessian."""
     from dataclasses import replace
 
-    from predgait.planar_config import gait2d_from_scenario
+    from predgait.scenario_setup import setup_from_scenario
 
     sc = tomllib.loads(CONFIG.read_text())
-    setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
+    setup = setup_from_scenario(sc, mesh_intervals=10, guess="data")
     nlp = transcribe(setup.problem.ocp, 10)
     opts = replace(setup.solver, lbfgs_restart_every=25, exact_hessian_after=60, max_iter=400, max_wall_time_s=120.0)
     res = solve_nlp(nlp, nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf), opts)
@@ -118,7 +118,7 @@ def test_stall_switches_to_the_exact_hessian_across_restarts(monkeypatch):
     the L-BFGS runs only."""
     from dataclasses import replace
 
-    from predgait.planar_config import gait2d_from_scenario
+    from predgait.scenario_setup import setup_from_scenario
     from predgait.solve import ipopt
 
     seen = []
@@ -138,7 +138,7 @@ def test_stall_switches_to_the_exact_hessian_across_restarts(monkeypatch):
 
     monkeypatch.setattr(ipopt, "_ipopt", spy)
     sc = tomllib.loads(CONFIG.read_text())
-    setup = gait2d_from_scenario(sc, mesh_intervals=10, guess="data")
+    setup = setup_from_scenario(sc, mesh_intervals=10, guess="data")
     nlp = transcribe(setup.problem.ocp, 10)
     opts = replace(setup.solver, lbfgs_restart_every=20, exact_hessian_on_stall=0.01, stall_infeasibility=0.5,
                    max_iter=60, max_wall_time_s=120.0, mu_strategy="adaptive",
@@ -193,11 +193,11 @@ def test_interrupt_in_a_coarse_stage_returns_a_fine_mesh_partial_result(monkeypa
     partial result is the coarse iterate carried onto the fine mesh (so it can be written)."""
     from dataclasses import replace
 
-    from predgait.planar_config import gait2d_from_scenario
+    from predgait.scenario_setup import setup_from_scenario
     from predgait.study import solving
 
     sc = tomllib.loads(CONFIG.read_text())
-    coarse, fine = (gait2d_from_scenario(sc, mesh_intervals=n, guess="data") for n in (6, 12))
+    coarse, fine = (setup_from_scenario(sc, mesh_intervals=n, guess="data") for n in (6, 12))
     nlp6, nlp12 = transcribe(coarse.problem.ocp, 6), transcribe(fine.problem.ocp, 12)
     calls = []
 

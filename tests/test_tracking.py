@@ -10,7 +10,7 @@ import pytest
 from predgait.data.grf import read_external_forces
 from predgait.errors import ConfigError, DataError
 from predgait.paths import data_root
-from predgait.planar_config import tracking_reference
+from predgait.scenario_setup import tracking_reference
 from predgait.problem.model_description import load_description
 from predgait.problem.nlp import transcribe
 from predgait.problem.pieces import JointBounds
@@ -130,7 +130,7 @@ def test_the_toes_have_their_own_speed_bounds():
 def test_carry_load_places_the_body_so_the_spheres_bear_the_load(system, reference):
     """Each mesh point's pelvis height puts the measured vertical load on the spheres of the
     sides named; a point without load keeps its height."""
-    from predgait.problem.guesses_planar import Guess, carry_load
+    from predgait.problem.guesses import Guess, carry_load
 
     q = np.nan_to_num(reference.q)
     qd = np.zeros_like(q)
@@ -161,9 +161,9 @@ def test_carry_load_places_the_body_so_the_spheres_bear_the_load(system, referen
     ("tracking.state_weights.knee_angle_r/speeds=0.0", "tracking.state_weights.knee_angle_r/speeds"),
 ])
 def test_names_the_model_lacks_are_named_before_the_build(override, field):
-    from predgait.planar_config import model_description
+    from predgait.scenario_setup import model_description
     from predgait.problem.systems import skeleton_model
-    from predgait.scenario_gait2d import check_against_model
+    from predgait.scenario_osim import check_against_model
 
     sc = load_scenario(CONFIG)
     model = skeleton_model(model_description(sc.raw["model"], sc.data_root), sc.data_root)

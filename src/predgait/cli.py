@@ -146,7 +146,7 @@ def _model_to_check(path: Path) -> tuple[Path, list[Path], tuple | None]:
         if sc.kind == "cp_child":
             desc, root = packaged_description("cp_child"), sc.data_root
         else:
-            from .planar_config import model_description
+            from .scenario_setup import model_description
 
             desc, root = model_description(sc.raw["model"], sc.data_root), sc.data_root
     elif "osim" in raw:

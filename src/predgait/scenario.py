@@ -22,7 +22,7 @@ and must stay inside it (:func:`~predgait.scenario_checks.result_file`; :mod:`pr
 :func:`load_scenario` dispatches on ``[model] kind``: ``"cp_child"`` (default) gives a
 :class:`Scenario`; ``"gait2d"`` (aliases ``"planar"``, ``"osim"``: any OpenSim model with declared contact, inline or
 as a model description file, docs/model-description.md)
-a :class:`~predgait.scenario_gait2d.Gait2DScenario`, validated the same way.
+a :class:`~predgait.scenario_osim.OsimScenario`, validated the same way.
 """
 from __future__ import annotations
 
@@ -49,8 +49,8 @@ __all__ = ["Scenario", "ModelSpec", "GuessSpec", "load_scenario", "scenario_from
 #: File a previous result holds its trajectories in (written by ``analysis.report.write_results``).
 TRAJECTORIES_FILE = "trajectories.nc"
 MODEL_KINDS = ("cp_child",)
-#: Kinds read by :mod:`predgait.scenario_gait2d` (any OpenSim model with declared contact).
-GAIT2D_KINDS = ("gait2d", "planar", "osim")
+#: Kinds read by :mod:`predgait.scenario_osim` (any OpenSim model with declared contact).
+OSIM_KINDS = ("gait2d", "planar", "osim")
 MUSCLE_PARAMETER_SETS = ("personalized", "generic")
 FRICTION_LAWS = ("reference", "smooth")
 DATA_GUESSES = ("td", "cp")
@@ -193,9 +193,9 @@ def _toml_value(v) -> str:
 # --------------------------------------------------------------------------- sections
 def _model(table, base: Path, file) -> ModelSpec:
     check_keys(table, _MODEL_KEYS, "model", file)
-    kind = choice(table.get("kind", "cp_child"), MODEL_KINDS + GAIT2D_KINDS, "model.kind", file)
-    if kind in GAIT2D_KINDS:
-        raise ConfigError("model.kind", f"{kind!r} scenarios are read by load_scenario (scenario_gait2d)", file)
+    kind = choice(table.get("kind", "cp_child"), MODEL_KINDS + OSIM_KINDS, "model.kind", file)
+    if kind in OSIM_KINDS:
+        raise ConfigError("model.kind", f"{kind!r} scenarios are read by load_scenario (scenario_osim)", file)
     mp = table.get("muscle_parameters", "personalized")
     if not isinstance(mp, str) or not mp:
         raise ConfigError("model.muscle_parameters", f"expected 'personalized', 'generic' or a path, got {mp!r}", file)
@@ -407,14 +407,14 @@ def apply_overrides(raw: dict, overrides, file=None, known: list[str] | None = N
 
 def load_scenario(path: str | Path, overrides=()):
     """Read, override and validate the scenario file at ``path``: a :class:`Scenario` for
-    ``model.kind = "cp_child"``, a :class:`~predgait.scenario_gait2d.Gait2DScenario` for ``"gait2d"``."""
+    ``model.kind = "cp_child"``, a :class:`~predgait.scenario_osim.OsimScenario` for ``"gait2d"``."""
     path = Path(path)
     raw = read_toml(path, "scenario")
     overrides = tuple(overrides)
     kind = raw.get("model", {}).get("kind", "cp_child") if isinstance(raw.get("model", {}), dict) else None
-    if kind in GAIT2D_KINDS:
-        from .scenario_gait2d import gait2d_scenario_from_dict, known_paths
+    if kind in OSIM_KINDS:
+        from .scenario_osim import osim_scenario_from_dict, known_paths
 
-        return gait2d_scenario_from_dict(apply_overrides(raw, overrides, path, known_paths(raw)), file=path,
+        return osim_scenario_from_dict(apply_overrides(raw, overrides, path, known_paths(raw)), file=path,
                                          overrides=overrides)
     return scenario_from_dict(apply_overrides(raw, overrides, path), file=path, overrides=overrides)

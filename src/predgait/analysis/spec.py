@@ -147,7 +147,7 @@ def system_report(gp, experimental=None) -> ReportSpec:
         if knee_stem:
             lo, up = model.coordinates[f"{knee_stem}_r"].range
             sign = -1.0 if abs(lo) > abs(up) else 1.0
-    spec = gp.extras.get("planar_spec")
+    spec = gp.extras.get("predictive_spec")
     return ReportSpec(experimental=experimental, contact_bodies=bodies, heel_points=heel,
                       knee=None if knee_stem is None else {side: f"{knee_stem}_{side}" for side in SIDES},
                       knee_flexion_sign=sign, joints=tuple((st, st.replace("_", " ")) for st in stems),

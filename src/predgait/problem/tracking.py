@@ -26,7 +26,7 @@ from ..errors import ConfigError
 from .gait import GaitProblem
 from .ocp import Constraint, CostTerm, FinalTime, OptimalControlProblem, Piece
 from .pieces import JointBounds, Skeleton as SkeletonPiece
-from .pieces_planar import activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium, RigidTendonMuscles
+from .pieces_excitation import activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium, RigidTendonMuscles
 from .settings import ProblemSettings
 from .symmetry import WithoutPeriodicity
 from .system import GaitSystem

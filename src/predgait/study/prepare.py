@@ -176,19 +176,19 @@ def _cp_child(sc) -> PreparedRun:
     return PreparedRun(sc.name, gp, nlp, guesses, opts, cp_child_report(files), build_s)
 
 
-def _gait2d(sc) -> PreparedRun:
+def _osim(sc) -> PreparedRun:
     from ..analysis.spec import system_report
-    from ..planar_config import gait2d_from_scenario, model_description
+    from ..scenario_setup import setup_from_scenario, model_description
     from ..problem.nlp import check_memory, transcribe
     from ..problem.systems import skeleton_model
-    from ..scenario_gait2d import check_against_model
+    from ..scenario_osim import check_against_model
 
     model = skeleton_model(model_description(sc.raw["model"], sc.data_root), sc.data_root)
     check_against_model(sc, model.independent_coordinates(), model.bodies)
     t0 = time.perf_counter()
     raw = {**sc.raw, "guess": {**sc.raw["guess"], "kind": sc.guesses[0]}}
     try:
-        setup = gait2d_from_scenario(raw, data_root=sc.data_root)
+        setup = setup_from_scenario(raw, data_root=sc.data_root)
     except ConfigError as e:   # attach the scenario file to the builder's errors that name none
         if e.file is not None:
             raise
@@ -213,7 +213,7 @@ def _gait2d(sc) -> PreparedRun:
 
 
 #: model kind → preparation.
-PREPARE: dict[str, Callable] = {"cp_child": _cp_child, "gait2d": _gait2d}
+PREPARE: dict[str, Callable] = {"cp_child": _cp_child, "gait2d": _osim}
 
 
 def prepare(scenario) -> PreparedRun:
@@ -237,10 +237,10 @@ def _cp_child_display(sc):
     return ViewerModel(files.model, spheres, sc.name)
 
 
-def _gait2d_display(sc):
+def _osim_display(sc):
     from ..analysis.viewer import ViewerModel
 
-    from ..planar_config import model_description
+    from ..scenario_setup import model_description
     from ..problem.systems import contact_spheres, model_file, skeleton_model
 
     desc = model_description(sc.raw["model"], sc.data_root)
@@ -250,7 +250,7 @@ def _gait2d_display(sc):
 
 
 #: model kind → what the 3D viewer draws of it.
-DISPLAY: dict[str, Callable] = {"cp_child": _cp_child_display, "gait2d": _gait2d_display}
+DISPLAY: dict[str, Callable] = {"cp_child": _cp_child_display, "gait2d": _osim_display}
 
 
 def viewer_model(scenario):

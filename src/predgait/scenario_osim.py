@@ -2,19 +2,19 @@
 model with declared contact, inline (e.g. ``configs/gait2d_predictive.toml``) or as
 ``[model] description = "file.toml"`` (docs/model-description.md).
 
-The layout is the one :func:`predgait.planar_config.gait2d_from_scenario` reads, one pydantic
+The layout is the one :func:`predgait.scenario_setup.setup_from_scenario` reads, one pydantic
 model per table: ``[model]`` (:class:`ScenarioModel`: ``file``, ``forward_coordinate``,
 ``[model.muscles]``, ``[model.geometry]``, ``[model.contact]`` with ``[[model.contact.spheres]]``,
 ``[model.actuators]``; or :class:`DescribedModel`: ``description``), ``[problem]``
 (:class:`ProblemSection`, :class:`TrackingProblem` for ``mode = "tracking"``; with
-``[problem.bounds.q|qd|qdd]``), ``[guess]`` (:class:`GuessSection`: ``kinds``, the multi-start
+``[problem.bounds.q|qd|qdd]`` and ``[problem.bounds.data]``), ``[guess]`` (:class:`GuessSection`: ``kinds``, the multi-start
 guesses, ``"data"`` and/or ``"quasi_random"``; ``file``, the coordinates of the data guess),
 ``[tracking]`` (:class:`TrackingSection`) and ``[solver]`` (the typed
 :class:`~predgait.solve.ipopt.SolverOptions`, IPOPT extras under ``[solver.extra]``). A field
-left out takes the default of :mod:`predgait.planar_config` or of the model description. An
+left out takes the default of :mod:`predgait.scenario_setup` or of the model description. An
 error names the file and the dotted field (``problem.final_time``,
 ``model.contact.spheres[2].radius``). Files of the data (``model.file``, ``guess.file``,
-``tracking.coordinates``, ``tracking.external_loads``) are relative to the data root, a model
+``tracking.coordinates``, ``tracking.external_loads``, ``problem.bounds.data.files``) are relative to the data root, a model
 description to the scenario's folder. Units as in the file: angles in degrees, lengths m,
 times s, forces N.
 
@@ -37,19 +37,19 @@ from . import paths
 from .errors import ConfigError
 from .solve.options import SolverOptions
 
-__all__ = ["Gait2DScenario", "gait2d_scenario_from_dict", "known_paths", "check_against_model", "ScenarioModel",
+__all__ = ["OsimScenario", "osim_scenario_from_dict", "known_paths", "check_against_model", "ScenarioModel",
            "DescribedModel", "ProblemSection", "TrackingProblem", "GuessSection", "TrackingSection",
-           "GAIT2D_KINDS", "GUESS_KINDS", "PROBLEM_MODES"]
+           "OSIM_KINDS", "GUESS_KINDS", "PROBLEM_MODES"]
 
-GAIT2D_KINDS = ("gait2d", "planar", "osim")
+OSIM_KINDS = ("gait2d", "planar", "osim")
 PROBLEM_MODES = ("symmetric_half_cycle", "full_cycle", "tracking")
 GUESS_KINDS = ("data", "quasi_random")
 _TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guess", "solver", "tracking")
 
 
 @dataclass
-class Gait2DScenario:
-    """A validated gait2d scenario: ``raw`` is the checked table in the file's layout (paths
+class OsimScenario:
+    """A validated scenario of an OpenSim model: ``raw`` is the checked table in the file's layout (paths
     absolute), ``guesses`` the multi-start kinds, ``solver`` the typed options."""
 
     name: str
@@ -74,7 +74,7 @@ class Gait2DScenario:
     def mesh_intervals(self) -> int:
         return int(self.raw["problem"].get("mesh_intervals", 50))
 
-    def with_mesh(self, n: int) -> "Gait2DScenario":
+    def with_mesh(self, n: int) -> "OsimScenario":
         """This scenario on ``n`` mesh intervals (a mesh-continuation stage)."""
         raw = copy.deepcopy(self.raw)
         raw["problem"]["mesh_intervals"] = int(n)
@@ -133,7 +133,7 @@ NonNegative = Annotated[Number, Field(ge=0)]
 Interval = Annotated[list[Number], Field(min_length=2, max_length=2), AfterValidator(_ordered)]   # [lower, upper]
 TimeRange = Annotated[list[Number], Field(min_length=3, max_length=3), AfterValidator(_time_range)]
 DataFile = Annotated[Text, AfterValidator(_data_file)]
-ModelKind = Literal[GAIT2D_KINDS]
+ModelKind = Literal[OSIM_KINDS]
 
 
 class _Strict(BaseModel):
@@ -411,8 +411,8 @@ def _validated(cls: type[_Strict], table, where: str, file, context: dict) -> _S
         raise pydantic_error(exc, file, where) from None
 
 
-def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = ()) -> Gait2DScenario:
-    """Validate a parsed gait2d scenario (module docstring); relative data paths resolve against
+def osim_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = ()) -> OsimScenario:
+    """Validate a parsed scenario of an OpenSim model (module docstring); relative data paths resolve against
     ``data_root`` (a folder relative to the file), else :func:`predgait.paths.data_root`."""
     from .scenario_checks import check_keys, relative_path, solver_table
 
@@ -454,7 +454,7 @@ def gait2d_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] =
             exclude_none=True)
     elif "tracking" in raw:
         raise ConfigError("tracking", "a [tracking] table needs problem.mode = 'tracking'", file)
-    return Gait2DScenario(name, desc, root, checked, tuple(guess.kinds), solver, file, tuple(overrides))
+    return OsimScenario(name, desc, root, checked, tuple(guess.kinds), solver, file, tuple(overrides))
 
 
 def known_paths(raw: dict) -> list[str]:
@@ -480,7 +480,7 @@ def known_paths(raw: dict) -> list[str]:
     return out
 
 
-def check_against_model(sc: Gait2DScenario, coordinates, bodies) -> None:
+def check_against_model(sc: OsimScenario, coordinates, bodies) -> None:
     """Names in the scenario that must exist in the model (bounds, ranges, actuators, labels,
     sphere bodies): ConfigError naming the field otherwise."""
     def fail(where, msg):

@@ -1,7 +1,7 @@
 """The excitation-driven predictive problem on any rigid-tendon system, optionally as a symmetric
 half gait cycle.
 
-:func:`planar_problem` takes the :class:`~predgait.problem.system.GaitSystem` that
+:func:`predictive_problem` takes the :class:`~predgait.problem.system.GaitSystem` that
 :func:`~predgait.problem.systems.build_system` makes of a model description (e.g.
 gait10dof18musc: its muscles as rigid-tendon De Groote 2016 muscles on polynomials fitted to
 OpenSim's paths, declared contact spheres and coordinate actuators) and poses an
@@ -21,7 +21,7 @@ from ..errors import ConfigError
 from .gait import GaitProblem
 from .ocp import FinalTime, OptimalControlProblem
 from .pieces import AverageSpeed, JointBounds, Skeleton as SkeletonPiece
-from .pieces_planar import (activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium,
+from .pieces_excitation import (activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium,
                             MuscleEffort, RigidTendonMuscles)
 from .settings import ProblemSettings
 from .symmetry import SymmetricPeriodicity, WithoutPeriodicity
@@ -29,7 +29,7 @@ from .system import GaitSystem
 
 
 @dataclass
-class PlanarProblemSpec:
+class PredictiveSpec:
     """The predictive problem: mesh, speed (m/s), final time (lower, upper, guess; s), cost
     weights (excitations: weight·Σ|e|ᵖ divided by distance), symmetric half cycle or full cycle.
 
@@ -37,7 +37,7 @@ class PlanarProblemSpec:
     ``exclude``: state labels left free at the ends (the forward translation);
     ``antisymmetric``: labels that change sign between the ends of a half cycle (3-D models);
     ``metabolic_weight``, ``activation_weight`` (and exponents): the reference's muscle terms
-    (:class:`~predgait.problem.pieces_planar.MuscleEffort`); ``actuator_weight``/``_exponent``:
+    (:class:`~predgait.problem.pieces_excitation.MuscleEffort`); ``actuator_weight``/``_exponent``:
     the coordinate actuators' term (default: the excitation weight and exponent).
     """
 
@@ -61,7 +61,7 @@ class PlanarProblemSpec:
     actuator_mean: bool = False                # the actuator term over the mean, not the sum
 
 
-def planar_problem(system: GaitSystem, spec: PlanarProblemSpec) -> GaitProblem:
+def predictive_problem(system: GaitSystem, spec: PredictiveSpec) -> GaitProblem:
     """The excitation-driven predictive problem of ``spec`` on ``system`` (module docstring).
 
     Pieces: skeleton (implicit: q̈ controls, zero residual forces on the floating base),
@@ -96,5 +96,5 @@ def planar_problem(system: GaitSystem, spec: PlanarProblemSpec) -> GaitProblem:
     settings = ProblemSettings(mesh_intervals=spec.mesh_intervals, collocation_degree=spec.collocation_degree,
                                speed=spec.speed, final_time=spec.final_time)
     gp = GaitProblem(ocp=ocp, system=system, settings=settings, bounds=spec.bounds)
-    gp.extras.update({"planar_spec": spec, "symmetric": spec.symmetric})
+    gp.extras.update({"predictive_spec": spec, "symmetric": spec.symmetric})
     return gp

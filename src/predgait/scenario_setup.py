@@ -2,7 +2,7 @@
 
 Entry point for the CLI's ``[model] kind = "gait2d"`` (alias ``"planar"``)::
 
-    setup = gait2d_from_scenario(scenario)      # dict with 'model', 'problem', 'guess', 'solver'
+    setup = setup_from_scenario(scenario)      # dict with 'model', 'problem', 'guess', 'solver'
     nlp = transcribe(setup.problem.ocp, setup.spec.mesh_intervals)
     w0 = nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf)
     result = solve_nlp(nlp, w0, setup.solver)
@@ -21,10 +21,10 @@ from . import paths
 from .errors import ConfigError
 from .solve.ipopt import SolverOptions
 from .problem.gait import GaitProblem
-from .problem.guesses_planar import Guess, carry_load, data_guess, standing_guess
+from .problem.guesses import Guess, carry_load, data_guess, standing_guess
 from .problem.pieces import JointBounds
 from .problem.model_description import ModelDescription, description_from_dict, load_description
-from .problem.planar import PlanarProblemSpec, planar_problem
+from .problem.predictive import PredictiveSpec, predictive_problem
 from .problem.systems import build_system
 from .problem.tracking import TrackingReference, TrackingSpec, tracking_problem
 from .problem.system import GaitSystem
@@ -37,13 +37,13 @@ CONTACT_KEYS = ("stiffness", "dissipation", "static_friction", "dynamic_friction
 
 
 @dataclass
-class PlanarSetup:
+class ScenarioSetup:
     """Everything a run needs: the problem, its spec, the chosen guess, the other guess kinds
     (``guesses``: kind → Guess, built lazily by :meth:`make_guess`) and solver options."""
 
     problem: GaitProblem
     system: GaitSystem
-    spec: PlanarProblemSpec | TrackingSpec
+    spec: PredictiveSpec | TrackingSpec
     description: ModelDescription
     guess: Guess
     solver: SolverOptions
@@ -167,12 +167,12 @@ def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
     return JointBounds(q=(q_lo, q_up), qd=kind("qd"), qdd=kind("qdd"))
 
 
-def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None) -> PlanarProblemSpec:
-    """``[problem]`` → :class:`PlanarProblemSpec`."""
+def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None) -> PredictiveSpec:
+    """``[problem]`` → :class:`PredictiveSpec`."""
     mode = sec.get("mode", "symmetric_half_cycle")
     if mode not in ("symmetric_half_cycle", "full_cycle"):
         raise ConfigError("problem.mode", f"must be 'symmetric_half_cycle' or 'full_cycle', got {mode!r}")
-    return PlanarProblemSpec(
+    return PredictiveSpec(
         joint_bounds(sec.get("bounds", {}), system), mesh_intervals=int(mesh_intervals or sec.get("mesh_intervals", 50)),
         speed=float(sec.get("speed", 1.2)), final_time=tuple(float(x) for x in sec.get("final_time", (0.4, 0.8, 0.6))),
         symmetric=mode == "symmetric_half_cycle", excitation_weight=float(sec.get("excitation_weight", 10.0)),
@@ -262,8 +262,8 @@ def solver_options(sec: dict) -> SolverOptions:
     return SolverOptions(**kw, extra=extra)
 
 
-def gait2d_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | None = None,
-                         guess: str | None = None) -> PlanarSetup:
+def setup_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | None = None,
+                         guess: str | None = None) -> ScenarioSetup:
     """Build problem, guess and solver options from a scenario's ``[model]``, ``[problem]``,
     ``[guess]`` and ``[solver]`` sections (module docstring). ``mesh_intervals`` and ``guess``
     ('data' | 'quasi_random') override the file; without them the guess is ``guess.kind``, else
@@ -275,10 +275,10 @@ def gait2d_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | N
         problem = tracking_problem(system, spec)
     else:
         spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals)
-        problem = planar_problem(system, spec)
+        problem = predictive_problem(system, spec)
     gsec = scenario.get("guess", {})
     data_file = _path(gsec["file"], data_root) if gsec.get("file") else None
-    setup = PlanarSetup(problem, system, spec, ms, None, solver_options(scenario.get("solver", {})),
+    setup = ScenarioSetup(problem, system, spec, ms, None, solver_options(scenario.get("solver", {})),
                         scenario, data_file)
     setup.guess = setup.make_guess(guess or gsec.get("kind") or (gsec.get("kinds") or ["data"])[0])
     return setup

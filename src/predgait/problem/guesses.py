@@ -1,4 +1,4 @@
-"""Initial guesses for :func:`~predgait.problem.planar.planar_problem`.
+"""Initial guesses for :func:`~predgait.problem.predictive.predictive_problem`.
 
 * :func:`standing_guess` ("quasi-random"): the model's default pose, lowered until the feet
   touch the ground, translating at the imposed speed; constant low activations/excitations.
@@ -22,7 +22,7 @@ import numpy as np
 
 from ..data.motion import read_motion
 from ..errors import DataError
-from .planar import PlanarProblemSpec
+from .predictive import PredictiveSpec
 from .symmetry import mirror_name
 from .system import GaitSystem
 
@@ -70,7 +70,7 @@ def foot_clearance(system: GaitSystem, q: np.ndarray) -> float:
     return float(np.min(lowest_sphere_heights(system, q)))
 
 
-def standing_guess(system: GaitSystem, spec: PlanarProblemSpec, level: float = 0.05,
+def standing_guess(system: GaitSystem, spec: PredictiveSpec, level: float = 0.05,
                    penetration: float = 0.002) -> Guess:
     """Default pose with the floating base lowered so the lowest sphere penetrates by
     ``penetration`` (m), moving forward at ``spec.speed``; q̇ = speed on the forward
@@ -122,7 +122,7 @@ def symmetric_window(time: np.ndarray, q: np.ndarray, names, exclude=(), t_range
     return best[1], best[2], best[0]
 
 
-def data_guess(system: GaitSystem, spec: PlanarProblemSpec, path, level: float = 0.05,
+def data_guess(system: GaitSystem, spec: PredictiveSpec, path, level: float = 0.05,
                rate_hz: float = 200.0, penetration: float = 0.002, hold=(), start: float | None = None,
                per_frame_ground: bool = False) -> Guess:
     """Data-informed guess from the coordinates file ``path`` (see module docstring; columns named
