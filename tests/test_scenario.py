@@ -106,7 +106,7 @@ def test_unknown_key_names_field_and_file(tmp_path, text, field):
     ("[problem]\nmin_separation_calcn = -0.1\n", "problem.min_separation_calcn", "distance"),
     ("[problem]\nmesh_intervals = 'ten'\n", "problem.mesh_intervals", "integer"),
     ("[problem]\nmesh_intervals = 30.0\n", "problem.mesh_intervals", "integer"),
-    ("[problem]\nspasticity = 1\n", "problem.spasticity", "true or false"),
+    ("[problem]\nspasticity = 1\n", "problem.spasticity", "valid boolean"),
     ("[problem.weights]\nactivation = true\n", "problem.weights.activation", "number"),
     ("[problem]\nfinal_time = [0.1, 2.0]\n", "problem.final_time", "array of 3"),
     ("[problem]\nfinal_time = [0.1, 'a', 1.0]\n", "problem.final_time[1]", "number"),

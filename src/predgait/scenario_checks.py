@@ -4,12 +4,14 @@ folder, and the typed ``[solver]`` table. Each raises :class:`~predgait.errors.C
 the dotted field and the file."""
 from __future__ import annotations
 
-import math
-import types
+import functools
+import json
 import typing
 from dataclasses import fields
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import Any, Union
+
+from pydantic import ConfigDict, StrictFloat, StrictInt, StrictStr, TypeAdapter, ValidationError
 
 from .errors import ConfigError
 from .solve.options import FILE_OPTIONS, SolverOptions, check_ipopt_options
@@ -24,52 +26,45 @@ def _hints(cls) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def _check_value(value, hint, where: str, file):
-    """``value`` converted to ``hint`` (int, float, bool, str, tuple[float, ...], float | None,
-    dict), or ConfigError naming ``where``."""
-    def bad(expected):
-        raise ConfigError(where, f"expected {expected}, got {type(value).__name__} {value!r}", file)
+#: a bare ``dict`` field of a settings dataclass (e.g. IPOPT's extra options): names → a string or a number
+_OPTION_TABLE = dict[str, Union[StrictStr, StrictInt, StrictFloat]]
 
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
-        return _check_value(value, args[0], where, file)
-    if hint is bool:
-        if not isinstance(value, bool):
-            bad("true or false")
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            bad("an integer")
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            bad("a number")
-        if not math.isfinite(value):
-            raise ConfigError(where, f"must be finite, got {value}", file)
-        return float(value)
-    if hint is str:
-        if not isinstance(value, str):
-            bad("a string")
-        return value
-    if origin is tuple and len(typing.get_args(hint)) == 2 and typing.get_args(hint)[1] is Ellipsis:
-        if not isinstance(value, list):
-            bad("an array")
-        item = typing.get_args(hint)[0]
-        return tuple(_check_value(v, item, f"{where}[{i}]", file) for i, v in enumerate(value))
-    if origin is tuple:
-        args = typing.get_args(hint)
-        if not isinstance(value, list) or len(value) != len(args):
-            bad(f"an array of {len(args)} numbers")
-        return tuple(_check_value(v, a, f"{where}[{i}]", file) for i, (v, a) in enumerate(zip(value, args)))
-    if hint is dict or origin is dict:
-        if not isinstance(value, dict):
-            bad("a table")
-        for k, v in value.items():
-            if not isinstance(v, (str, int, float)) or isinstance(v, bool):
-                raise ConfigError(f"{where}.{k}", f"expected a string or a number, got {v!r}", file)
-        return dict(value)
-    raise TypeError(f"no scenario check for type {hint!r} ({where})")
+
+@functools.lru_cache(maxsize=None)
+def _adapter(hint) -> TypeAdapter:
+    return TypeAdapter(_OPTION_TABLE if hint is dict else hint, config=ConfigDict(allow_inf_nan=False))
+
+
+def _check_value(value, hint, where: str, file):
+    """``value`` validated as the type ``hint`` of a settings dataclass field, by pydantic in
+    strict JSON mode (TOML arrays as tuples, integers as floats; no strings for numbers, no
+    booleans for numbers, no NaN), or ConfigError naming ``where`` (with the index or key of a
+    bad item)."""
+    try:
+        return _adapter(hint).validate_json(json.dumps(value, default=str), strict=True)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        loc = "".join(f"[{x}]" if isinstance(x, int) else f".{x}" for x in e["loc"]
+                      if not (isinstance(x, str) and x in _TYPE_TAGS))
+        if hint is dict and e["loc"]:
+            msg = "expected a string or a number"
+        elif e["type"] in ("missing", "too_long", "too_short") and typing.get_origin(hint) is tuple:
+            return _bad_length(value, hint, where, file)
+        else:
+            msg = e["msg"].lower()
+        got = e["input"]
+        raise ConfigError(where + loc, f"{msg}, got {type(got).__name__} {got!r}", file) from None
+    except ValueError:   # NaN or infinity, which JSON cannot carry
+        raise ConfigError(where, f"must be finite, got {value!r}", file) from None
+
+
+def _bad_length(value, hint, where: str, file):
+    n = len(typing.get_args(hint))
+    raise ConfigError(where, f"expected an array of {n} numbers, got {value!r}", file) from None
+
+
+#: the names pydantic gives the branches of a union in an error's location, not fields
+_TYPE_TAGS = ("str", "int", "float", "bool", "function-after", "union")
 
 
 def check_keys(table, allowed, where: str, file) -> dict:
