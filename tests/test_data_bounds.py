@@ -85,22 +85,41 @@ def test_a_window_cuts_the_data(system, measured):  # noqa: F811
 
 
 def test_a_window_without_samples_names_the_file(system, measured):  # noqa: F811
-    with pytest.raises(DataError, match="at least 5") as e:
-        joint_bounds(_section(measured, start_time=0.5, end_time=0.501), system)
+    with pytest.raises(DataError, match="at least 7") as e:
+        joint_bounds(_section(measured, start_time=0.5, end_time=0.505), system)
     assert str(measured) in str(e.value)
 
 
-@pytest.mark.parametrize("override, field", [
-    ("problem.bounds.data.files=['no/such/file.sto']", "problem.bounds.data.files"),
-    ("problem.bounds.data.widen=[3, 3]", "problem.bounds.data.widen"),
-    ("problem.bounds.data.cutoff_hz=0", "problem.bounds.data.cutoff_hz"),
+@pytest.mark.parametrize("override, field, words", [
+    ("problem.bounds.data.files=['no/such/file.sto']", "problem.bounds.data.files", "is not a file"),
+    ("problem.bounds.data.widen=[3, 3]", "problem.bounds.data.widen", "at least 3"),
+    ("problem.bounds.data.cutoff_hz=0", "problem.bounds.data.cutoff_hz", "greater than 0"),
+    ("problem.bounds.data.samples=6", "problem.bounds.data.samples", "greater than or equal to 7"),
 ])
-def test_bad_data_bounds_are_named(override, field):
-    """In the predictive 3D scenario, which derives its bounds from Moco's coordinates."""
+def test_bad_data_bounds_are_named(override, field, words):
+    """In the predictive 3D scenario, which derives its bounds from Moco's coordinates; every
+    field of the data table can be overridden."""
     config = CONFIG.parent / "moco_walk3d_predictive.toml"
     with pytest.raises(ConfigError) as e:
         load_scenario(config, [override])
-    assert e.value.field.startswith(field) and e.value.file == str(config)
+    assert e.value.field.startswith(field) and e.value.file == str(config) and words in str(e.value)
+
+
+def test_a_window_beyond_the_file_and_a_file_without_units_are_named(system, measured, tmp_path):  # noqa: F811
+    with pytest.raises(DataError, match="not problem.bounds.data's window"):
+        joint_bounds(_section(measured, start_time=1.5, end_time=2.5), system)
+    bare = tmp_path / "no_units.sto"
+    bare.write_text("\n".join(l for l in measured.read_text().splitlines() if not l.startswith("inDegrees")) + "\n")
+    with pytest.raises(DataError, match="inDegrees"):
+        joint_bounds(_section(bare), system)
+
+
+def test_the_kind_defaults_of_speeds_and_accelerations_differ(system):  # noqa: F811
+    """No entry: 15 rad/s and 500 rad/s² for a rotational coordinate, 3 m/s and 50 m/s² for a translation."""
+    jb = joint_bounds({}, system)
+    hip, ty = system.coordinates.index("hip_flexion_r"), system.coordinates.index("pelvis_ty")
+    assert jb.qd[1][hip] == pytest.approx(math.radians(860.0)) and jb.qdd[1][hip] == pytest.approx(math.radians(28650.0))
+    assert (jb.qd[1][ty], jb.qdd[1][ty]) == (3.0, 50.0)
 
 
 def test_a_window_that_ends_before_it_starts_is_named():

@@ -111,7 +111,7 @@ def test_unknown_key_names_field_and_file(tmp_path, text, field):
     ("[problem]\nfinal_time = [0.1, 2.0]\n", "problem.final_time", "array of 3"),
     ("[problem]\nfinal_time = [0.1, 'a', 1.0]\n", "problem.final_time[1]", "number"),
     ("[solver]\nmax_iter = '3'\n", "solver.max_iter", "integer"),
-    ("[solver]\nextra = {acceptable_tol = [1]}\n", "solver.extra.acceptable_tol", "string or a number"),
+    ("[solver]\nextra = {acceptable_tol = [1]}\n", "solver.extra.acceptable_tol", "string or a finite number"),
     ("[model]\nmuscle_parameters = 2\n", "model.muscle_parameters", "personalized"),
     ("problem = 3\n", "problem", "table"),
 ])

@@ -37,34 +37,31 @@ def _adapter(hint) -> TypeAdapter:
 
 def _check_value(value, hint, where: str, file):
     """``value`` validated as the type ``hint`` of a settings dataclass field, by pydantic in
-    strict JSON mode (TOML arrays as tuples, integers as floats; no strings for numbers, no
-    booleans for numbers, no NaN), or ConfigError naming ``where`` (with the index or key of a
-    bad item)."""
+    strict JSON mode (TOML arrays as tuples, integers as floats; no strings or booleans for
+    numbers, no NaN or infinity, no TOML dates), or ConfigError naming ``where`` (with the index
+    of a bad array item or the key of a bad table entry)."""
     try:
-        return _adapter(hint).validate_json(json.dumps(value, default=str), strict=True)
+        text = json.dumps(value)
+    except TypeError:   # a TOML date or time
+        raise ConfigError(where, f"expected {_expected(hint)}, got {type(value).__name__} {value!r}", file) from None
+    try:
+        return _adapter(hint).validate_json(text, strict=True)
     except ValidationError as exc:
         e = exc.errors()[0]
-        loc = "".join(f"[{x}]" if isinstance(x, int) else f".{x}" for x in e["loc"]
-                      if not (isinstance(x, str) and x in _TYPE_TAGS))
-        if hint is dict and e["loc"]:
-            msg = "expected a string or a number"
+        if hint is dict:
+            loc = f".{e['loc'][0]}" if e["loc"] else ""
+            msg = "expected a string or a finite number" if e["loc"] else "expected a table"
         elif e["type"] in ("missing", "too_long", "too_short") and typing.get_origin(hint) is tuple:
-            return _bad_length(value, hint, where, file)
-        else:
-            msg = e["msg"].lower()
+            loc, msg = "", f"expected an array of {len(typing.get_args(hint))} numbers"
+            e = {**e, "input": value}
+        else:   # an array item's index; a union's branch names are no fields
+            loc, msg = "".join(f"[{x}]" for x in e["loc"] if isinstance(x, int)), e["msg"].lower()
         got = e["input"]
         raise ConfigError(where + loc, f"{msg}, got {type(got).__name__} {got!r}", file) from None
-    except ValueError:   # NaN or infinity, which JSON cannot carry
-        raise ConfigError(where, f"must be finite, got {value!r}", file) from None
 
 
-def _bad_length(value, hint, where: str, file):
-    n = len(typing.get_args(hint))
-    raise ConfigError(where, f"expected an array of {n} numbers, got {value!r}", file) from None
-
-
-#: the names pydantic gives the branches of a union in an error's location, not fields
-_TYPE_TAGS = ("str", "int", "float", "bool", "function-after", "union")
+def _expected(hint) -> str:
+    return "a string or a finite number" if hint is dict else f"a value of type {getattr(hint, '__name__', hint)}"
 
 
 def check_keys(table, allowed, where: str, file) -> dict:

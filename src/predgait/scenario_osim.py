@@ -35,6 +35,7 @@ from pydantic_core import PydanticCustomError
 
 from . import paths
 from .errors import ConfigError
+from .scenario_setup import DATA_BOUND_DEFAULTS, DATA_BOUND_MIN_SAMPLES
 from .solve.options import SolverOptions
 
 __all__ = ["OsimScenario", "osim_scenario_from_dict", "known_paths", "check_against_model", "ScenarioModel",
@@ -266,9 +267,9 @@ class DataBounds(_Strict):
     right pooled, and each range widened on each side by ``widen`` = [q, q̇, q̈] times its width."""
 
     files: Annotated[list[DataFile], Field(min_length=1)]
-    cutoff_hz: Positive = 6.0
-    samples: Annotated[Count, Field(ge=5)] = 150
-    widen: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [3.0, 3.0, 1.0]
+    cutoff_hz: Positive = DATA_BOUND_DEFAULTS["cutoff_hz"]
+    samples: Annotated[Count, Field(ge=DATA_BOUND_MIN_SAMPLES)] = DATA_BOUND_DEFAULTS["samples"]
+    widen: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = list(DATA_BOUND_DEFAULTS["widen"])
     start_time: NonNegative | None = None
     end_time: Positive | None = None
 
@@ -463,6 +464,7 @@ def known_paths(raw: dict) -> list[str]:
     out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate"]
     out += [f"guess.{k}" for k in GuessSection.model_fields]
     out += [f"problem.{k}" for k in ProblemSection.model_fields if k != "bounds"]
+    out += [f"problem.bounds.data.{k}" for k in DataBounds.model_fields]
     out += [f"model.muscles.{k}" for k in MuscleOptions.model_fields]
     out += [f"model.contact.{k}" for k in ContactOptions.model_fields if k != "spheres"]
     out += ["model.geometry.samples", "model.geometry.seed"]

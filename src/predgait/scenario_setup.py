@@ -1,6 +1,7 @@
-"""Scenario sections (parsed TOML, e.g. ``configs/gait2d_predictive.toml``) → planar problem + guesses.
+"""Scenario sections (parsed TOML, e.g. ``configs/gait2d_predictive.toml``) → the predictive or
+tracking problem of an OpenSim model, its bounds and its guesses.
 
-Entry point for the CLI's ``[model] kind = "gait2d"`` (alias ``"planar"``)::
+Entry point for the CLI's ``[model] kind = "osim"`` (aliases ``"gait2d"``, ``"planar"``)::
 
     setup = setup_from_scenario(scenario)      # dict with 'model', 'problem', 'guess', 'solver'
     nlp = transcribe(setup.problem.ocp, setup.spec.mesh_intervals)
@@ -104,44 +105,58 @@ def coordinate_bound(c: str, rotational: bool, table: dict) -> np.ndarray | None
     return np.deg2rad(table[key]) if rotational else np.asarray(table[key], float)
 
 
-def data_ranges(sec: dict, system: GaitSystem) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``[problem.bounds.data]`` (validated, defaults filled) → the widened ranges (rad, m, per s, per s²) of q, q̇ and q̈
+#: ``[problem.bounds.data]`` defaults: the reference's rule (docs/formulation.md, "Bounds"),
+#: with its CP-kinematics cut-off (Hz)
+DATA_BOUND_DEFAULTS = {"cutoff_hz": 6.0, "samples": 150, "widen": (3.0, 3.0, 1.0)}
+#: the least samples of a window the rule's filter takes (a 2nd-order filtfilt pads 6 samples)
+DATA_BOUND_MIN_SAMPLES = 7
+#: speed and acceleration bounds of a coordinate no entry names: rotational (deg/s, deg/s²) and
+#: translational (m/s, m/s²), 15 rad/s and 500 rad/s²
+KIND_BOUNDS = {"qd": ((-860.0, 860.0), (-3.0, 3.0)), "qdd": ((-28650.0, 28650.0), (-50.0, 50.0))}
+
+
+def data_ranges(sec: dict, system: GaitSystem, root=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``[problem.bounds.data]`` → the widened ranges (rad, m; per s; per s²) of q, q̇ and q̈
     (keys ``"q"``, ``"qd"``, ``"qdd"``) per coordinate of the system by the rule of
-    docs/formulation.md, "Bounds"; NaN for coordinates no file holds."""
+    docs/formulation.md, "Bounds"; NaN for coordinates no file holds. Files are relative to the
+    data ``root`` unless absolute; unset fields take :data:`DATA_BOUND_DEFAULTS`."""
     from .data.motion import read_motion
     from .data.processing import preprocess_kinematics, widened_ranges
     from .errors import DataError
 
+    sec = {**DATA_BOUND_DEFAULTS, **sec}
     model = system.extras["model"]
-    t0, t1 = sec.get("start_time"), sec.get("end_time")
     trajs = []
-    for f in sec["files"]:
+    for f in (_path(x, root) for x in sec["files"]):
         mot = read_motion(f).with_coordinate_labels()
         names = [c for c in system.coordinates if c in mot.labels]
         if not names:
             raise DataError(f, f"holds none of the model's coordinates {list(system.coordinates)}", field="labels")
-        if mot.in_degrees:
-            mot = mot.to_radians([c for c in names if model.coordinates[c].motion_type == "rotational"])
-        keep = (mot.time >= (mot.time[0] if t0 is None else t0) - TIME_TOLERANCE_S) & \
-               (mot.time <= (mot.time[-1] if t1 is None else t1) + TIME_TOLERANCE_S)
-        if keep.sum() < 5:
+        mot = mot.to_radians([c for c in names if model.coordinates[c].motion_type == "rotational"])
+        t0, t1 = sec.get("start_time", mot.time[0]), sec.get("end_time", mot.time[-1])
+        if t0 < mot.time[0] - TIME_TOLERANCE_S or t1 > mot.time[-1] + TIME_TOLERANCE_S:
+            raise DataError(f, f"covers {mot.time[0]:.3f}-{mot.time[-1]:.3f} s, not problem.bounds.data's window "
+                               f"{t0:.3f}-{t1:.3f} s", field="time")
+        keep = (mot.time >= t0 - TIME_TOLERANCE_S) & (mot.time <= t1 + TIME_TOLERANCE_S)
+        if keep.sum() < DATA_BOUND_MIN_SAMPLES:
             raise DataError(f, f"holds {int(keep.sum())} samples between problem.bounds.data.start_time and "
-                               f"end_time; the rule needs at least 5", field="time")
+                               f"end_time; the rule's filter needs at least {DATA_BOUND_MIN_SAMPLES}", field="time")
         trajs.append(preprocess_kinematics(mot.time[keep], mot.columns(names)[keep], names, float(sec["cutoff_hz"]),
                                            int(sec["samples"])))
     ranges = widened_ranges(trajs, system.coordinates, tuple(sec["widen"]))
     return {key: ranges[attr][2:] for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot"))}
 
 
-def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
-    """``[problem.bounds]`` → :class:`JointBounds` (rad, m). A coordinate's own entry (by full
-    name or by the name without its side suffix) wins; then the ranges derived from measured data
-    (``data``, :func:`data_ranges`); then, for q, the model's range and for speeds and
-    accelerations the entry by kind (``rotational`` in deg/s or deg/s², ``translational`` in m/s
-    or m/s²)."""
+def joint_bounds(sec: dict, system: GaitSystem, root=None) -> JointBounds:
+    """``[problem.bounds]`` → :class:`JointBounds` of q (rad, m), q̇ (rad/s, m/s) and q̈ (rad/s²,
+    m/s²). A coordinate's own entry (by full name or by the name without its side suffix; deg,
+    deg/s, deg/s² for a rotational one) wins; then the ranges derived from measured data
+    (``data``, :func:`data_ranges`, files relative to the data ``root``); then, for q, the
+    model's range and for speeds and accelerations the entry by kind (``rotational`` in deg/s or
+    deg/s², ``translational`` in m/s or m/s²; default :data:`KIND_BOUNDS`)."""
     model = system.extras["model"]
     rot = np.array([model.coordinates[c].motion_type == "rotational" for c in system.coordinates])
-    data = data_ranges(sec["data"], system) if sec.get("data") else {}
+    data = data_ranges(sec["data"], system, root) if sec.get("data") else {}
 
     def from_data(key, i):
         lo_, up_ = data.get(key, (np.full(rot.size, np.nan),) * 2)
@@ -154,8 +169,8 @@ def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
 
     def kind(name):
         s = sec.get(name, {})
-        r = np.deg2rad(s.get("rotational", [-860.0, 860.0]))
-        t = np.asarray(s.get("translational", [-3.0, 3.0]), float)
+        r = np.deg2rad(s.get("rotational", KIND_BOUNDS[name][0]))
+        t = np.asarray(s.get("translational", KIND_BOUNDS[name][1]), float)
         lo_, up_ = np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1])
         for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):
             v = coordinate_bound(c, is_rot, s)
@@ -167,13 +182,13 @@ def joint_bounds(sec: dict, system: GaitSystem) -> JointBounds:
     return JointBounds(q=(q_lo, q_up), qd=kind("qd"), qdd=kind("qdd"))
 
 
-def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None) -> PredictiveSpec:
+def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None, root=None) -> PredictiveSpec:
     """``[problem]`` → :class:`PredictiveSpec`."""
     mode = sec.get("mode", "symmetric_half_cycle")
     if mode not in ("symmetric_half_cycle", "full_cycle"):
         raise ConfigError("problem.mode", f"must be 'symmetric_half_cycle' or 'full_cycle', got {mode!r}")
     return PredictiveSpec(
-        joint_bounds(sec.get("bounds", {}), system), mesh_intervals=int(mesh_intervals or sec.get("mesh_intervals", 50)),
+        joint_bounds(sec.get("bounds", {}), system, root), mesh_intervals=int(mesh_intervals or sec.get("mesh_intervals", 50)),
         speed=float(sec.get("speed", 1.2)), final_time=tuple(float(x) for x in sec.get("final_time", (0.4, 0.8, 0.6))),
         symmetric=mode == "symmetric_half_cycle", excitation_weight=float(sec.get("excitation_weight", 10.0)),
         excitation_exponent=float(sec.get("excitation_exponent", 3.0)),
@@ -207,8 +222,7 @@ def tracking_reference(system: GaitSystem, sec: dict, t0: float, T: float, N: in
         raise DataError(sec["coordinates"], f"covers {mot.time[0]:.3f}-{mot.time[-1]:.3f} s, not the tracked "
                                             f"window {t[0]:.3f}-{t[-1]:.3f} s", field="time")
     rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational" and c in mot.labels]
-    if mot.in_degrees:
-        mot = mot.to_radians(rot)
+    mot = mot.to_radians(rot)   # a DataError naming the file when its header does not say its units
     if mot.time.size < 5:
         raise DataError(sec["coordinates"], f"holds {mot.time.size} samples; a smoothing spline through the values "
                                             f"needs at least 5", field="time")
@@ -235,7 +249,7 @@ def tracking_reference(system: GaitSystem, sec: dict, t0: float, T: float, N: in
     return TrackingReference(t - t0, q, qd, grf)
 
 
-def tracking_spec(scenario: dict, system: GaitSystem, mesh_intervals: int | None = None) -> TrackingSpec:
+def tracking_spec(scenario: dict, system: GaitSystem, mesh_intervals: int | None = None, root=None) -> TrackingSpec:
     """``[problem]`` (mode ``"tracking"``: the window from ``initial_time`` to ``final_time``, s)
     and ``[tracking]`` → :class:`TrackingSpec`."""
     sec, tr = scenario.get("problem", {}), scenario["tracking"]
@@ -245,7 +259,7 @@ def tracking_spec(scenario: dict, system: GaitSystem, mesh_intervals: int | None
     if T <= 0:
         raise ConfigError("problem.final_time", f"the window ends at or before problem.initial_time {t0} s")
     ref = tracking_reference(system, tr, t0, T, N)
-    return TrackingSpec(joint_bounds(sec.get("bounds", {}), system), ref, t0, T, N,
+    return TrackingSpec(joint_bounds(sec.get("bounds", {}), system, root), ref, t0, T, N,
                         state_weight=tr["state_weight"], state_weights=dict(tr["state_weights"]),
                         control_weight=tr["control_weight"], grf_weight=tr["grf_weight"],
                         initial_value_tolerance=tr["initial_value_tolerance"],
@@ -271,10 +285,10 @@ def setup_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | No
     ms = model_description(scenario.get("model", {}), data_root)
     system = build_system(ms, data_root)
     if scenario.get("problem", {}).get("mode") == "tracking":
-        spec = tracking_spec(scenario, system, mesh_intervals)
+        spec = tracking_spec(scenario, system, mesh_intervals, data_root)
         problem = tracking_problem(system, spec)
     else:
-        spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals)
+        spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals, data_root)
         problem = predictive_problem(system, spec)
     gsec = scenario.get("guess", {})
     data_file = _path(gsec["file"], data_root) if gsec.get("file") else None

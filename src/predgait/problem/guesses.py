@@ -140,8 +140,7 @@ def data_guess(system: GaitSystem, spec: PredictiveSpec, path, level: float = 0.
     if missing:
         raise DataError(str(path), f"no columns for {missing}", field="labels")
     rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational" and c in mot.labels]
-    if mot.in_degrees:
-        mot = mot.to_radians(rot)
+    mot = mot.to_radians(rot)   # a DataError naming the file when its header does not say its units
     # a half cycle is searched on a uniform resampling; a full cycle reads the file's own samples
     tu = np.arange(mot.time[0], mot.time[-1], 1.0 / rate_hz) if spec.symmetric else np.asarray(mot.time, float)
     qd_data = np.column_stack([np.interp(tu, mot.time, mot.column(c)) if c in mot.labels else
