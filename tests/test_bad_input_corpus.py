@@ -226,7 +226,7 @@ SETS = {
     "bad-value": (CHILD, "mesh_intervals=abc", "problem.mesh_intervals", "valid integer"),
     "remove-required": (CHILD, "guesses=none", "'guesses'", "missing (required)"),
     "unknown-gait2d-key": (GAIT2D, "model.contact.stifness=1", "model.contact.stifness", "unknown field to override"),
-    "table-into-ipopt-option": (GAIT2D, "solver.extra.tol.x=1", "solver.extra.tol", "expected a string or a number"),
+    "table-into-ipopt-option": (GAIT2D, "solver.extra.tol.x=1", "solver.extra.tol", "expected a string or a finite number"),
     "unknown-ipopt-option": (GAIT2D, "solver.extra.speedup=2", "solver.extra.speedup", "No such IPOPT option"),
     "negative-workers": (CHILD, "solver.guess_workers=0", "solver.guess_workers", "must be an integer >= 1"),
 }

@@ -229,6 +229,10 @@ def test_the_3d_prediction_config_builds_at_the_data_guess():
     w0 = np.asarray(run.nlp.initial_guess(overrides, tf=tf)).ravel()
     f, g = ca.Function("fg", [run.nlp.w], [run.nlp.f, run.nlp.g])(w0)
     assert math.isfinite(float(f)) and np.all(np.isfinite(np.asarray(g)))
+    # the results are drawn against the measured cycle of [analysis.measured], the model's own mass
+    rep = run.report
+    assert set(rep.experimental) == {"r", "l"} and "knee_angle_r" in rep.experimental["r"].Q.colheaders
+    assert rep.mass_kg == pytest.approx(85.27, abs=0.01) and rep.forward_coordinate == "pelvis_tx"
 
 
 def test_a_name_the_model_lacks_names_the_description_file(tmp_path):

@@ -9,7 +9,8 @@ model per table: ``[model]`` (:class:`ScenarioModel`: ``file``, ``forward_coordi
 (:class:`ProblemSection`, :class:`TrackingProblem` for ``mode = "tracking"``; with
 ``[problem.bounds.q|qd|qdd]`` and ``[problem.bounds.data]``), ``[guess]`` (:class:`GuessSection`: ``kinds``, the multi-start
 guesses, ``"data"`` and/or ``"quasi_random"``; ``file``, the coordinates of the data guess),
-``[tracking]`` (:class:`TrackingSection`) and ``[solver]`` (the typed
+``[tracking]`` (:class:`TrackingSection`), ``[analysis]`` (:class:`AnalysisSection`: the measured
+gait cycle of the figures) and ``[solver]`` (the typed
 :class:`~predgait.solve.ipopt.SolverOptions`, IPOPT extras under ``[solver.extra]``). A field
 left out takes the default of :mod:`predgait.scenario_setup` or of the model description. An
 error names the file and the dotted field (``problem.final_time``,
@@ -45,7 +46,7 @@ __all__ = ["OsimScenario", "osim_scenario_from_dict", "known_paths", "check_agai
 OSIM_KINDS = ("gait2d", "planar", "osim")
 PROBLEM_MODES = ("symmetric_half_cycle", "full_cycle", "tracking")
 GUESS_KINDS = ("data", "quasi_random")
-_TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guess", "solver", "tracking")
+_TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guess", "solver", "tracking", "analysis")
 
 
 @dataclass
@@ -402,6 +403,33 @@ class TrackingSection(_Strict):
     periodic: Annotated[bool, Strict()] = False
 
 
+# --------------------------------------------------------------------------- [analysis]
+class MeasuredSection(_Strict):
+    """``[analysis.measured]``: the measured gait cycle the results are drawn and measured against
+    (docs/moco-walk3d.md, "The measured gait"): ``coordinates`` (.sto/.mot) and ``external_loads``
+    (OpenSim ExternalLoads .xml), both relative to the data root, over one periodic gait cycle from
+    ``start_time`` to ``end_time`` (s); ``heel_strike_threshold`` (N): the vertical GRF at which
+    a foot strikes."""
+
+    coordinates: DataFile
+    external_loads: DataFile
+    start_time: NonNegative
+    end_time: Positive
+    heel_strike_threshold: Positive = 30.0
+
+    @model_validator(mode="after")
+    def _window(self):
+        if not self.end_time > self.start_time:
+            raise ValueError(f"end_time {self.end_time} s must lie after start_time {self.start_time} s")
+        return self
+
+
+class AnalysisSection(_Strict):
+    """``[analysis]``: how the results are analysed (``measured``: :class:`MeasuredSection`)."""
+
+    measured: MeasuredSection | None = None
+
+
 # --------------------------------------------------------------------------- the scenario
 def _validated(cls: type[_Strict], table, where: str, file, context: dict) -> _Strict:
     from .problem.model_description import pydantic_error
@@ -455,6 +483,9 @@ def osim_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = (
             exclude_none=True)
     elif "tracking" in raw:
         raise ConfigError("tracking", "a [tracking] table needs problem.mode = 'tracking'", file)
+    if "analysis" in raw:
+        checked["analysis"] = _validated(AnalysisSection, raw["analysis"], "analysis", file, ctx).model_dump(
+            exclude_none=True)
     return OsimScenario(name, desc, root, checked, tuple(guess.kinds), solver, file, tuple(overrides))
 
 
@@ -470,6 +501,7 @@ def known_paths(raw: dict) -> list[str]:
     out += ["model.geometry.samples", "model.geometry.seed"]
     out += [f"solver.{f.name}" for f in fields(SolverOptions)]
     out += [f"tracking.{k}" for k in TrackingSection.model_fields]
+    out += [f"analysis.measured.{k}" for k in MeasuredSection.model_fields]
 
     def walk(t, pre):
         for k, v in t.items():

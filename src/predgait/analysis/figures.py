@@ -63,9 +63,13 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
 
 
 def _band(ax, mean, std, label="measured mean ± 2 SD"):
+    """The measured mean ± 2 SD as a grey band and line; one measured cycle (SD 0) as a line alone."""
     x = np.linspace(0.0, 100.0, mean.size)
-    ax.fill_between(x, mean - 2 * std, mean + 2 * std, color="0.8", lw=0, label=label)
-    ax.plot(x, mean, color="0.45", lw=1.0)
+    if np.any(std > 0):
+        ax.fill_between(x, mean - 2 * std, mean + 2 * std, color="0.8", lw=0, label=label)
+        ax.plot(x, mean, color="0.45", lw=1.0)
+    else:
+        ax.plot(x, mean, color="0.45", lw=1.0, label=label.replace(" mean ± 2 SD", ""))
 
 
 def _cycles(traj: GaitTrajectory, threshold: float):

@@ -420,10 +420,10 @@ def render_run_report(folder, measured=None, spec=None) -> str:
     """The HTML of ``folder``'s report (module doc); ``measured``: MeasuredGait or None
     (default: ``spec.experimental`` when given)."""
     view = load_run_view(folder, spec)
-    if measured is None and spec is not None and spec.experimental:
-        from .measures import MeasuredGait
+    if measured is None:
+        from .measures import measured_gait
 
-        measured = MeasuredGait(spec.experimental)
+        measured = measured_gait(spec)
     return _env().get_template("run_report.html").render(**run_context(view, measured, spec))
 
 

@@ -137,6 +137,17 @@ class MeasuredGait:
         return self.mass_kg * G
 
 
+def measured_gait(spec, geometry: Mapping | None = None) -> "MeasuredGait | None":
+    """The :class:`MeasuredGait` of a :class:`~predgait.analysis.spec.ReportSpec`: its experimental
+    data with its body mass, knee coordinates and forward coordinate where it states them (else the
+    child's); None when it has no experimental data."""
+    if spec is None or not spec.experimental:
+        return None
+    kw = {k: v for k, v in (("mass_kg", spec.mass_kg), ("forward_coordinate", spec.forward_coordinate),
+                            ("knee", dict(spec.knee) if spec.knee else None)) if v is not None}
+    return MeasuredGait(spec.experimental, geometry=geometry, **kw)
+
+
 # ------------------------------------------------------------------------------- shared definitions
 def toe_off_percent(vgrf_from_heel_strike, threshold: float = HEEL_STRIKE_THRESHOLD_N,
                     cycle_samples: int | None = None) -> float | None:

@@ -12,7 +12,7 @@ Builders:
 * :func:`cp_child_report` — the predictcpgait child: measured mean ± 2 SD bands, ``foot_r``/``foot_l``;
 * :func:`system_report` — any :class:`~predgait.problem.system.GaitSystem` with contact spheres
   (e.g. gait10dof18musc): panels from its side-suffixed coordinate and muscle names, foot points
-  computed from the skeleton, no experimental bands.
+  computed from the skeleton, the scenario's measured cycle (if any) as the experimental data.
 """
 from __future__ import annotations
 
@@ -52,6 +52,9 @@ class ReportSpec:
             predicted activations' synergies are compared with, or None.
         synergy_count: synergies per leg extracted for that comparison when the problem has
             none of its own.
+        mass_kg: the body mass (kg) the measured gait is normalized with (None: the child's).
+        forward_coordinate: the coordinate of forward progression (m) in ``experimental``
+            (None: the child's).
     """
 
     experimental: Mapping | None
@@ -68,6 +71,8 @@ class ReportSpec:
     synergy_count: int = 4
     antisymmetric: tuple[str, ...] = ()
     points: Callable | None = None
+    mass_kg: float | None = None
+    forward_coordinate: str | None = None
 
 
 #: The child's joint panels: (coordinate stem, title).
@@ -120,7 +125,8 @@ def point_function(skeleton, points: Mapping[str, tuple[str, tuple]]) -> Callabl
 
 
 def system_report(gp, experimental=None) -> ReportSpec:
-    """Report data derived from a GaitProblem's system: contact bodies from its contact spheres
+    """Report data derived from a GaitProblem's system (``experimental``: side → the measured
+    cycle, e.g. :func:`~predgait.data.measured_cycle.measured_cycles`, or None): contact bodies from its contact spheres
     (``system.extras["spheres"]``, one body per side), their origins as heel points (computed
     from the skeleton), the knee from the coordinate stem containing ``knee`` (flexion sign: the
     direction of the larger range of motion), panels for every left/right coordinate and muscle
@@ -148,9 +154,11 @@ def system_report(gp, experimental=None) -> ReportSpec:
             lo, up = model.coordinates[f"{knee_stem}_r"].range
             sign = -1.0 if abs(lo) > abs(up) else 1.0
     spec = gp.extras.get("predictive_spec")
+    mass = None if skel is None or not hasattr(skel, "total_mass") else float(skel.total_mass())
     return ReportSpec(experimental=experimental, contact_bodies=bodies, heel_points=heel,
                       knee=None if knee_stem is None else {side: f"{knee_stem}_{side}" for side in SIDES},
                       knee_flexion_sign=sign, joints=tuple((st, st.replace("_", " ")) for st in stems),
                       muscles=side_stems(s.muscles), translations=trans,
                       half_cycle=bool(gp.extras.get("symmetric", False)),
-                      antisymmetric=tuple(getattr(spec, "antisymmetric", ())), points=points)
+                      antisymmetric=tuple(getattr(spec, "antisymmetric", ())), points=points,
+                      mass_kg=mass, forward_coordinate=getattr(s, "forward_coordinate", None))

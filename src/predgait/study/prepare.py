@@ -209,7 +209,22 @@ def _osim(sc) -> PreparedRun:
                 sys.stderr.write(f"[{kind}] not continuing the saved solve ({e}); starting over\n")
         g = setup.guess if kind == sc.guesses[0] else setup.make_guess(kind)
         guesses.append((kind, g.overrides(), g.tf))
-    return PreparedRun(sc.name, setup.problem, nlp, guesses, opts, system_report(setup.problem), build_s)
+    return PreparedRun(sc.name, setup.problem, nlp, guesses, opts,
+                       system_report(setup.problem, measured_cycles_of(sc, setup.system)), build_s)
+
+
+def measured_cycles_of(sc, system) -> dict | None:
+    """The measured gait cycle of each leg of an OpenSim-model scenario's ``[analysis.measured]``
+    (:func:`~predgait.data.measured_cycle.measured_cycles`), or None without one."""
+    from ..data.measured_cycle import measured_cycles
+
+    m = (sc.raw.get("analysis") or {}).get("measured")
+    if not m:
+        return None
+    model = system.extras["model"]
+    rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational"]
+    return measured_cycles(m["coordinates"], m["external_loads"], system.coordinates, rot, system.forward_coordinate,
+                           m["start_time"], m["end_time"], m["heel_strike_threshold"]) or None
 
 
 #: model kind → preparation.

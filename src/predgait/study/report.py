@@ -75,7 +75,7 @@ def measured_reference(folder: str | os.PathLike):
     files = _cp_child_files(Path(folder))
     if files is None:
         return None, None
-    from ..analysis.measures import MeasuredGait
+    from ..analysis.measures import measured_gait
     from ..analysis.spec import cp_child_report
 
     spec = cp_child_report(files)
@@ -85,7 +85,7 @@ def measured_reference(folder: str | os.PathLike):
         geometry = {s: load_reference_polynomials(s, files.root) for s in ("r", "l")}
     except (DataError, OSError, ValueError):
         geometry = None
-    return spec, MeasuredGait(spec.experimental, geometry=geometry)
+    return spec, measured_gait(spec, geometry)
 
 
 def write_run_html(folder: str | os.PathLike, spec=None) -> Path:
@@ -105,10 +105,10 @@ def write_run_html(folder: str | os.PathLike, spec=None) -> Path:
     if isinstance(summary, dict):
         write_summary_schema(folder, summary)
     ref_spec, measured = measured_reference(folder)
-    if measured is None and spec is not None and spec.experimental:
-        from ..analysis.measures import MeasuredGait
+    if measured is None:
+        from ..analysis.measures import measured_gait
 
-        measured = MeasuredGait(spec.experimental)
+        measured = measured_gait(spec)
     return write_run_report(folder, measured, spec if spec is not None else ref_spec)
 
 
