@@ -18,6 +18,7 @@ from test_model_description import MOCO
 T0, T1 = 0.48, 1.61
 NAMES = ["pelvis_tx", "pelvis_ty", "hip_flexion_r", "knee_angle_r", "knee_angle_l"]
 ROTATIONAL = ["hip_flexion_r", "knee_angle_r", "knee_angle_l"]
+FEET = {"r": "calcn_r", "l": "calcn_l"}
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +28,7 @@ def files():
 
 @pytest.fixture(scope="module")
 def cycles(files):
-    return measured_cycles(*files, NAMES, ROTATIONAL, "pelvis_tx", T0, T1)
+    return measured_cycles(*files, NAMES, ROTATIONAL, "pelvis_tx", T0, T1, FEET)
 
 
 def _heel_strike_time(loads, body):
@@ -65,16 +66,36 @@ def test_the_cycle_closes_and_progresses_by_the_window_displacement(files, cycle
         assert e.Q.units[e.Q.index("knee_angle_r")] == "deg" and e.Q.units[e.Q.index("pelvis_ty")] == "m"
 
 
-def test_a_leg_without_heel_strike_in_the_window_has_no_cycle(files):
-    """0.5–0.8 s: the right foot stays on the ground, the left strikes at 0.84 s, after the window."""
-    out = measured_cycles(*files, NAMES, ROTATIONAL, "pelvis_tx", 0.5, 0.8)
-    assert set(out) <= {"r", "l"} and "l" not in out
+@pytest.mark.parametrize("start, end, words", [
+    (0.2, 1.2, "not analysis.measured's window"),         # outside the coordinates
+    (0.48, 1.05, "is not one periodic gait cycle"),        # half a cycle
+    (0.6, 1.4, "is not one periodic gait cycle"),          # both feet strike once, but the ends disagree
+])
+def test_a_window_that_is_not_one_measured_cycle_is_named(files, start, end, words):
+    with pytest.raises(DataError, match=words) as e:
+        measured_cycles(*files, NAMES, ROTATIONAL, "pelvis_tx", start, end, FEET)
+    assert str(files[0]) in str(e.value) or str(files[1]) in str(e.value)
 
 
-def test_a_window_outside_the_file_is_named(files):
-    with pytest.raises(DataError, match="not the measured cycle") as e:
-        measured_cycles(*files, NAMES, ROTATIONAL, "pelvis_tx", 0.2, 1.2)
-    assert str(files[0]) in str(e.value)
+def test_a_foot_that_never_strikes_is_named(files):
+    with pytest.raises(DataError, match="strikes the ground 0 times"):
+        measured_cycles(*files, NAMES, ROTATIONAL, "pelvis_tx", T0, T1, FEET, threshold=5000.0)
+
+
+def test_loads_without_a_foot_are_named(files):
+    with pytest.raises(DataError, match="no ExternalForce applied to") as e:
+        measured_cycles(*files, NAMES, ROTATIONAL, "pelvis_tx", T0, T1, {"r": "calcn_r", "l": "toes_l"})
+    assert e.value.field == "applied_to_body"
+
+
+def test_whole_cycle_measures_of_one_window_count_once(cycles):
+    """Both legs' cycles come from one window: its stride length is one value, not two."""
+    from predgait.analysis.measures import MeasuredGait, measured_measures
+
+    m = measured_measures(MeasuredGait(cycles, mass_kg=85.27, knee={"r": "knee_angle_r", "l": "knee_angle_l"},
+                                       forward_coordinate="pelvis_tx"))
+    assert m["stride_length_m"].n == 1 and m["gait_cycle_s"].n == 1
+    assert m["gait_cycle_s"].mean == pytest.approx(T1 - T0, rel=1e-3)
 
 
 def test_a_bad_measured_window_is_named():

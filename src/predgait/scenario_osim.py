@@ -408,14 +408,13 @@ class MeasuredSection(_Strict):
     """``[analysis.measured]``: the measured gait cycle the results are drawn and measured against
     (docs/moco-walk3d.md, "The measured gait"): ``coordinates`` (.sto/.mot) and ``external_loads``
     (OpenSim ExternalLoads .xml), both relative to the data root, over one periodic gait cycle from
-    ``start_time`` to ``end_time`` (s); ``heel_strike_threshold`` (N): the vertical GRF at which
-    a foot strikes."""
+    ``start_time`` to ``end_time`` (s). A foot strikes where its vertical GRF rises through 30 N,
+    the threshold of the gait measures (docs/formulation.md, "Gait measures")."""
 
     coordinates: DataFile
     external_loads: DataFile
     start_time: NonNegative
     end_time: Positive
-    heel_strike_threshold: Positive = 30.0
 
     @model_validator(mode="after")
     def _window(self):

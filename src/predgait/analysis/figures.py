@@ -248,6 +248,9 @@ def _rband(ax, mean, sd, clip0: bool = False, label="measured mean ± 2 SD", gri
     lo = mean - 2 * sd
     if clip0:
         lo = np.maximum(lo, 0.0)
+    if not np.any(np.asarray(sd) > 0):   # one measured cycle: a line
+        ax.plot(x, mean, color="0.45", lw=1.0, label=label.replace(" mean ± 2 SD", ""))
+        return
     ax.fill_between(x, lo, mean + 2 * sd, color="0.82", lw=0, label=label)
     ax.plot(x, mean, color="0.45", lw=1.0)
 

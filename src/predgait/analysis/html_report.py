@@ -407,13 +407,21 @@ def run_context(view: RunView, measured=None, spec=None) -> dict:
         "metric_errors": s.get("metric_errors") if isinstance(s.get("metric_errors"), dict) else {},
         "viewer": (view.folder / VIEWER_FILE).is_file(), "viewer_file": VIEWER_FILE,
         "measures": measure_rows([view], measured), "columns": ["predicted"],
-        "measured_source": ", ".join(f"{Path(e.source).name} ({e.n_trials} cycles)" for e in exp.values()),
+        "measured_source": measured_source_text(exp),
         "figures": figs, "emg_rows": _emg_rows([agreement], view.emg), "on_fraction": ON_FRACTION,
         "cost_rows": cost_rows, "cost_total": cost_total, "synergies": _synergy_rows(s),
         "files": _files(view.folder), "notes": view.notes,
         "threshold_n": view.thresholds.get("l") or 30.0,
         "knee_rmse": s.get("knee_rmse_deg") if isinstance(s.get("knee_rmse_deg"), dict) else {},
     }
+
+
+def measured_source_text(exp: Mapping) -> str:
+    """Each measured data file once, with its cycles per leg: ``"ExperimentalData_r.mat (5 cycles)"``."""
+    seen: dict[str, list[str]] = {}
+    for s, e in exp.items():
+        seen.setdefault(Path(e.source).name, []).append(f"{e.n_trials} {'right' if s == 'r' else 'left'}")
+    return ", ".join(f"{name} ({', '.join(legs)} cycle(s))" for name, legs in seen.items())
 
 
 def render_run_report(folder, measured=None, spec=None) -> str:
@@ -530,7 +538,7 @@ def render_study_report(out_dir, name: str, description: str, progress: str, ite
     ctx = {"title": f"{name}: study report", "name": name, "description": description, "progress": progress,
            "version": _version(), "runs": runs, "columns": [it.label for it in items],
            "measures": measure_rows(views, m0) if views else [],
-           "measured_source": ", ".join(f"{Path(e.source).name} ({e.n_trials} cycles)" for e in exp.values()),
+           "measured_source": measured_source_text(exp),
            "figures": figs, "emg_rows": _emg_rows(agreements, (views[0].emg if views else {})),
            "on_fraction": ON_FRACTION, "cost_rows": cost_rows, "conditions": list(conditions),
            "findings": markdown_lines_html(findings) if findings else "", "colors": _CSS_COLORS}

@@ -286,10 +286,13 @@ def measured_measures(measured: MeasuredGait, threshold: float = HEEL_STRIKE_THR
     pooled: dict[str, list] = {k: [] for k in ("speed_m_per_s", "gait_cycle_s", "cadence_steps_per_min",
                                                 "double_support_percent", "stride_length_m", "step_width_m")}
     per_leg: dict[str, dict[str, list]] = {}
+    sources: set = set()
     for s, side in SIDE_NAMES.items():
         e = exp.get(s)
         if e is None:
             continue
+        whole = e.source not in sources   # a window both legs' cycles come from counts once
+        sources.add(e.source)
         leg = per_leg.setdefault(side, {})
         fx = measured.forward_coordinate
         for t in range(e.n_trials):
@@ -303,6 +306,8 @@ def measured_measures(measured: MeasuredGait, threshold: float = HEEL_STRIKE_THR
                 vals["peak_knee_flexion_swing_deg"] = _peak(kn, ~on)
             for k, x in vals.items():
                 leg.setdefault(k, []).append(x)
+            if not whole:
+                continue
             other = "l" if s == "r" else "r"
             both = stance_mask(v[:-1], threshold) & stance_mask(_col(e.GRF, f"Vertical-{other}", t)[:-1], threshold)
             pooled["double_support_percent"].append(100.0 * float(np.mean(both)))
@@ -314,13 +319,14 @@ def measured_measures(measured: MeasuredGait, threshold: float = HEEL_STRIKE_THR
                 pooled["speed_m_per_s"].append(vel)
                 pooled["gait_cycle_s"].append(dur)
                 pooled["cadence_steps_per_min"].append(120.0 / dur)
-        pooled["stride_length_m"] += list(e.stride_length.all)
-        pooled["step_width_m"] += list(e.step_width.all)
+        if whole:
+            pooled["stride_length_m"] += list(e.stride_length.all)
+            pooled["step_width_m"] += list(e.step_width.all)
     if not per_leg:
         return {m.key: "no measured gait for this model" for m in MEASURES}
     for m in MEASURES:
         if m.key == "cot_j_per_kg_m":
-            out[m.key] = "no metabolic (gas-exchange) measurement in the child's data"
+            out[m.key] = "no metabolic (gas-exchange) measurement in the measured data"
         elif m.sided:
             out[m.key] = {side: _stat_or_reason(per_leg.get(side, {}).get(m.key), f"no {side} cycles")
                           for side in SIDE_NAMES.values()}

@@ -150,7 +150,7 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
             rmse[side] = None
             errors[f"knee_rmse_deg.{side}"] = f"no {side} heel strike (vertical GRF never crosses {threshold} N)"
         else:
-            rmse[side] = M.knee_rmse_deg(cyc[s].rotate(kflex), e.Q.mean[:, e.Q.index(knee[s])])
+            rmse[side] = M.knee_rmse_deg(cyc[s].rotate(kflex), ksign * e.Q.mean[:, e.Q.index(knee[s])])
     out["knee_rmse_deg"] = rmse
     out["stance_knee_flexion_deg"] = stance
     out["stance_knee_flexion_min_deg"] = stance_min
@@ -159,7 +159,7 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
         for s, side in (("r", "right"), ("l", "left")):
             e = experimental.get(s)
             if e is not None and s in knee:
-                kn = e.Q.mean[:, e.Q.index(knee[s])]
+                kn = ksign * e.Q.mean[:, e.Q.index(knee[s])]
                 ref[side] = M.stance_knee_flexion(kn, e.GRF.mean[:, e.GRF.index(f"Vertical-{s}")], threshold)
         out["measured_stance_knee_flexion_deg"] = ref
     try:   # cadence, stance and double support, knee and GRF peaks, gait events (analysis.measures)

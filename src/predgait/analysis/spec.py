@@ -23,7 +23,7 @@ import numpy as np
 
 from ..problem.symmetry import side_of
 
-__all__ = ["ReportSpec", "cp_child_report", "system_report", "side_stems", "point_function"]
+__all__ = ["ReportSpec", "cp_child_report", "system_report", "contact_feet", "side_stems", "point_function"]
 
 SIDES = ("r", "l")
 
@@ -124,6 +124,18 @@ def point_function(skeleton, points: Mapping[str, tuple[str, tuple]]) -> Callabl
     return evaluate
 
 
+def contact_feet(system) -> dict[str, str]:
+    """Side ('r'/'l') → the first body of that side bearing contact spheres (``system.extras["spheres"]``)."""
+    bodies: dict[str, str] = {}
+    for sph in (getattr(system, "extras", {}) or {}).get("spheres", ()):
+        side = side_of(sph.body)
+        if side in SIDES:
+            bodies.setdefault(side, sph.body)
+    if set(bodies) != set(SIDES):
+        raise ValueError(f"need contact spheres on a right and a left body, got {bodies}")
+    return bodies
+
+
 def system_report(gp, experimental=None) -> ReportSpec:
     """Report data derived from a GaitProblem's system (``experimental``: side → the measured
     cycle, e.g. :func:`~predgait.data.measured_cycle.measured_cycles`, or None): contact bodies from its contact spheres
@@ -133,13 +145,7 @@ def system_report(gp, experimental=None) -> ReportSpec:
     pair, translations from the model's motion types, half cycle when the problem is symmetric."""
     s = gp.system
     ex = getattr(s, "extras", {}) or {}
-    bodies: dict[str, str] = {}
-    for sph in ex.get("spheres", ()):
-        side = side_of(sph.body)
-        if side in SIDES:
-            bodies.setdefault(side, sph.body)
-    if set(bodies) != set(SIDES):
-        raise ValueError(f"need contact spheres on a right and a left body, got {bodies}")
+    bodies = contact_feet(s)
     heel = {side: f"point_{b}" for side, b in bodies.items()}
     skel = ex.get("skeleton")
     points = None if skel is None else point_function(skel, {heel[side]: (bodies[side], (0.0, 0.0, 0.0))

@@ -193,6 +193,7 @@ def _osim(sc) -> PreparedRun:
         if e.file is not None:
             raise
         raise ConfigError(e.field, str(e).split(f"field '{e.field}': ", 1)[-1], sc.file) from None
+    measured = measured_cycles_of(sc, setup.system)   # a bad measured file stops the run before it is built
     opts = sc.solver
     check_memory(setup.problem.ocp, setup.spec.mesh_intervals, setup.spec.collocation_degree)
     nlp = transcribe(setup.problem.ocp, setup.spec.mesh_intervals, degree=setup.spec.collocation_degree,
@@ -209,8 +210,7 @@ def _osim(sc) -> PreparedRun:
                 sys.stderr.write(f"[{kind}] not continuing the saved solve ({e}); starting over\n")
         g = setup.guess if kind == sc.guesses[0] else setup.make_guess(kind)
         guesses.append((kind, g.overrides(), g.tf))
-    return PreparedRun(sc.name, setup.problem, nlp, guesses, opts,
-                       system_report(setup.problem, measured_cycles_of(sc, setup.system)), build_s)
+    return PreparedRun(sc.name, setup.problem, nlp, guesses, opts, system_report(setup.problem, measured), build_s)
 
 
 def measured_cycles_of(sc, system) -> dict | None:
@@ -221,10 +221,12 @@ def measured_cycles_of(sc, system) -> dict | None:
     m = (sc.raw.get("analysis") or {}).get("measured")
     if not m:
         return None
+    from ..analysis.spec import contact_feet
+
     model = system.extras["model"]
     rot = [c for c in system.coordinates if model.coordinates[c].motion_type == "rotational"]
     return measured_cycles(m["coordinates"], m["external_loads"], system.coordinates, rot, system.forward_coordinate,
-                           m["start_time"], m["end_time"], m["heel_strike_threshold"]) or None
+                           m["start_time"], m["end_time"], contact_feet(system))
 
 
 #: model kind → preparation.
