@@ -109,6 +109,10 @@ def test_quick_demo_converges_to_a_plausible_walk_at_the_imposed_speed(demo):
     # a walk, not only a converged optimum: no GRF spike above 3 BW, one stance phase per foot,
     # no sliding foot, the cycle duration inside its bounds (predgait.analysis.plausibility)
     assert s["warnings"] == [], s["warnings"]
+    # against the trial's measured cycle ([analysis.measured]): the knee's flexion is negative in this model
+    for side in ("right", "left"):
+        assert 0.0 < s["knee_rmse_deg"][side] < 30.0, s["knee_rmse_deg"]
+        assert 0.0 < s["measured_stance_knee_flexion_deg"][side] < 30.0, s["measured_stance_knee_flexion_deg"]
     for side in ("right", "left"):
         assert 45 <= s["stance_percent"][side] <= 70, s["stance_percent"]
         assert 1.0 <= s["peak_vertical_grf_bw"][side] <= 3.0, s["peak_vertical_grf_bw"]

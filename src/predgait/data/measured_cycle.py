@@ -7,7 +7,8 @@ such a window. For each leg the window is re-ordered to start at that leg's heel
 vertical GRF rising through the threshold), as a predicted cycle is (docs/formulation.md, "Gait
 measures"), and resampled to 100 samples from that heel strike to the next. The forward
 coordinate is made continuous across the wrap by the cycle's displacement and re-zeroed at heel
-strike. One cycle per leg: the mean is the cycle, the standard deviation 0.
+strike. One cycle per leg: the mean is the cycle, the standard deviation 0. A window without
+forward progression (a treadmill trial) gives no forward coordinate and no stride length.
 
 Units as the child's measured data (:class:`~predgait.data.predictcpgait.ExperimentalData`):
 rotations deg, deg/s, deg/s²; translations m, m/s, m/s²; forces N (ground frame, on the foot).
@@ -34,6 +35,9 @@ WINDOW_SAMPLES = 1000
 #: how far a coordinate (deg; m) or a vertical GRF (N) may differ between the window's ends for the
 #: window to count as one periodic cycle (Moco's tracked window: 4.7°, 0.01 m, 7 N)
 SEAM_TOLERANCE = {"deg": 10.0, "m": 0.05, "N": 100.0}
+#: m: the least forward displacement over the window that is a stride (less: a treadmill trial,
+#: whose coordinates hold no progression; the forward coordinate and stride length are left out)
+MIN_PROGRESSION_M = 0.1
 #: the GRF components and their column stems (ground frame x, y, z)
 GRF_STEMS = ("Fore-aft", "Vertical", "Lateral")
 SIDES = ("r", "l")
@@ -124,8 +128,12 @@ def measured_cycles(coordinates: str | os.PathLike, external_loads: str | os.Pat
     forces = _side_forces(external_loads, np.append(grid, end), feet)
     fwd = names.index(forward) if forward in names else None
     disp = float(spline(end)[fwd] - spline(start)[fwd]) if fwd is not None else float("nan")
-    units = [("deg" if c in rot else "m") for c in names]
     ends = spline([start, end])
+    if fwd is not None and not abs(disp) >= MIN_PROGRESSION_M:   # a treadmill: no stride in the coordinates
+        q, qd, qdd, ends = (np.delete(x, fwd, axis=1) for x in (q, qd, qdd, ends))
+        names = names[:fwd] + names[fwd + 1:]
+        fwd, disp = None, float("nan")
+    units = [("deg" if c in rot else "m") for c in names]
     _check_seam({c: (ends[0, j], ends[1, j], u) for j, (c, u) in enumerate(zip(names, units)) if j != fwd}, coordinates)
     _check_seam({f"the {feet[s]} vertical GRF": (forces[s][0, 1], forces[s][-1, 1], "N") for s in SIDES}, external_loads)
     forces = {s: f[:-1] for s, f in forces.items()}

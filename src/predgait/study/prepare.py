@@ -213,6 +213,17 @@ def _osim(sc) -> PreparedRun:
     return PreparedRun(sc.name, setup.problem, nlp, guesses, opts, system_report(setup.problem, measured), build_s)
 
 
+def osim_report(sc):
+    """The :class:`~predgait.analysis.spec.ReportSpec` of an OpenSim-model scenario, with its
+    measured cycle (``[analysis.measured]``), from its problem without transcribing it: what a
+    results folder's report is rebuilt with."""
+    from ..analysis.spec import system_report
+    from ..scenario_setup import setup_from_scenario
+
+    setup = setup_from_scenario(sc.raw, data_root=sc.data_root)
+    return system_report(setup.problem, measured_cycles_of(sc, setup.system))
+
+
 def measured_cycles_of(sc, system) -> dict | None:
     """The measured gait cycle of each leg of an OpenSim-model scenario's ``[analysis.measured]``
     (:func:`~predgait.data.measured_cycle.measured_cycles`), or None without one."""

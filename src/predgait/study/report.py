@@ -4,7 +4,8 @@ table of a study's runs (:func:`study_table`, also ``OUT/study.md``), and the st
 own ``report.html`` (:func:`write_run_html`).
 
 The measured gait of a result is found through the ``scenario.toml`` its folder holds: for the
-CP child, the experimental mean ± SD of its data root; a model without gait data has none.
+CP child, the experimental mean ± SD of its data root; for an OpenSim-model scenario, the
+measured cycle of its ``[analysis.measured]``; a scenario without gait data has none.
 """
 from __future__ import annotations
 
@@ -28,13 +29,23 @@ def measured_gait(folder: str | os.PathLike) -> Mapping | None:
     try:
         sc = load_scenario(p)
         if sc.kind != "cp_child":
-            return None
+            spec = _osim_spec(sc)
+            return None if spec is None else spec.experimental
         from ..analysis.spec import cp_child_report
         from ..data.subject import SubjectFiles
 
         return cp_child_report(SubjectFiles.locate(sc.data_root).check()).experimental
     except (ConfigError, DataError, OSError):
         return None
+
+
+def _osim_spec(sc):
+    """The ReportSpec of an OpenSim-model scenario that declares a measured cycle, else None."""
+    if sc.kind == "cp_child" or not (sc.raw.get("analysis") or {}).get("measured"):
+        return None
+    from .prepare import osim_report
+
+    return osim_report(sc)
 
 
 def _cp_child_files(folder: Path):
@@ -68,14 +79,21 @@ def _cp_child_files(folder: Path):
 def measured_reference(folder: str | os.PathLike):
     """(ReportSpec, MeasuredGait) of the results ``folder``'s subject: for the CP child its
     panels and measured cycles, with the model's muscle-path polynomials (muscle-tendon lengths
-    along the measured kinematics); (None, None) for a model without measured gait or when the
+    along the measured kinematics); for an OpenSim-model scenario its panels and the measured cycle
+    of its ``[analysis.measured]``; (None, None) for a model without measured gait or when the
     data are not found."""
-    from ..errors import DataError
+    from ..analysis.measures import measured_gait
+    from ..errors import ConfigError, DataError
 
     files = _cp_child_files(Path(folder))
     if files is None:
-        return None, None
-    from ..analysis.measures import measured_gait
+        try:
+            from ..scenario import load_scenario
+
+            spec = _osim_spec(load_scenario(Path(folder) / "scenario.toml"))
+        except (ConfigError, DataError, OSError, ValueError):
+            return None, None
+        return (None, None) if spec is None else (spec, measured_gait(spec))
     from ..analysis.spec import cp_child_report
 
     spec = cp_child_report(files)
