@@ -160,6 +160,13 @@ def test_study_report_sets_the_conditions_side_by_side(tmp_path):
     assert "<strong>personalized</strong> (case 1) against <strong>generic</strong> (case 3)" in page
     assert re.findall(r'<figure id="figure-([a-z_]+)">', page) == list(RUN_FIGURES)
     assert len(PNG.findall(page)) == len(RUN_FIGURES)
-    assert "None found in the compared solutions" in _section(page, "warnings")
+    selected = [c for c in json.loads((RECORDS / "conditions.json").read_text()) if c.get("case") is not None]
+    warned = {c["condition"]: c["case"] for c in selected
+              if json.loads((RECORDS / "runs" / f"case_{c['case']:02d}" / "summary.json").read_text()).get("warnings")}
+    section = _section(page, "warnings")   # each selected run's plausibility warnings, or none
+    if warned:
+        assert all(f"<strong>{cond}</strong> (case_{case:02d})" in section for cond, case in warned.items())
+    else:
+        assert "None found in the compared solutions" in section
     for run in ("case_01", "case_03"):   # the runs' folders get their schema
         assert (out / "runs" / run / "summary_schema.json").is_file()
