@@ -158,28 +158,25 @@ def joint_bounds(sec: dict, system: GaitSystem, root=None) -> JointBounds:
     rot = np.array([model.coordinates[c].motion_type == "rotational" for c in system.coordinates])
     data = data_ranges(sec["data"], system, root) if sec.get("data") else {}
 
-    def from_data(key, i):
-        lo_, up_ = data.get(key, (np.full(rot.size, np.nan),) * 2)
-        return (lo_[i], up_[i]) if np.isfinite(lo_[i]) and np.isfinite(up_[i]) else None
+    def block(name, lower, upper):   # defaults, then the data where they hold the coordinate, then own entries
+        lower, upper = np.array(lower, float), np.array(upper, float)
+        if name in data:
+            held = np.isfinite(data[name][0]) & np.isfinite(data[name][1])
+            lower[held], upper[held] = data[name][0][held], data[name][1][held]
+        for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):
+            v = coordinate_bound(c, is_rot, sec.get(name, {}))
+            if v is not None:
+                lower[i], upper[i] = v
+        return lower, upper
 
-    q_lo, q_up = np.empty(rot.size), np.empty(rot.size)
-    for i, (c, r) in enumerate(zip(system.coordinates, rot)):
-        own = coordinate_bound(c, r, sec.get("q", {}))
-        q_lo[i], q_up[i] = own if own is not None else from_data("q", i) or model.coordinates[c].range
-
-    def kind(name):
+    def by_kind(name):
         s = sec.get(name, {})
         r = np.deg2rad(s.get("rotational", KIND_BOUNDS[name][0]))
         t = np.asarray(s.get("translational", KIND_BOUNDS[name][1]), float)
-        lo_, up_ = np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1])
-        for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):
-            v = coordinate_bound(c, is_rot, s)
-            v = v if v is not None else from_data(name, i)
-            if v is not None:
-                lo_[i], up_[i] = v
-        return lo_, up_
+        return block(name, np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1]))
 
-    return JointBounds(q=(q_lo, q_up), qd=kind("qd"), qdd=kind("qdd"))
+    ranges = np.array([model.coordinates[c].range for c in system.coordinates], float).reshape(-1, 2)
+    return JointBounds(q=block("q", ranges[:, 0], ranges[:, 1]), qd=by_kind("qd"), qdd=by_kind("qdd"))
 
 
 def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None, root=None) -> PredictiveSpec:
@@ -276,20 +273,25 @@ def solver_options(sec: dict) -> SolverOptions:
     return SolverOptions(**kw, extra=extra)
 
 
+def problem_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | None = None):
+    """(model description, system, spec, problem) of a scenario's ``[model]`` and ``[problem]``
+    (with ``[tracking]``): what :func:`setup_from_scenario` builds before the guess."""
+    ms = model_description(scenario.get("model", {}), data_root)
+    system = build_system(ms, data_root)
+    if scenario.get("problem", {}).get("mode") == "tracking":
+        spec = tracking_spec(scenario, system, mesh_intervals, data_root)
+        return ms, system, spec, tracking_problem(system, spec)
+    spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals, data_root)
+    return ms, system, spec, predictive_problem(system, spec)
+
+
 def setup_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | None = None,
                          guess: str | None = None) -> ScenarioSetup:
     """Build problem, guess and solver options from a scenario's ``[model]``, ``[problem]``,
     ``[guess]`` and ``[solver]`` sections (module docstring). ``mesh_intervals`` and ``guess``
     ('data' | 'quasi_random') override the file; without them the guess is ``guess.kind``, else
     the first of ``guess.kinds``."""
-    ms = model_description(scenario.get("model", {}), data_root)
-    system = build_system(ms, data_root)
-    if scenario.get("problem", {}).get("mode") == "tracking":
-        spec = tracking_spec(scenario, system, mesh_intervals, data_root)
-        problem = tracking_problem(system, spec)
-    else:
-        spec = problem_spec(scenario.get("problem", {}), system, mesh_intervals, data_root)
-        problem = predictive_problem(system, spec)
+    ms, system, spec, problem = problem_from_scenario(scenario, data_root, mesh_intervals)
     gsec = scenario.get("guess", {})
     data_file = _path(gsec["file"], data_root) if gsec.get("file") else None
     setup = ScenarioSetup(problem, system, spec, ms, None, solver_options(scenario.get("solver", {})),

@@ -22,7 +22,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..data.names import is_translation
-from .figures import _SIDE, _band, _label_axis, plt, save_figure
+from .figures import _SIDE, _label_axis, _rband, plt, save_figure
 from .halfcycle import unfold_half_cycle
 from .spec import CP_JOINTS, side_stems
 from .trajectory import GaitTrajectory, read_netcdf
@@ -62,7 +62,7 @@ def _kinematics(items, exp, joints):
             ax = axes[row, col]
             coord = f"{stem}_{s}"
             if e is not None and coord in e.colheaders:
-                _band(ax, e.mean[:, e.index(coord)], e.std[:, e.index(coord)])
+                _rband(ax, e.mean[:, e.index(coord)], e.std[:, e.index(coord)])
             for k, (label, traj, _) in enumerate(items):
                 cyc = traj.cycle(s)
                 ax.plot(cyc.percent, np.degrees(cyc.rotate(traj.column("q", coord))), color=f"C{k}", lw=1.4,
@@ -80,7 +80,7 @@ def _grf(items, exp):
         g = exp[s].GRF if exp.get(s) is not None else None
         if g is not None and f"Vertical-{s}" in g.colheaders:
             j = g.index(f"Vertical-{s}")
-            _band(ax, g.mean[:, j], g.std[:, j])
+            _rband(ax, g.mean[:, j], g.std[:, j])
         for k, (label, traj, _) in enumerate(items):
             cyc = traj.cycle(s)
             ax.plot(cyc.percent, cyc.rotate(traj[f"grf_{s}"])[:, 1], color=f"C{k}", lw=1.4, label=label)

@@ -62,16 +62,6 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
     return atomic_write_bytes(path, figure_png(fig, dpi))
 
 
-def _band(ax, mean, std, label="measured mean ± 2 SD"):
-    """The measured mean ± 2 SD as a grey band and line; one measured cycle (SD 0) as a line alone."""
-    x = np.linspace(0.0, 100.0, mean.size)
-    if np.any(std > 0):
-        ax.fill_between(x, mean - 2 * std, mean + 2 * std, color="0.8", lw=0, label=label)
-        ax.plot(x, mean, color="0.45", lw=1.0)
-    else:
-        ax.plot(x, mean, color="0.45", lw=1.0, label=label.replace(" mean ± 2 SD", ""))
-
-
 def _cycles(traj: GaitTrajectory, threshold: float):
     return {s: traj.cycle(s, threshold) for s in ("r", "l")}
 
@@ -92,7 +82,7 @@ def _joint_figure(traj, exp, cycles, joints, quantity: str, exp_attr: str, ylabe
             coord = f"{stem}_{s}"
             if e is not None and coord in e.colheaders:
                 j = e.index(coord)
-                _band(ax, e.mean[:, j], e.std[:, j])
+                _rband(ax, e.mean[:, j], e.std[:, j])
             f = scale if np.isscalar(scale) else scale[traj.coordinates.index(coord)]
             ax.plot(cyc.percent, cyc.rotate(traj.column(quantity, coord)) * f, color="C3", lw=1.6,
                     label="predicted")
@@ -112,7 +102,7 @@ def _grf_figure(traj, exp, cycles):
             ax = axes[row, col]
             key = f"{stem}-{s}"
             if g is not None and key in g.colheaders:
-                _band(ax, g.mean[:, g.index(key)], g.std[:, g.index(key)])
+                _rband(ax, g.mean[:, g.index(key)], g.std[:, g.index(key)])
             ax.plot(cyc.percent, f[:, ax_i], color="C3", lw=1.6, label="predicted")
             _label_axis(ax, f"GRF {name}, {_SIDE[s]} foot", "force (N)")
     axes[0, -1].legend(fontsize=7, loc="best")
@@ -135,7 +125,7 @@ def _activation_figure(traj, exp, cycles, names, emg_channels):
                 j = emg.index(ch)
                 peak = float(np.max(emg.mean[:, j]))
                 k = float(np.max(a)) / peak if peak > 0 else 0.0
-                _band(ax, emg.mean[:, j] * k, emg.std[:, j] * k, label="EMG mean ± 2 SD (scaled)")
+                _rband(ax, emg.mean[:, j] * k, emg.std[:, j] * k, label="EMG mean ± 2 SD (scaled)")
             ax.plot(cyc.percent, a, color="C3", lw=1.6, label="predicted activation")
             _label_axis(ax, f"{m}_{s}", f"{_SIDE[s]}: activation (–)" if col == 0 else None)
     axes[0, -1].legend(fontsize=7, loc="best")
@@ -244,6 +234,8 @@ def axial_coordinates(coordinates) -> tuple[tuple[str, str], ...]:
 
 
 def _rband(ax, mean, sd, clip0: bool = False, label="measured mean ± 2 SD", grid=None):
+    """The measured mean ± 2 SD (clipped at 0 with ``clip0``) as a grey band and line over ``grid``
+    (default 0–100 % of the cycle); one measured cycle (SD 0) as a line alone."""
     x = np.linspace(0.0, 100.0, mean.size) if grid is None else grid
     lo = mean - 2 * sd
     if clip0:

@@ -215,13 +215,24 @@ def _osim(sc) -> PreparedRun:
 
 def osim_report(sc):
     """The :class:`~predgait.analysis.spec.ReportSpec` of an OpenSim-model scenario, with its
-    measured cycle (``[analysis.measured]``), from its problem without transcribing it: what a
-    results folder's report is rebuilt with."""
+    measured cycle (``[analysis.measured]``), from its problem without a guess or a transcription:
+    what a results folder's report is rebuilt with."""
     from ..analysis.spec import system_report
-    from ..scenario_setup import setup_from_scenario
+    from ..scenario_setup import problem_from_scenario
 
-    setup = setup_from_scenario(sc.raw, data_root=sc.data_root)
-    return system_report(setup.problem, measured_cycles_of(sc, setup.system))
+    _, system, _, problem = problem_from_scenario(sc.raw, data_root=sc.data_root)
+    return system_report(problem, measured_cycles_of(sc, system))
+
+
+def osim_measured(sc) -> dict | None:
+    """:func:`measured_cycles_of` an OpenSim-model scenario, from its model's system alone (no
+    problem): the measured gait a comparison draws."""
+    if not (sc.raw.get("analysis") or {}).get("measured"):
+        return None
+    from ..problem.systems import build_system
+    from ..scenario_setup import model_description
+
+    return measured_cycles_of(sc, build_system(model_description(sc.raw["model"], sc.data_root), sc.data_root))
 
 
 def measured_cycles_of(sc, system) -> dict | None:

@@ -29,8 +29,9 @@ def measured_gait(folder: str | os.PathLike) -> Mapping | None:
     try:
         sc = load_scenario(p)
         if sc.kind != "cp_child":
-            spec = _osim_spec(sc)
-            return None if spec is None else spec.experimental
+            from .prepare import osim_measured
+
+            return osim_measured(sc)
         from ..analysis.spec import cp_child_report
         from ..data.subject import SubjectFiles
 
