@@ -26,8 +26,9 @@ Every phase but a background Moco ends by collecting: ``--json`` (default
 
 Tracking errors are computed the same way for both tools from their files, against the data
 (``coordinates.sto``, ``grf_walk.mot``) at the data's sample times inside the tracked window;
-each solution is interpolated linearly onto them. predgait's times start at 0 and are shifted
-by the window's start. Units: coordinate RMSE in deg (rotational coordinates; pelvis
+each solution is interpolated linearly onto them. predgait's files are in the data's time
+(``summary.json`` ``time_origin_s``); a record without it starts at 0 and is shifted by the
+window's start. Units: coordinate RMSE in deg (rotational coordinates; pelvis
 translations separately, in cm), GRF RMSE in N and in body weights (model mass × 9.81 m/s²)
 per foot and force component. Coupled coordinates (``knee_angle_*_beta``, set by their
 CoordinateCouplerConstraints; ``coordinates.sto`` holds them in deg under ``inDegrees=no``) are
@@ -355,7 +356,10 @@ def predgait_result_dir(out: Path) -> Path | None:
 def predgait_command(problem: Problem, out: Path, guess_file: Path | None) -> list[str]:
     command = predgait_executable() + ["simulate", str(problem.config), "--out", str(out), "--overwrite"]
     if guess_file is not None:
-        command += ["--set", f"guess.file={json.dumps(str(guess_file))}", "--set", "guess.start_time=0"]
+        command += ["--set", f"guess.file={json.dumps(str(guess_file))}"]
+        summary = Path(guess_file).parent / "summary.json"
+        if not (summary.is_file() and "time_origin_s" in json.loads(summary.read_text())):
+            command += ["--set", "guess.start_time=0"]   # a result written before its files kept the data's time
     return command
 
 
@@ -420,7 +424,9 @@ def predgait_entry(problem: Problem, predgait_dir: Path, refs: References) -> di
     scenario = summary.get("scenario", {})
     cap_s = scenario.get("solver", {}).get("max_wall_time_s")
     status = summary.get("status", "unknown")
-    tracking = tracking_errors(kinematics, grf, refs, time_offset_s=refs.window_s[0])
+    # files in the data's time carry their origin; a record without one starts at 0
+    shift = refs.window_s[0] - summary.get("time_origin_s", 0.0)
+    tracking = tracking_errors(kinematics, grf, refs, time_offset_s=shift)
     files = {"summary": result / "summary.json", "kinematics": kinematics, "grf": grf, "log": log}
     return entry(status, summary.get("success", False), summary.get("iterations"), summary.get("wall_time_s"),
                  summary.get("objective"), cap_s, status == "Maximum_WallTime_Exceeded", tracking, files) | {

@@ -106,7 +106,7 @@ def test_bad_data_bounds_are_named(override, field, words):
 
 
 def test_a_window_beyond_the_file_and_a_file_without_units_are_named(system, measured, tmp_path):  # noqa: F811
-    with pytest.raises(DataError, match="not problem.bounds.data's window"):
+    with pytest.raises(DataError, match=r"not the window 1.500-2.500 s of problem.bounds.data.files\[0\]"):
         joint_bounds(_section(measured, start_time=1.5, end_time=2.5), system)
     bare = tmp_path / "no_units.sto"
     bare.write_text("\n".join(l for l in measured.read_text().splitlines() if not l.startswith("inDegrees")) + "\n")
@@ -125,3 +125,71 @@ def test_the_kind_defaults_of_speeds_and_accelerations_differ(system):  # noqa: 
 def test_a_window_that_ends_before_it_starts_is_named():
     with pytest.raises(ValueError, match="must lie after start_time"):
         DataBounds.model_validate({"files": [str(CONFIG)], "start_time": 1.0, "end_time": 0.5})
+
+
+def test_the_childs_bounds_are_declared_data():
+    """The child's bounds are a [problem.bounds] table (predgait/models/problems/cp_child.toml):
+    valid as a scenario's, and bit-identical to the reference's rule computed from its two trajectories."""
+    from predgait.data.predictcpgait import load_gait_bounds
+    from predgait.data.subject import SubjectFiles
+    from predgait.problem.cp_child import cp_child_system, joint_bounds as child_bounds, problem_data
+    from predgait.scenario_osim import Bounds
+
+    files = SubjectFiles.locate()
+    Bounds.model_validate(problem_data()["bounds"], context={"root": files.subject_dir})
+    system = cp_child_system(files)
+    declared = child_bounds(files, system, 150)
+    rule = load_gait_bounds(files)
+    idx = [rule.names.index(c) for c in system.coordinates]
+    for got, lo, up in ((declared.q, rule.q_lower, rule.q_upper), (declared.qd, rule.qdot_lower, rule.qdot_upper),
+                        (declared.qdd, rule.qddot_lower, rule.qddot_upper)):
+        assert np.array_equal(got[0], lo[idx]) and np.array_equal(got[1], up[idx])
+
+
+def test_a_data_file_may_carry_its_own_cutoff_window_and_unit(tmp_path):
+    src = {"files": [{"file": "a.sto", "cutoff_hz": 20.0, "in_degrees": True}, "b.sto"], "cutoff_hz": 6.0}
+    for name in ("a.sto", "b.sto"):
+        (tmp_path / name).write_text("x")
+    sec = DataBounds.model_validate(src, context={"root": tmp_path})
+    assert sec.files[0].cutoff_hz == 20.0 and sec.files[0].in_degrees is True and sec.files[1] == str(tmp_path / "b.sto")
+    with pytest.raises(Exception, match="end_time"):
+        DataBounds.model_validate({"files": [{"file": "a.sto", "start_time": 1.0, "end_time": 0.5}]},
+                                  context={"root": tmp_path})
+
+
+def test_the_childs_guesses_and_tracking_reference_are_the_references_trajectories():
+    """The declared data guesses and TD-tracking reference equal, bit for bit, the reference's
+    preprocessing of the two trajectories (data.predictcpgait.reference_kinematics), resampled to the mesh."""
+    from predgait.data.names import DOF_NAMES, TRUNK_DOFS
+    from predgait.data.predictcpgait import reference_kinematics
+    from predgait.data.subject import SubjectFiles
+    from predgait.problem.cp_child import cp_child_system, data_guess, tracking_reference
+    from predgait.problem.guesses import resampled
+
+    files = SubjectFiles.locate()
+    system = cp_child_system(files)
+    for which in ("td", "cp"):
+        ref = resampled(reference_kinematics(which, files, 150), 50)
+        g = data_guess(files, system, which, 50)
+        for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot")):
+            for i, c in enumerate(system.coordinates):
+                want = np.zeros(50) if c in TRUNK_DOFS else getattr(ref, attr)[:, ref.names.index(c)]
+                assert np.array_equal(g[key][i, :50], want), (which, key, c)
+    tr = tracking_reference(files, system, 50)
+    td = resampled(reference_kinematics("td", files, 150), 50)
+    assert tr.coordinates == tuple(c for c in DOF_NAMES if c != "lower_torso_TY")
+    assert np.array_equal(tr.q, np.vstack([td.q[:, td.names.index(c)] for c in tr.coordinates]))
+
+
+def test_each_data_file_filters_at_its_own_cutoff(system, measured):  # noqa: F811
+    """A file's own cut-off overrides the section's: the same as the section at that cut-off, and
+    not the section's own result."""
+    from predgait.problem.bounds import data_ranges
+
+    six = data_ranges({"files": [str(measured)], "cutoff_hz": 6.0}, system)
+    own = data_ranges({"files": [{"file": str(measured), "cutoff_hz": 2.0}], "cutoff_hz": 6.0}, system)
+    two = data_ranges({"files": [str(measured)], "cutoff_hz": 2.0}, system)
+    held = np.isfinite(six["qdd"][0])
+    for k in ("q", "qd", "qdd"):
+        assert np.array_equal(own[k][0][held], two[k][0][held]) and np.array_equal(own[k][1][held], two[k][1][held])
+    assert not np.array_equal(own["qdd"][1][held], six["qdd"][1][held])

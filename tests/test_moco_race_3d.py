@@ -203,8 +203,12 @@ def test_newer_predgait_folder_is_collected(race, tmp_path):
 
 def test_command_points_the_muscle_run_at_the_torque_kinematics(race, tmp_path):
     guess = tmp_path / "torque_tracking" / "kinematics.mot"
+    guess.parent.mkdir()
     command = race.predgait_command(race.PROBLEMS[1], tmp_path / "muscle_tracking", guess)
-    assert command[-4:] == ["--set", f'guess.file="{guess}"', "--set", "guess.start_time=0"]
+    assert command[-4:] == ["--set", f'guess.file="{guess}"', "--set", "guess.start_time=0"]   # time from 0
+    (guess.parent / "summary.json").write_text('{"time_origin_s": 0.48}')
+    command = race.predgait_command(race.PROBLEMS[1], tmp_path / "muscle_tracking", guess)
+    assert command[-2:] == ["--set", f'guess.file="{guess}"']   # in the data's time: as it is
     assert "--set" not in race.predgait_command(race.PROBLEMS[0], tmp_path / "t", None)
 
 

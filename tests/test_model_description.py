@@ -241,3 +241,45 @@ def test_a_name_the_model_lacks_names_the_description_file(tmp_path):
     with pytest.raises(ConfigError, match="knee_angle_x") as e:
         build_system(load_description(f))
     assert e.value.file == str(f) and e.value.field == "model.actuators"
+
+
+def test_a_scenario_keeps_the_feet_apart_on_a_shared_description(tmp_path):
+    """A predictive scenario adds the reference's segment separations to Moco's model description,
+    which its tracking problems share without them; a point on a body the model lacks is named."""
+    from pathlib import Path
+
+    from predgait.scenario import load_scenario
+    from predgait.scenario_osim import check_against_model
+    from predgait.scenario_setup import model_description
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "moco_walk3d_predictive.toml"
+    sc = load_scenario(config)
+    desc = model_description(sc.raw["model"], sc.data_root)
+    assert [(s.point_a, s.point_b, s.min_distance) for s in desc.separations] == [
+        ("calcn_r", "calcn_l", 0.09), ("tibia_r", "tibia_l", 0.11)]
+    assert desc.contact.from_model   # the rest of the description is the file's
+    shared = load_scenario(config.with_name("moco_walk3d_tracking.toml"))
+    assert model_description(shared.raw["model"], shared.data_root).separations == ()
+    bad = load_scenario(config, ['model.points.calcn_r.body="heel"'])
+    with pytest.raises(ConfigError) as e:
+        check_against_model(bad, ("pelvis_tx",), ("calcn_r", "calcn_l", "tibia_r", "tibia_l"))
+    assert e.value.field == "model.points.calcn_r.body"
+
+
+def test_a_separation_of_undeclared_points_is_refused_where_it_is_declared():
+    """Every description checks its separations against its points, whether the file declares
+    them or a scenario adds them: one line naming the description file."""
+    import copy
+    from pathlib import Path
+
+    from predgait.scenario import load_scenario
+    from predgait.scenario_setup import model_description
+
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "configs" / "moco_walk3d_predictive.toml")
+    for extra in ({"point_a": "calcn_r", "point_b": "toe", "min_distance": 0.1},
+                  {"point_a": "calcn_l", "point_b": "calcn_r", "min_distance": 0.1}):
+        m = copy.deepcopy(sc.raw["model"])
+        m["separations"].append(extra)
+        with pytest.raises(ConfigError) as e:
+            model_description(m, sc.data_root)
+        assert e.value.file.endswith("moco_walk3d.toml") and ("'toe'" in str(e.value) or "twice" in str(e.value))

@@ -78,3 +78,21 @@ def test_run_page_shows_the_synergy_panels(files, tmp_path):
     html = write_run_report(run, spec=cp_child_report(files)).read_text()
     assert "Muscle synergies (3 per leg) against the child" in html.replace("&#39;", "'")
     assert "Spastic feedback" not in html                 # no feedback states in this result
+
+
+def test_many_panels_wrap_into_pairs_of_rows():
+    """A model with more joints or muscles than fit a row (Moco's 3D model: 11 joints and 40 muscles per side) gets
+    pairs of rows, right above left, of at most MAX_COLUMNS panels; the unused panels are hidden."""
+    import matplotlib.pyplot as plt
+
+    from predgait.analysis.figures import MAX_COLUMNS, _side_grid
+
+    fig, at, cols = _side_grid(11, 3.0, 6.2)
+    assert cols == MAX_COLUMNS == 8 and len(fig.axes) == 4 * 8
+    assert at(0, 0) is fig.axes[0] and at(1, 0) is fig.axes[8] and at(0, 8) is fig.axes[16]
+    assert at(1, 10) is fig.axes[26] and not fig.axes[31].get_visible() and not fig.axes[19].get_visible()
+    assert fig.axes[18].get_visible() and tuple(fig.get_size_inches()) == (24.0, 12.4)
+    plt.close(fig)
+    fig, at, cols = _side_grid(5, 3.0, 6.2)   # one pair of rows, as wide as it has panels
+    assert cols == 5 and len(fig.axes) == 10 and tuple(fig.get_size_inches()) == (15.0, 6.2)
+    plt.close(fig)

@@ -167,7 +167,7 @@ def test_kinematics_warm_start_of_a_150_sample_cycle_matches_the_data_pipeline(t
     start: filtered at 6 Hz once more, so within 1° (q; 0.25° RMS) of the CP guess itself."""
     files = SubjectFiles.locate().check()
     system = cp_child_system(files)
-    kin = mesh_kinematics(files, "cp", 150)
+    kin = mesh_kinematics(files, system, "cp", 150)
     write_kinematics(tmp_path / "kinematics.mot", kin.time - kin.time[0], kin.q, kin.names,
                      translations=[c for c in kin.names if "_T" in c])
     g = solution_guess(system, tmp_path / "kinematics.mot", 150)

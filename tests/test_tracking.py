@@ -171,3 +171,39 @@ def test_names_the_model_lacks_are_named_before_the_build(override, field):
     with pytest.raises(ConfigError) as e:
         check_against_model(load_scenario(CONFIG, [override]), model.independent_coordinates(), model.bodies)
     assert e.value.field == field and e.value.file == str(CONFIG)
+
+
+def test_a_tracked_window_is_written_in_the_data_time(system, reference, tmp_path):
+    """The result files of a tracking problem start at the window's start in the data's time, so
+    they overlay the data and serve as a guess without a time shift."""
+    from predgait.analysis.report import write_results
+    from predgait.data.motion import read_motion
+    from predgait.solve.ipopt import SolveResult
+
+    spec = TrackingSpec(_bounds(system), reference, T0, T, N)
+    gp = tracking_problem(system, spec)
+    nlp = transcribe(gp.ocp, N)
+    w0 = np.asarray(nlp.initial_guess({"q": np.nan_to_num(reference.q), "qd": np.nan_to_num(reference.qd)}, tf=T))
+    res = SolveResult(status="Solve_Succeeded", success=True, iterations=0, objective=0.0, w=w0.ravel(),
+                      wall_time_s=0.0, build_time_s=0.0, timing={}, max_infeasibility=0.0)
+    summary = write_results(tmp_path / "run", gp, nlp, res, [])
+    assert summary["time_origin_s"] == T0
+    for name in ("kinematics.mot", "grf.mot"):
+        t = read_motion(tmp_path / "run" / name).time
+        assert t[0] == pytest.approx(T0) and t[-1] == pytest.approx(T0 + T * (N - 1) / N)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_the_tracking_problem_is_the_one_it_was(system, reference, periodic):
+    """The tracking problem at N = 6 has the NLP fingerprint (structure, bounds, cost terms and
+    constraints at a probe point) that the package's code before the one builder gave this model
+    and reference (``tests/data/nlp_fingerprints_N6.json``, computed with both)."""
+    import json
+
+    from predgait.solve.state import nlp_fingerprint
+
+    spec = TrackingSpec(_bounds(system), reference, T0, T, N, periodic=periodic,
+                        state_weights={"pelvis_ty": 0.0, "pelvis_ty/speed": 0.1})
+    expected = json.loads((Path(__file__).with_name("data") / "nlp_fingerprints_N6.json").read_text())
+    name = "walk3d_torque_tracking" + ("_periodic" if periodic else "")
+    assert nlp_fingerprint(transcribe(tracking_problem(system, spec).ocp, N)) == expected[name]

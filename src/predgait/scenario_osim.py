@@ -36,7 +36,8 @@ from pydantic_core import PydanticCustomError
 
 from . import paths
 from .errors import ConfigError
-from .scenario_setup import DATA_BOUND_DEFAULTS, DATA_BOUND_MIN_SAMPLES
+from .problem.bounds import DATA_BOUND_DEFAULTS, DATA_BOUND_MIN_SAMPLES
+from .problem.model_description import PointDeclaration, SeparationDeclaration, load_description
 from .solve.options import SolverOptions
 
 __all__ = ["OsimScenario", "osim_scenario_from_dict", "known_paths", "check_against_model", "ScenarioModel",
@@ -221,15 +222,18 @@ class ScenarioModel(_Strict):
 class DescribedModel(_Strict):
     """``[model] description = "file.toml"``: the model description of that file (relative to the
     scenario's folder), read when validated (its errors name that file); it must pose a rigid-tendon
-    or torque-driven model."""
+    or torque-driven model. ``points`` and ``separations`` add named body points and their
+    transverse-plane separations (docs/model-description.md) to the description's own, for a
+    problem that keeps the feet apart where another problem of the same model does not."""
 
     kind: ModelKind
     description: Text
+    points: dict[str, PointDeclaration] = {}
+    separations: list[SeparationDeclaration] = []
 
     @field_validator("description")
     @classmethod
     def _described(cls, v, info: ValidationInfo):
-        from .problem.model_description import load_description
 
         p = Path(v).expanduser()
         p = (p if p.is_absolute() else (info.context or {}).get("base", Path.cwd()) / p).resolve()
@@ -260,17 +264,7 @@ class RateBounds(BaseModel):
         return self
 
 
-class DataBounds(_Strict):
-    """``[problem.bounds.data]``: bounds of q, q̇ and q̈ from measured coordinates by the rule of
-    docs/formulation.md, "Bounds". The ``files`` (.sto/.mot, relative to the data root) between
-    ``start_time`` and ``end_time`` (s, default: all samples) are filtered at ``cutoff_hz``,
-    resampled to ``samples`` points with spline derivatives (q̈ filtered at 10 Hz), left and
-    right pooled, and each range widened on each side by ``widen`` = [q, q̇, q̈] times its width."""
-
-    files: Annotated[list[DataFile], Field(min_length=1)]
-    cutoff_hz: Positive = DATA_BOUND_DEFAULTS["cutoff_hz"]
-    samples: Annotated[Count, Field(ge=DATA_BOUND_MIN_SAMPLES)] = DATA_BOUND_DEFAULTS["samples"]
-    widen: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = list(DATA_BOUND_DEFAULTS["widen"])
+class _Window(_Strict):
     start_time: NonNegative | None = None
     end_time: Positive | None = None
 
@@ -279,6 +273,32 @@ class DataBounds(_Strict):
         if self.start_time is not None and self.end_time is not None and self.end_time <= self.start_time:
             raise ValueError(f"end_time {self.end_time} s must lie after start_time {self.start_time} s")
         return self
+
+
+class DataSource(_Window):
+    """One measured file of ``[problem.bounds.data]`` with settings of its own: ``file``
+    (.sto/.mot, or a predictcpgait ReferenceTracking.mat), ``cutoff_hz``, the window
+    (``start_time``, ``end_time``, s) and ``in_degrees`` (the angle unit of a header that does not
+    say); unset: the section's."""
+
+    file: DataFile
+    cutoff_hz: Positive | None = None
+    in_degrees: StrictBool | None = None
+
+
+class DataBounds(_Window):
+    """``[problem.bounds.data]``: bounds of q, q̇ and q̈ from measured coordinates by the rule of
+    docs/formulation.md, "Bounds". The ``files`` (paths relative to the data root, or
+    :class:`DataSource` tables) between ``start_time`` and ``end_time`` (s, default: all samples)
+    are filtered at ``cutoff_hz``, resampled to ``samples`` points with spline derivatives (q̈
+    filtered at 10 Hz), left and right pooled, and each range widened on each side by ``widen`` =
+    [q, q̇, q̈] times its width. ``in_degrees``: the angle unit of files whose header does not say."""
+
+    files: Annotated[list[DataFile | DataSource], Field(min_length=1)]
+    cutoff_hz: Positive = DATA_BOUND_DEFAULTS["cutoff_hz"]
+    samples: Annotated[Count, Field(ge=DATA_BOUND_MIN_SAMPLES)] = DATA_BOUND_DEFAULTS["samples"]
+    widen: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = list(DATA_BOUND_DEFAULTS["widen"])
+    in_degrees: StrictBool | None = None
 
 
 class Bounds(_Strict):
@@ -523,6 +543,9 @@ def check_against_model(sc: OsimScenario, coordinates, bodies) -> None:
     stems = {x[:-2] for x in coords if x[-2:] in ("_l", "_r")}
     p, m = sc.raw["problem"], sc.raw["model"]
     if "description" in m:   # its own names are checked when its system is built
+        for k, pt in m.get("points", {}).items():
+            if pt["body"] not in bodies:
+                fail(f"model.points.{k}.body", f"no body {pt['body']!r} in the model")
         m = {}
     for block in ("q", "qd", "qdd"):
         for k in p.get("bounds", {}).get(block, {}):

@@ -23,15 +23,13 @@ from .errors import ConfigError
 from .solve.ipopt import SolverOptions
 from .problem.gait import GaitProblem
 from .problem.guesses import Guess, carry_load, data_guess, standing_guess
-from .problem.pieces import JointBounds
+from .problem.bounds import TIME_TOLERANCE_S, joint_bounds
 from .problem.model_description import ModelDescription, description_from_dict, load_description
 from .problem.predictive import PredictiveSpec, predictive_problem
 from .problem.systems import build_system
 from .problem.tracking import TrackingReference, TrackingSpec, tracking_problem
 from .problem.system import GaitSystem
 
-#: s: how far a tracked window's ends may lie outside a data file's time range (rounding of t0 + T)
-TIME_TOLERANCE_S = 1e-9
 CONTACT_KEYS = ("stiffness", "dissipation", "static_friction", "dynamic_friction", "viscous_friction",
                 "transition_velocity", "hertz_smoothing", "hunt_crossley_smoothing", "constant_contact_force",
                 "friction_law", "friction_smoothing")
@@ -76,10 +74,20 @@ def _path(p: str, root) -> Path:
 
 
 def model_description(sec: dict, root=None) -> ModelDescription:
-    """``[model]`` (file, forward_coordinate, muscles, geometry, contact, actuators) → the
-    :class:`ModelDescription` of a rigid-tendon model with fitted geometry and declared contact."""
+    """``[model]`` → its :class:`ModelDescription`: the file that ``description`` names, with the
+    scenario's ``points`` and ``separations`` added to its own; else the inline table (file,
+    forward_coordinate, muscles, geometry, contact, actuators) of a rigid-tendon model with fitted
+    geometry and declared contact."""
     if "description" in sec:
-        return load_description(sec["description"])
+        desc = load_description(sec["description"])
+        if not (sec.get("points") or sec.get("separations")):
+            return desc
+        twice = sorted(set(sec.get("points", {})) & set(desc.contact.points))
+        if twice:
+            raise ConfigError(f"model.points.{twice[0]}", f"the description {desc.file} declares this point already")
+        seps = [*(s.model_dump() for s in desc.separations), *sec.get("separations", [])]
+        points = {**{k: p.model_dump() for k, p in desc.contact.points.items()}, **sec.get("points", {})}
+        return desc.with_updates(contact={"points": points}, separations=seps)   # checks the separated points
     if "file" not in sec:
         raise ConfigError("model.file", "missing")
     model = _path(sec["file"], root)
@@ -94,89 +102,6 @@ def model_description(sec: dict, root=None) -> ModelDescription:
            "geometry": {"source": "fit", **sec.get("geometry", {})}, "contact": con,
            "actuators": sec.get("actuators", {}), "forward_coordinate": sec.get("forward_coordinate", "pelvis_tx")}
     return description_from_dict(raw, prefix="model")
-
-
-def coordinate_bound(c: str, rotational: bool, table: dict) -> np.ndarray | None:
-    """The [lower, upper] bound of coordinate ``c`` in ``table`` (rad or m), keyed by its full
-    name or by its name without the side suffix (degrees for a rotational one); None if absent."""
-    key = c if c in table else c[:-2] if c[-2:] in ("_l", "_r") and c[:-2] in table else None
-    if key is None or key in ("rotational", "translational"):
-        return None
-    return np.deg2rad(table[key]) if rotational else np.asarray(table[key], float)
-
-
-#: ``[problem.bounds.data]`` defaults: the reference's rule (docs/formulation.md, "Bounds"),
-#: with its CP-kinematics cut-off (Hz)
-DATA_BOUND_DEFAULTS = {"cutoff_hz": 6.0, "samples": 150, "widen": (3.0, 3.0, 1.0)}
-#: the least samples of a window the rule's filter takes (a 2nd-order filtfilt pads 6 samples)
-DATA_BOUND_MIN_SAMPLES = 7
-#: speed and acceleration bounds of a coordinate no entry names: rotational (deg/s, deg/s²) and
-#: translational (m/s, m/s²), 15 rad/s and 500 rad/s²
-KIND_BOUNDS = {"qd": ((-860.0, 860.0), (-3.0, 3.0)), "qdd": ((-28650.0, 28650.0), (-50.0, 50.0))}
-
-
-def data_ranges(sec: dict, system: GaitSystem, root=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``[problem.bounds.data]`` → the widened ranges (rad, m; per s; per s²) of q, q̇ and q̈
-    (keys ``"q"``, ``"qd"``, ``"qdd"``) per coordinate of the system by the rule of
-    docs/formulation.md, "Bounds"; NaN for coordinates no file holds. Files are relative to the
-    data ``root`` unless absolute; unset fields take :data:`DATA_BOUND_DEFAULTS`."""
-    from .data.motion import read_motion
-    from .data.processing import preprocess_kinematics, widened_ranges
-    from .errors import DataError
-
-    sec = {**DATA_BOUND_DEFAULTS, **sec}
-    model = system.extras["model"]
-    trajs = []
-    for f in (_path(x, root) for x in sec["files"]):
-        mot = read_motion(f).with_coordinate_labels()
-        names = [c for c in system.coordinates if c in mot.labels]
-        if not names:
-            raise DataError(f, f"holds none of the model's coordinates {list(system.coordinates)}", field="labels")
-        mot = mot.to_radians([c for c in names if model.coordinates[c].motion_type == "rotational"])
-        t0, t1 = sec.get("start_time", mot.time[0]), sec.get("end_time", mot.time[-1])
-        if t0 < mot.time[0] - TIME_TOLERANCE_S or t1 > mot.time[-1] + TIME_TOLERANCE_S:
-            raise DataError(f, f"covers {mot.time[0]:.3f}-{mot.time[-1]:.3f} s, not problem.bounds.data's window "
-                               f"{t0:.3f}-{t1:.3f} s", field="time")
-        keep = (mot.time >= t0 - TIME_TOLERANCE_S) & (mot.time <= t1 + TIME_TOLERANCE_S)
-        if keep.sum() < DATA_BOUND_MIN_SAMPLES:
-            raise DataError(f, f"holds {int(keep.sum())} samples between problem.bounds.data.start_time and "
-                               f"end_time; the rule's filter needs at least {DATA_BOUND_MIN_SAMPLES}", field="time")
-        trajs.append(preprocess_kinematics(mot.time[keep], mot.columns(names)[keep], names, float(sec["cutoff_hz"]),
-                                           int(sec["samples"])))
-    ranges = widened_ranges(trajs, system.coordinates, tuple(sec["widen"]))
-    return {key: ranges[attr][2:] for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot"))}
-
-
-def joint_bounds(sec: dict, system: GaitSystem, root=None) -> JointBounds:
-    """``[problem.bounds]`` → :class:`JointBounds` of q (rad, m), q̇ (rad/s, m/s) and q̈ (rad/s²,
-    m/s²). A coordinate's own entry (by full name or by the name without its side suffix; deg,
-    deg/s, deg/s² for a rotational one) wins; then the ranges derived from measured data
-    (``data``, :func:`data_ranges`, files relative to the data ``root``); then, for q, the
-    model's range and for speeds and accelerations the entry by kind (``rotational`` in deg/s or
-    deg/s², ``translational`` in m/s or m/s²; default :data:`KIND_BOUNDS`)."""
-    model = system.extras["model"]
-    rot = np.array([model.coordinates[c].motion_type == "rotational" for c in system.coordinates])
-    data = data_ranges(sec["data"], system, root) if sec.get("data") else {}
-
-    def block(name, lower, upper):   # defaults, then the data where they hold the coordinate, then own entries
-        lower, upper = np.array(lower, float), np.array(upper, float)
-        if name in data:
-            held = np.isfinite(data[name][0]) & np.isfinite(data[name][1])
-            lower[held], upper[held] = data[name][0][held], data[name][1][held]
-        for i, (c, is_rot) in enumerate(zip(system.coordinates, rot)):
-            v = coordinate_bound(c, is_rot, sec.get(name, {}))
-            if v is not None:
-                lower[i], upper[i] = v
-        return lower, upper
-
-    def by_kind(name):
-        s = sec.get(name, {})
-        r = np.deg2rad(s.get("rotational", KIND_BOUNDS[name][0]))
-        t = np.asarray(s.get("translational", KIND_BOUNDS[name][1]), float)
-        return block(name, np.where(rot, r[0], t[0]), np.where(rot, r[1], t[1]))
-
-    ranges = np.array([model.coordinates[c].range for c in system.coordinates], float).reshape(-1, 2)
-    return JointBounds(q=block("q", ranges[:, 0], ranges[:, 1]), qd=by_kind("qd"), qdd=by_kind("qdd"))
 
 
 def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None, root=None) -> PredictiveSpec:

@@ -74,15 +74,16 @@ def _check_cycle(traj: GaitTrajectory, cycle: CycleReconstruction | None) -> Cyc
 
 
 def write_kinematics_mot(path: str | os.PathLike, traj: GaitTrajectory,
-                         cycle: CycleReconstruction | None = None, translations=None) -> Path:
+                         cycle: CycleReconstruction | None = None, translations=None,
+                         time_origin_s: float = 0.0) -> Path:
     """Kinematics ``.mot`` (rotations deg, translations m; the model's coordinate names), from
-    right heel strike unless another ``cycle`` is given; time 0 … (N−1)h, s. ``translations``:
-    the coordinates in m (default: by name)."""
+    right heel strike unless another ``cycle`` is given; time ``time_origin_s`` + 0 … (N−1)h, s
+    (a tracked window keeps the data's time). ``translations``: the coordinates in m (default: by name)."""
     cycle = _check_cycle(traj, cycle)
     q = cycle.rotate(traj["q"])
     i = traj.coordinates.index(traj.forward_coordinate)
     q[:, i] = cycle.rotate_forward(traj["q"][:, i])
-    return write_kinematics(path, traj.time, q, traj.coordinates, translations=translations)
+    return write_kinematics(path, traj.time + time_origin_s, q, traj.coordinates, translations=translations)
 
 
 def grf_tables(traj: GaitTrajectory, cycle: CycleReconstruction | None = None, heel_points=None):
@@ -103,11 +104,12 @@ def grf_tables(traj: GaitTrajectory, cycle: CycleReconstruction | None = None, h
 
 def write_grf_files(mot_path: str | os.PathLike, xml_path: str | os.PathLike, traj: GaitTrajectory,
                     cycle: CycleReconstruction | None = None,
-                    bodies: dict[str, str] | None = None, heel_points=None) -> tuple[Path, Path]:
-    """GRF ``.mot`` (forces N, centre of pressure m, free torque N·m; ground frame) and the
-    ExternalLoads ``.xml`` that applies them to ``bodies`` (side → body; default
+                    bodies: dict[str, str] | None = None, heel_points=None,
+                    time_origin_s: float = 0.0) -> tuple[Path, Path]:
+    """GRF ``.mot`` (forces N, centre of pressure m, free torque N·m; ground frame; time from
+    ``time_origin_s``, s) and the ExternalLoads ``.xml`` that applies them to ``bodies`` (side → body; default
     :data:`FOOT_BODIES`). ``heel_points``: see :func:`grf_tables`. Both atomic. Returns (mot path, xml path)."""
     forces, points, torques = grf_tables(traj, cycle, heel_points)
-    mot = write_grf_motion(mot_path, traj.time, forces, points, torques)
+    mot = write_grf_motion(mot_path, traj.time + time_origin_s, forces, points, torques)
     xml = write_external_loads(xml_path, Path(mot_path).resolve(), bodies or FOOT_BODIES)
     return mot, xml

@@ -72,13 +72,36 @@ def _suptitle(fig, title: str, cycles) -> None:
     fig.suptitle(f"{title}\n" + "; ".join(notes), fontsize=10)
 
 
+#: panels per row of a joint or muscle figure (the child's 6 joints and 8 muscles fit one); more wrap
+#: into further pairs of rows (right, left)
+MAX_COLUMNS = 8
+
+
+def _side_grid(n: int, width: float, height: float):
+    """A figure of ``n`` panels per side: pairs of rows (right above left) of at most
+    :data:`MAX_COLUMNS` panels, each pair ``height`` inches tall and each column ``width`` wide.
+    Returns (figure, ``at(side_row, i)`` → the axes of panel ``i`` of that side, columns per row)."""
+    cols = min(max(n, 1), MAX_COLUMNS)
+    blocks = max(-(-n // cols), 1)
+    fig, axes = plt.subplots(2 * blocks, cols, figsize=(width * cols, height * blocks), squeeze=False,
+                             layout="constrained")
+    for i in range(n, blocks * cols):   # the empty panels of the last pair of rows
+        for r in (0, 1):
+            axes[2 * (blocks - 1) + r, i % cols].set_visible(False)
+
+    def at(side_row: int, i: int):
+        b, c = divmod(i, cols)
+        return axes[2 * b + side_row, c]
+    return fig, at, cols
+
+
 def _joint_figure(traj, exp, cycles, joints, quantity: str, exp_attr: str, ylabel: str, title: str, scale):
-    fig, axes = plt.subplots(2, len(joints), figsize=(3.0 * len(joints), 6.2), squeeze=False, layout="constrained")
+    fig, at, cols = _side_grid(len(joints), 3.0, 6.2)
     for row, s in enumerate(("r", "l")):
         cyc = cycles[s]
         e = getattr(exp[s], exp_attr) if exp.get(s) is not None else None
         for col, (stem, name) in enumerate(joints):
-            ax = axes[row, col]
+            ax = at(row, col)
             coord = f"{stem}_{s}"
             if e is not None and coord in e.colheaders:
                 j = e.index(coord)
@@ -86,8 +109,8 @@ def _joint_figure(traj, exp, cycles, joints, quantity: str, exp_attr: str, ylabe
             f = scale if np.isscalar(scale) else scale[traj.coordinates.index(coord)]
             ax.plot(cyc.percent, cyc.rotate(traj.column(quantity, coord)) * f, color="C3", lw=1.6,
                     label="predicted")
-            _label_axis(ax, f"{name} {_SIDE[s]}", f"{_SIDE[s]}: {ylabel}" if col == 0 else None)
-    axes[0, -1].legend(fontsize=7, loc="best")
+            _label_axis(ax, f"{name} {_SIDE[s]}", f"{_SIDE[s]}: {ylabel}" if col % cols == 0 else None)
+    at(0, cols - 1).legend(fontsize=7, loc="best")
     _suptitle(fig, title, cycles)
     return fig
 
@@ -113,12 +136,12 @@ def _grf_figure(traj, exp, cycles):
 def _activation_figure(traj, exp, cycles, names, emg_channels):
     names = list(names)
     act = "a_tot" if "a_tot" in traj else "a"
-    fig, axes = plt.subplots(2, len(names), figsize=(2.6 * len(names), 6.0), squeeze=False, layout="constrained")
+    fig, at, cols = _side_grid(len(names), 2.6, 6.0)
     for row, s in enumerate(("r", "l")):
         cyc = cycles[s]
         emg = exp[s].EMG if exp.get(s) is not None else None
         for col, m in enumerate(names):
-            ax = axes[row, col]
+            ax = at(row, col)
             a = cyc.rotate(traj.column(act, f"{m}_{s}"))
             ch = f"{s.upper()}{emg_channels[m]}" if m in emg_channels else None
             if emg is not None and ch in emg.colheaders:
@@ -127,8 +150,8 @@ def _activation_figure(traj, exp, cycles, names, emg_channels):
                 k = float(np.max(a)) / peak if peak > 0 else 0.0
                 _rband(ax, emg.mean[:, j] * k, emg.std[:, j] * k, label="EMG mean ± 2 SD (scaled)")
             ax.plot(cyc.percent, a, color="C3", lw=1.6, label="predicted activation")
-            _label_axis(ax, f"{m}_{s}", f"{_SIDE[s]}: activation (–)" if col == 0 else None)
-    axes[0, -1].legend(fontsize=7, loc="best")
+            _label_axis(ax, f"{m}_{s}", f"{_SIDE[s]}: activation (–)" if col % cols == 0 else None)
+    at(0, cols - 1).legend(fontsize=7, loc="best")
     _suptitle(fig, "Muscle activations vs EMG envelopes (EMG scaled to the predicted peak)" if emg_channels
               and any(exp.get(s) is not None for s in ("r", "l")) else "Muscle activations", cycles)
     return fig

@@ -3,10 +3,11 @@
 ``write_results`` writes (each file atomically; ``summary.json`` last, so its presence means
 the folder is complete)::
 
-    trajectories.nc       GaitTrajectory as NetCDF-4 (h5netcdf)
+    trajectories.nc       GaitTrajectory as NetCDF-4 (h5netcdf), time from 0 s
     kinematics.mot        joint angles (deg; translations m; the model's coordinate names)
-                          over the full cycle from right heel strike
-    grf.mot               GRFs (N), centres of pressure (m), free torques (N·m), same cycle
+                          over the full cycle from right heel strike; a tracked window as solved,
+                          in the data's time (``time_origin_s`` of the summary)
+    grf.mot               GRFs (N), centres of pressure (m), free torques (N·m), same cycle and time
     external_loads.xml    OpenSim ExternalLoads applying grf.mot to the contact bodies
     figures/*.png         Fig-2-style panels (against the measured mean ± 2 SD when there is one)
     summary_schema.json   units and a one-line definition of every summary key (analysis.summary_schema)
@@ -237,11 +238,14 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
     solved.write_netcdf(out / "trajectories.nc")
     traj = unfold_half_cycle(solved, report.antisymmetric) if report.half_cycle else solved
     right = traj.cycle("r", right_heel_strike_n or M.HEEL_STRIKE_THRESHOLD_N)
-    if gp.extras.get("tracking_spec") is not None:   # a fixed window, not a cycle: its files keep its time
+    tracked = gp.extras.get("tracking_spec")
+    origin = 0.0
+    if tracked is not None:   # a fixed window, not a cycle: its files keep the data's time
         right = M.CycleReconstruction(0, "r", False, right.threshold, np.zeros(right.n))
-    write_kinematics_mot(out / "kinematics.mot", traj, right, translations=report.translations)
+        origin = float(tracked.initial_time)
+    write_kinematics_mot(out / "kinematics.mot", traj, right, translations=report.translations, time_origin_s=origin)
     write_grf_files(out / "grf.mot", out / "external_loads.xml", traj, right, bodies=dict(report.contact_bodies),
-                    heel_points=dict(report.heel_points))
+                    heel_points=dict(report.heel_points), time_origin_s=origin)
     figs = plot_gait_figures(traj, report.experimental, out / "figures", joints=report.joints,
                              muscles=report.muscles, emg=report.emg, translations=report.translations)
 
@@ -266,6 +270,7 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
                 "mesh_intervals": int(nlp.layout.N)},
         "max_constraint_violation": max(viol.values()) if viol else 0.0,
         "imposed_speed_m_per_s": float(gp.settings.speed),
+        "time_origin_s": origin,
         "half_cycle_unfolded": bool(report.half_cycle),
         "contact_bodies": dict(report.contact_bodies),
         "constraint_violation": viol,

@@ -142,6 +142,8 @@ def _schema_properties() -> dict:
         "constrained_speed_m_per_s": _num("m/s", "the constrained speed: displacement from mesh point 0 to N−1 "
                                                  "divided by the cycle duration (equals imposed_speed_m_per_s)"),
         "imposed_speed_m_per_s": _num("m/s", "the speed the problem imposes"),
+        "time_origin_s": _num("s", "time of the first sample in kinematics.mot and grf.mot: a tracked window's "
+                                   "start in the data's time, else 0"),
         "heel_strike": _obj("where each leg's cycle starts", {"right": hs_side, "left": hs_side}),
         "heel_strike_percent": _sided("%", "heel strike in % of the solved cycle from its mesh point 0"),
         "toe_off_percent": _sided("%", "toe-off (first sample after heel strike with vertical GRF below the "

@@ -2,9 +2,9 @@
 imports opensim, never casadi-built predgait).
 
 Usage: ``python -m predgait.bridge.moco_walk3d_worker DATA_DIR OUT_DIR {torque,muscle} [GUESS.mot]``
-(used by ``benchmarks/moco_race_3d.py``). ``GUESS.mot``: coordinates (in degrees, time from 0)
-whose values and derivatives the muscle-driven problem starts from when the torque-driven
-solution is not in ``OUT_DIR``.
+(used by ``benchmarks/moco_race_3d.py``). ``GUESS.mot``: coordinates (in degrees, its first row
+at the window's start, whatever its time origin) whose values and derivatives the muscle-driven
+problem starts from when the torque-driven solution is not in ``OUT_DIR``.
 
 The problem is the one that Moco's ``example3DWalking.py`` poses (described in
 docs/moco-walk3d.md): the model with its expression-based joint forces, the contact spheres
@@ -121,14 +121,16 @@ def periodicity(model: osim.Model) -> osim.MocoPeriodicityGoal:
 
 
 def kinematics_states(path: Path, model: osim.Model, t0: float, tf: float) -> osim.TimeSeriesTable:
-    """The states table of a coordinates file (degrees, time from 0): shifted to start at ``t0``,
-    one row extrapolated linearly to ``tf`` when it ends before, values converted to radians and
-    coupled coordinates and speeds appended as Moco does for a tracking reference."""
+    """The states table of a coordinates file (degrees): shifted so that its first row is at
+    ``t0`` (s), one row extrapolated linearly to ``tf`` when it ends before, values converted to
+    radians and coupled coordinates and speeds appended as Moco does for a tracking reference."""
     table = osim.TimeSeriesTable(str(path))
     times = list(table.getIndependentColumn())
-    for i in reversed(range(len(times))):   # last row first: the times stay increasing
-        table.setIndependentValueAtIndex(i, times[i] + t0)
-    end = times[-1] + t0
+    shift = t0 - times[0]
+    order = range(len(times)) if shift < 0 else reversed(range(len(times)))   # the times stay increasing
+    for i in order:
+        table.setIndependentValueAtIndex(i, times[i] + shift)
+    end = times[-1] + shift
     if end < tf - 1e-9:
         a, b = table.getRowAtIndex(len(times) - 2), table.getRowAtIndex(len(times) - 1)
         w = (tf - end) / (times[-1] - times[-2])

@@ -1,9 +1,11 @@
 """The predictcpgait child: its model description, bounds, guesses and impairment inputs from its data.
 
 The model is the packaged description ``predgait/models/cp_child.toml`` built by
-:func:`~predgait.problem.systems.build_system` (docs/model-description.md); everything else is
-read from the subject's files (:class:`~predgait.data.subject.SubjectFiles`), in the
-repository's own layout.
+:func:`~predgait.problem.systems.build_system` (docs/model-description.md). Its bounds, data
+guesses and TD-tracking reference are declared in ``predgait/models/problems/cp_child.toml``
+over the subject's files (:class:`~predgait.data.subject.SubjectFiles`, the repository's own
+layout) and computed by the general functions of :mod:`predgait.problem.bounds` and
+:mod:`predgait.problem.guesses`; its spasticity gains are read from the estimation outputs.
 """
 from __future__ import annotations
 
@@ -12,24 +14,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.names import DOF_NAMES, MUSCLE_NAMES, TRUNK_DOFS
-from ..data.motion import read_motion
-from ..data.predictcpgait import load_gait_bounds, motion_kinematics, reference_kinematics
+from ..data.names import MUSCLE_NAMES
 from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError
 from ..physics.contact import ContactParameters
 from ..physics.muscle import MuscleParameters
+from ..tomlfile import read_toml
+from .bounds import joint_bounds as declared_bounds
 from .gait import GaitProblem, SpasticitySpec, TrackingSpec, build_gait_problem
-from .model_description import ContactSection, ModelDescription, packaged_description
+from .guesses import kinematic_guess, trajectory_on_mesh
+from .model_description import PACKAGED, ContactSection, ModelDescription, packaged_description
 from .pieces import JointBounds
 from .settings import ProblemSettings
 from .system import GaitSystem
 from .systems import build_system, muscle_parameters_of
-
-#: Data trajectories are preprocessed on the reference's 150-sample grid
-#: (docs/formulation.md, "Bounds"), then
-#: resampled to the mesh when it differs, so bounds do not depend on the mesh size.
-REFERENCE_SAMPLES = 150
 
 
 def mt_parameters(files: SubjectFiles, variant: str) -> MuscleParameters:
@@ -69,54 +67,60 @@ def cp_child_system(files: SubjectFiles, mt_variant: str = "personalized",
     return system
 
 
-def _on_mesh(kin, N: int):
-    """A preprocessed trajectory resampled (linearly, by sample index) to N samples."""
-    if kin.q.shape[0] == N:
-        return kin
-    x0 = np.linspace(0.0, 1.0, kin.q.shape[0])
-    x1 = np.linspace(0.0, 1.0, N)
-    res = {a: np.column_stack([np.interp(x1, x0, getattr(kin, a)[:, j]) for j in range(len(kin.names))])
-           for a in ("q", "qdot", "qddot")}
-    return type(kin)(time=np.interp(x1, x0, kin.time), names=kin.names, **res)
+#: The child's problem data, declared: bounds (the keys of a scenario's ``[problem.bounds]``), data
+#: guesses and the TD-tracking reference (paths relative to the subject's folder)
+PROBLEM_FILE = PACKAGED / "problems" / "cp_child.toml"
 
 
-def mesh_kinematics(files: SubjectFiles, which: str, N: int):
-    """'td' or 'cp' kinematics preprocessed as the reference
-    (docs/formulation.md, "Bounds" and "Initial guesses"), on N samples."""
-    return _on_mesh(reference_kinematics(which, files, REFERENCE_SAMPLES), N)
+def problem_data() -> dict:
+    """The table of :data:`PROBLEM_FILE`, its guesses and tracking reference checked (ConfigError
+    naming the file and field)."""
+    data = read_toml(PROBLEM_FILE, "problem data")
+    g = data.get("guesses", {})
+    for key in ("samples", "zero"):
+        if key not in g:
+            raise ConfigError(f"guesses.{key}", "missing", PROBLEM_FILE)
+    for name, src in g.items():
+        if isinstance(src, dict):
+            unknown = set(src) - {"file", "cutoff_hz", "in_degrees", "start_time", "end_time"}
+            missing = {"file", "cutoff_hz"} - set(src)
+            if unknown or missing:
+                raise ConfigError(f"guesses.{name}", f"unknown keys {sorted(unknown)}" if unknown else
+                                  f"missing {sorted(missing)}", PROBLEM_FILE)
+    t = data.get("tracking", {})
+    if not isinstance(g.get(t.get("guess")), dict) or not t.get("coordinates"):
+        raise ConfigError("tracking", "needs the guess whose q it tracks and its coordinates", PROBLEM_FILE)
+    return data
+
+
+def _guess_source(which: str) -> tuple[dict, dict]:
+    g = problem_data()["guesses"]
+    if which not in g or not isinstance(g[which], dict):
+        raise ConfigError("guesses", f"no data guess {which!r} of the child (have: "
+                                     f"{sorted(k for k, v in g.items() if isinstance(v, dict))})", PROBLEM_FILE)
+    return g[which], g
+
+
+def mesh_kinematics(files: SubjectFiles, system: GaitSystem, which: str, N: int):
+    """'td' or 'cp' kinematics preprocessed as the reference (docs/formulation.md, "Bounds" and
+    "Initial guesses"), on N samples, as :data:`PROBLEM_FILE` declares them."""
+    src, g = _guess_source(which)
+    return trajectory_on_mesh(system, {**src, "file": files.subject_dir / src["file"]}, N, int(g["samples"]),
+                              tuple(g["zero"]), f"guesses.{which}")
 
 
 def joint_bounds(files: SubjectFiles, system: GaitSystem, N: int) -> JointBounds:
-    """Bounds (docs/formulation.md, "Bounds") in the system's coordinate order (computed on the
-    150-sample grid)."""
-    gb = load_gait_bounds(files, n_points=REFERENCE_SAMPLES)
-    idx = [gb.names.index(c) for c in system.coordinates]
-    return JointBounds(q=(gb.q_lower[idx], gb.q_upper[idx]), qd=(gb.qdot_lower[idx], gb.qdot_upper[idx]),
-                       qdd=(gb.qddot_lower[idx], gb.qddot_upper[idx]))
-
-
-def kinematic_guess(system: GaitSystem, kin, N: int) -> dict[str, np.ndarray]:
-    """q, q̇, q̈ guesses (coordinates × N+1) from a preprocessed trajectory of N samples; trunk
-    zero; mesh point N repeats sample N−1 (docs/formulation.md, "Initial guesses")."""
-    out = {}
-    for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot")):
-        arr = np.zeros((len(system.coordinates), N + 1))
-        data = getattr(kin, attr)
-        if data.shape[0] != N:
-            raise ValueError(f"guess trajectory has {data.shape[0]} samples, need {N}")
-        for i, c in enumerate(system.coordinates):
-            if c in TRUNK_DOFS or c not in kin.names:
-                continue
-            col = data[:, kin.names.index(c)]
-            arr[i, :N] = col
-            arr[i, N] = col[-1]
-        out[key] = arr
-    return out
+    """Bounds (docs/formulation.md, "Bounds") in the system's coordinate order, as
+    :data:`PROBLEM_FILE` declares them over the subject's files (on the reference's 150-sample
+    grid whatever the mesh ``N``)."""
+    return declared_bounds(problem_data()["bounds"], system, files.subject_dir)
 
 
 def data_guess(files: SubjectFiles, system: GaitSystem, which: str, N: int) -> dict[str, np.ndarray]:
-    """Data-informed guess: 'cp' (the child's mean IK) or 'td' (the TD tracking result)."""
-    return kinematic_guess(system, mesh_kinematics(files, which, N), N)
+    """Data-informed guess: 'cp' (the child's mean IK) or 'td' (the TD tracking result), as
+    :data:`PROBLEM_FILE` declares them (:func:`~predgait.problem.guesses.kinematic_guess`)."""
+    g = problem_data()["guesses"]
+    return kinematic_guess(system, mesh_kinematics(files, system, which, N), N, tuple(g["zero"]))
 
 
 #: Cut-off frequency (Hz) of the filter applied to an earlier solution's kinematics (seed IG = 3)
@@ -132,18 +136,21 @@ def solution_guess(system: GaitSystem, kinematics_mot, N: int) -> dict[str, np.n
     path = Path(kinematics_mot)
     if not path.is_file():
         raise DataError(path, "earlier solution has no kinematics file")
-    motion = read_motion(path, in_degrees=True)
-    names = tuple(c for c in system.coordinates if c in motion.labels)
-    missing = [c for c in system.coordinates if c not in motion.labels and c not in TRUNK_DOFS]
-    if missing:
-        raise DataError(path, f"lacks coordinates {missing[:5]} of the problem", field=missing[0])
-    return kinematic_guess(system, motion_kinematics(motion, SOLUTION_CUTOFF_HZ, N, names=names), N)
+    zero = tuple(problem_data()["guesses"]["zero"])
+    kin = trajectory_on_mesh(system, {"file": path, "cutoff_hz": SOLUTION_CUTOFF_HZ, "in_degrees": True}, N,
+                             zero=zero, where="the earlier solution's kinematics")
+    return kinematic_guess(system, kin, N, zero)
 
 
 def tracking_reference(files: SubjectFiles, system: GaitSystem, N: int) -> TrackingSpec:
-    """The TD reference (20 Hz, N samples), all coordinates but pelvis height (docs/formulation.md, "Cost")."""
-    kin = mesh_kinematics(files, "td", N)
-    coords = tuple(c for c in DOF_NAMES if c != "lower_torso_TY")
+    """The TD-tracking reference (docs/formulation.md, "Cost"): q (rad, m) of the guess
+    :data:`PROBLEM_FILE` names (the TD result at 20 Hz), on N samples, of the coordinates it lists."""
+    t = problem_data()["tracking"]
+    kin = mesh_kinematics(files, system, t["guess"], N)
+    coords = tuple(t["coordinates"])
+    missing = [c for c in coords if c not in kin.names]
+    if missing:
+        raise ConfigError("tracking.coordinates", f"{missing} are not coordinates of the trajectory", PROBLEM_FILE)
     q = np.vstack([kin.q[:, kin.names.index(c)] for c in coords])
     return TrackingSpec(coordinates=coords, q=q)
 

@@ -12,6 +12,11 @@
 Both return a :class:`Guess`: the final time (s) and block overrides (labels × N+1) for
 :meth:`~predgait.problem.nlp.TranscribedNLP.initial_guess`, plus the mesh times, so another
 tool can be started from exactly the same trajectory.
+
+* :func:`trajectory_on_mesh` and :func:`kinematic_guess` (the reference's data guesses,
+  docs/formulation.md "Initial guesses"): q, q̇ and q̈ of a measured trajectory preprocessed as
+  the bounds' data are, resampled to the mesh by sample index, chosen coordinates at zero; every
+  other variable keeps its default.
 """
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ import numpy as np
 
 from ..data.motion import read_motion
 from ..errors import DataError
+from .bounds import measured_trajectory
 from .predictive import PredictiveSpec
 from .symmetry import mirror_name
 from .system import GaitSystem
@@ -213,3 +219,48 @@ def carry_load(system: GaitSystem, guess: Guess, grf: dict[str, np.ndarray], spa
     qdd[iv] = np.gradient(qd[iv], t)
     blocks = {**guess.blocks, "q": q, "qd": qd, "qdd": qdd}
     return Guess(guess.name, guess.tf, t, blocks, {**guess.info, "vertical": "carries the measured load"})
+
+
+def resampled(kin, N: int):
+    """A preprocessed trajectory (:class:`~predgait.data.processing.Kinematics`) resampled
+    linearly, by sample index, to N samples."""
+    if kin.q.shape[0] == N:
+        return kin
+    x0 = np.linspace(0.0, 1.0, kin.q.shape[0])
+    x1 = np.linspace(0.0, 1.0, N)
+    res = {a: np.column_stack([np.interp(x1, x0, getattr(kin, a)[:, j]) for j in range(len(kin.names))])
+           for a in ("q", "qdot", "qddot")}
+    return type(kin)(time=np.interp(x1, x0, kin.time), names=kin.names, **res)
+
+
+def kinematic_guess(system: GaitSystem, kin, N: int, zero=()) -> dict[str, np.ndarray]:
+    """q, q̇, q̈ guesses (coordinates × N+1; rad, m and their rates) from a preprocessed
+    trajectory of N samples: mesh point N repeats sample N−1; the coordinates in ``zero`` and those
+    the trajectory lacks at 0 (docs/formulation.md, "Initial guesses")."""
+    out = {}
+    for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot")):
+        arr = np.zeros((len(system.coordinates), N + 1))
+        data = getattr(kin, attr)
+        if data.shape[0] != N:
+            raise ValueError(f"guess trajectory has {data.shape[0]} samples, need {N}")
+        for i, c in enumerate(system.coordinates):
+            if c in zero or c not in kin.names:
+                continue
+            col = data[:, kin.names.index(c)]
+            arr[i, :N] = col
+            arr[i, N] = col[-1]
+        out[key] = arr
+    return out
+
+
+def trajectory_on_mesh(system: GaitSystem, source: dict, N: int, samples: int | None = None, zero=(),
+                       where: str = "guesses"):
+    """The measured trajectory ``source`` (absolute ``file``, ``cutoff_hz``, ``in_degrees``,
+    window; :func:`~predgait.problem.bounds.measured_trajectory`) preprocessed on ``samples``
+    points (default: N) and resampled by sample index to N samples (rad, m and their rates). A
+    DataError names the file when it lacks a coordinate of the system that is not in ``zero``."""
+    kin = measured_trajectory(source, system, int(samples or N), where)
+    missing = [c for c in system.coordinates if c not in kin.names and c not in zero]
+    if missing:
+        raise DataError(str(source["file"]), f"lacks coordinates {missing[:5]} of the model", field=missing[0])
+    return resampled(kin, N)

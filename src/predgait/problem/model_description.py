@@ -267,13 +267,29 @@ class ModelDescription(_Strict):
     separations: tuple[SeparationDeclaration, ...] = ()
     joint_damping: float = Field(0.0, ge=0)
 
-    def with_updates(self, **sections) -> "ModelDescription":
+    @model_validator(mode="after")
+    def _separated_points_are_declared(self):
+        pairs = [frozenset((s.point_a, s.point_b)) for s in self.separations]
+        if len(set(pairs)) < len(pairs):
+            raise ValueError("a pair of points is kept apart twice")
+        for s in self.separations:
+            for end in (s.point_a, s.point_b):
+                if end not in self.contact.points:
+                    raise ValueError(f"separation of {s.point_a!r} and {s.point_b!r}: no point {end!r} in "
+                                     f"contact.points")
+        return self
+
+    def with_updates(self, prefix: str = "model", **sections) -> "ModelDescription":
         """A copy with the given sections' fields replaced, e.g.
-        ``with_updates(muscles={"parameters": "generic"})``; the result is validated again."""
+        ``with_updates(muscles={"parameters": "generic"})``; the result is validated again (a
+        ConfigError naming the field under ``prefix`` and this description's file)."""
         d = self.model_dump()
         for k, v in sections.items():
             d[k] = {**d[k], **v} if isinstance(v, dict) and isinstance(d.get(k), dict) else v
-        out = ModelDescription.model_validate(d)
+        try:
+            out = ModelDescription.model_validate(d)
+        except ValidationError as exc:
+            raise pydantic_error(exc, self._file, prefix) from None
         out._file = self._file
         return out
 

@@ -15,16 +15,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 
-from ..errors import ConfigError
-from .gait import GaitProblem
-from .ocp import FinalTime, OptimalControlProblem
-from .pieces import AverageSpeed, JointBounds, Skeleton as SkeletonPiece
-from .pieces_excitation import (activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium,
-                            MuscleEffort, RigidTendonMuscles)
+from .gait import CostWeights, GaitProblem, ProblemSpec, build_problem
+from .pieces import JointBounds
 from .settings import ProblemSettings
-from .symmetry import SymmetricPeriodicity, WithoutPeriodicity
 from .system import GaitSystem
 
 
@@ -61,40 +55,28 @@ class PredictiveSpec:
     actuator_mean: bool = False                # the actuator term over the mean, not the sum
 
 
-def predictive_problem(system: GaitSystem, spec: PredictiveSpec) -> GaitProblem:
-    """The excitation-driven predictive problem of ``spec`` on ``system`` (module docstring).
-
-    Pieces: skeleton (implicit: q̈ controls, zero residual forces on the floating base),
-    excitation-driven activations, rigid-tendon muscles, coordinate actuators, joint
-    equilibrium, average speed over the whole horizon; with ``spec.symmetric`` the plain
-    periodicity is replaced by :class:`SymmetricPeriodicity` of q (minus ``exclude``), q̇ and a.
-    """
-    n = len(system.coordinates)
-    for name, b in (("q", spec.bounds.q), ("qd", spec.bounds.qd), ("qdd", spec.bounds.qdd)):
-        if np.shape(b[0]) != (n,) or np.shape(b[1]) != (n,):
-            raise ConfigError(f"problem.bounds.{name}", f"need {n} lower and upper values")
-    ex = spec.exclude
-    skel = SkeletonPiece(system, spec.bounds, spec.acceleration_weight, periodic_exclude=ex)
-    muscles = [ExcitationActivations(system, spec.excitation_weight, spec.excitation_exponent,
-                                     **activation_constants(system)),
-               RigidTendonMuscles(system)] if system.muscles else []   # none in a torque-driven model
-    if system.muscles and (spec.metabolic_weight or spec.activation_weight):
-        muscles.append(MuscleEffort(system, spec.metabolic_weight, spec.activation_weight,
-                                    spec.metabolic_exponent, spec.activation_exponent))
+def as_problem_spec(spec: PredictiveSpec) -> ProblemSpec:
+    """The :class:`~predgait.problem.gait.ProblemSpec` of ``spec`` (module docstring)."""
     w_act = spec.excitation_weight if spec.actuator_weight is None else spec.actuator_weight
     p_act = spec.excitation_exponent if spec.actuator_exponent is None else spec.actuator_exponent
-    pieces = [skel, *muscles, CoordinateActuators(system, w_act, p_act, mean=spec.actuator_mean),
-              JointEquilibrium(system)]
-    if spec.symmetric:
-        pieces = [WithoutPeriodicity(p) for p in pieces]
-        states = [v for p in pieces for v in p.variables() if v.kind == "state"]
-        pieces.append(SymmetricPeriodicity(states, exclude={"q": ex}, antisymmetric=spec.antisymmetric))
-    speed = AverageSpeed(system, spec.speed, end_offset=0)
-    pieces.append(speed)
-    lo, up, g = spec.final_time
-    ocp = OptimalControlProblem(pieces, FinalTime(lo, up, g), distance=speed.distance)
+    weights = CostWeights(acceleration=spec.acceleration_weight, metabolic=spec.metabolic_weight,
+                          metabolic_exponent=spec.metabolic_exponent, activation=spec.activation_weight,
+                          activation_exponent=spec.activation_exponent, excitation=spec.excitation_weight,
+                          excitation_exponent=spec.excitation_exponent, actuator=w_act, actuator_exponent=p_act,
+                          actuator_mean=spec.actuator_mean)
+    return ProblemSpec(spec.bounds, spec.mesh_intervals, spec.collocation_degree, tuple(spec.final_time), spec.speed,
+                       speed_end_offset=0, cycle="symmetric_half" if spec.symmetric else "full",
+                       exclude=tuple(spec.exclude), antisymmetric=tuple(spec.antisymmetric), weights=weights)
+
+
+def predictive_problem(system: GaitSystem, spec: PredictiveSpec) -> GaitProblem:
+    """The excitation-driven predictive problem of ``spec`` on ``system`` (module docstring),
+    built by :func:`~predgait.problem.gait.build_problem`: skeleton (implicit: q̈ controls, zero
+    residual forces on the floating base), excitation-driven activations, rigid-tendon muscles,
+    coordinate actuators, joint equilibrium, average speed over the whole horizon; with
+    ``spec.symmetric`` the symmetric half cycle of q (minus ``exclude``), q̇ and a."""
     settings = ProblemSettings(mesh_intervals=spec.mesh_intervals, collocation_degree=spec.collocation_degree,
                                speed=spec.speed, final_time=spec.final_time)
-    gp = GaitProblem(ocp=ocp, system=system, settings=settings, bounds=spec.bounds)
-    gp.extras.update({"predictive_spec": spec, "symmetric": spec.symmetric})
+    gp = build_problem(system, as_problem_spec(spec), settings)
+    gp.extras["predictive_spec"] = spec
     return gp

@@ -80,6 +80,7 @@ class GaitSystem:
     separations: tuple[Separation, ...] = ()
     joint_damping: float = 0.1  # N·m·s/rad on muscle-driven coordinates
     tendon_stiffness: float = 35.0
+    tendon: str = "compliant"  # "compliant" (muscle_model(a, ft, dft, q, qd)) or "rigid" (muscle_model(a, q, qd))
 
     def index(self, names) -> list[int]:
         return [self.coordinates.index(n) for n in names]

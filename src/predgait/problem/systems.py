@@ -269,7 +269,7 @@ def _build_system(desc: ModelDescription, data_root, name, polynomials) -> GaitS
         torque_actuators={c: float(f) for c, f in desc.actuators.items()}, forward_coordinate=desc.forward_coordinate,
         legs=legs, separations=tuple(Separation(s.point_a, s.point_b, s.min_distance, s.max_distance)
                                      for s in desc.separations),
-        joint_damping=desc.joint_damping, tendon_stiffness=desc.muscles.tendon_stiffness)
+        joint_damping=desc.joint_damping, tendon_stiffness=desc.muscles.tendon_stiffness, tendon=desc.muscles.tendon)
     system.extras = {"skeleton": skel, "model": model, "polynomials": polys, "muscle_parameters": params,
                      "spheres": tuple(spheres), "description": desc,
                      "activation_time_constants": desc.muscles.activation_time_constants}

@@ -23,12 +23,10 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
-from .gait import GaitProblem
-from .ocp import Constraint, CostTerm, FinalTime, OptimalControlProblem, Piece
-from .pieces import JointBounds, Skeleton as SkeletonPiece
-from .pieces_excitation import activation_constants, CoordinateActuators, ExcitationActivations, JointEquilibrium, RigidTendonMuscles
+from .gait import CostWeights, GaitProblem, ProblemSpec, build_problem
+from .ocp import Constraint, CostTerm, Piece
+from .pieces import JointBounds
 from .settings import ProblemSettings
-from .symmetry import WithoutPeriodicity
 from .system import GaitSystem
 
 
@@ -156,39 +154,38 @@ def _check_reference(system: GaitSystem, spec: TrackingSpec) -> None:
 
 
 def tracking_problem(system: GaitSystem, spec: TrackingSpec) -> GaitProblem:
-    """The tracking problem of ``spec`` on ``system`` (module docstring).
+    """The tracking problem of ``spec`` on ``system`` (module docstring), built by
+    :func:`~predgait.problem.gait.build_problem`.
 
     Pieces: skeleton (implicit: q̈ controls, no acceleration cost), excitation-driven
     activations and rigid-tendon muscles (if the system has muscles), coordinate actuators,
-    joint equilibrium, state, GRF and control-effort tracking, initial-state bounds. Without
-    ``spec.periodic`` no state is periodic.
+    joint equilibrium, then the goals: state, GRF and control-effort tracking, initial-state
+    bounds. Without ``spec.periodic`` no state is periodic.
     """
     _check_reference(system, spec)
     w_c = spec.control_weight
-    skel = SkeletonPiece(system, spec.bounds, 0.0, periodic_exclude=spec.exclude)
-    muscles = [ExcitationActivations(system, w_c, 2.0, per_distance=False, **activation_constants(system)),
-               RigidTendonMuscles(system)] if system.muscles else []
-    pieces = [skel, *muscles, CoordinateActuators(system, w_c, 2.0, per_distance=False), JointEquilibrium(system)]
-    if not spec.periodic:
-        pieces = [WithoutPeriodicity(p) for p in pieces]
     ref = spec.reference
     wq, wv = state_weight_vectors(system, spec)
-    pieces.append(StateTracking(wq, wv))
+    goals: list[Piece] = [StateTracking(wq, wv)]
     if ref.grf:
-        pieces.append(ContactTracking(tuple(ref.grf), spec.grf_weight, system.mass * spec.gravity))
+        goals.append(ContactTracking(tuple(ref.grf), spec.grf_weight, system.mass * spec.gravity))
     rows = [i for i in range(len(system.coordinates)) if not np.isnan(ref.q[i, 0])]
-    pieces.append(InitialStates(rows, ref.q[rows, 0], ref.qd[rows, 0], spec.initial_value_tolerance,
-                                spec.initial_speed_tolerance))
+    goals.append(InitialStates(rows, ref.q[rows, 0], ref.qd[rows, 0], spec.initial_value_tolerance,
+                               spec.initial_speed_tolerance))
     N = spec.mesh_intervals
     data = {"q_reference": np.nan_to_num(ref.q[:, :N]), "qd_reference": np.nan_to_num(ref.qd[:, :N])}
     data.update({f"grf_reference_{s}": f[:, :N] for s, f in ref.grf.items()})
     T = spec.duration
-    ocp = OptimalControlProblem(pieces, FinalTime(T, T, T), data=data)
+    weights = CostWeights(excitation=w_c, excitation_exponent=2.0, actuator=w_c, actuator_exponent=2.0,
+                          actuator_mean=False, per_distance=False)
     ix = system.coordinates.index(system.forward_coordinate)
     span = ref.q[ix, -1] - ref.q[ix, 0]
     speed = float(span / T) if np.isfinite(span) else 0.0
     settings = ProblemSettings(mesh_intervals=N, collocation_degree=spec.collocation_degree, speed=speed,
                                final_time=(T, T, T))
-    gp = GaitProblem(ocp=ocp, system=system, settings=settings, bounds=spec.bounds)
-    gp.extras.update({"tracking_spec": spec, "symmetric": False})
+    problem = ProblemSpec(spec.bounds, N, spec.collocation_degree, (T, T, T), speed=None,
+                          cycle="full" if spec.periodic else "none", exclude=tuple(spec.exclude), weights=weights,
+                          goals=tuple(goals), data=data)
+    gp = build_problem(system, problem, settings)
+    gp.extras["tracking_spec"] = spec
     return gp

@@ -1,0 +1,126 @@
+"""One builder for every gait problem (predgait.problem.gait): the rules on combining pieces hold
+in one place, whatever the model, and the child's and the planar model's problems come out of it
+with the pieces their formulations name."""
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from predgait.data.subject import SubjectFiles
+from predgait.errors import ConfigError
+from predgait.problem.cp_child import cp_child_system, data_guess, joint_bounds, spasticity_spec
+from predgait.problem.gait import CostWeights, ProblemSpec, build_problem, check_spec
+from predgait.problem.nlp import transcribe
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.toml"
+
+
+@pytest.fixture(scope="module")
+def child():
+    files = SubjectFiles.locate()
+    system = cp_child_system(files)
+    return files, system, joint_bounds(files, system, 6)
+
+
+@pytest.fixture(scope="module")
+def planar():
+    from predgait.scenario_setup import problem_from_scenario
+
+    _, system, spec, _ = problem_from_scenario(tomllib.loads(CONFIG.read_text()), mesh_intervals=6)
+    return system, spec.bounds
+
+
+def _child_spec(system, bounds, **kw):
+    kw.setdefault("weights", CostWeights(acceleration=50.0, metabolic=0.25, activation=2500.0, rates=0.001,
+                                         passive_torque=1000.0, actuator=0.1, actuator_mean=True))
+    return ProblemSpec(bounds, mesh_intervals=6, exclude=(system.forward_coordinate,), **kw)
+
+
+def test_the_drive_follows_the_tendon(child, planar):
+    _, csys, cb = child
+    psys, pb = planar
+    compliant = build_problem(csys, _child_spec(csys, cb))
+    rigid = build_problem(psys, ProblemSpec(pb, mesh_intervals=6, speed=1.2, final_time=(0.4, 0.8, 0.6),
+                                            exclude=("pelvis_tx",), weights=CostWeights(excitation=10.0)))
+    assert [p.name for p in compliant.ocp.pieces] == ["skeleton", "activations", "muscles", "joints",
+                                                      "torque_actuators", "separations", "speed"]
+    assert [p.name for p in rigid.ocp.pieces] == ["skeleton", "activations", "muscles", "coordinate_actuators",
+                                                  "joints", "speed"]
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"synergies": 3}, "problem.synergies"),
+    ({"weights": CostWeights(excitation=1.0, rates=0.001)}, "weights.rates"),
+    ({"weights": CostWeights(excitation=1.0, passive_torque=1000.0)}, "weights.passive_torque"),
+    ({"speed": None, "weights": CostWeights(excitation=1.0)}, "problem.speed"),
+    ({"cycle": "half"}, "cycle"),
+])
+def test_a_rigid_tendon_model_refuses_what_it_cannot_carry(planar, change, field):
+    system, bounds = planar
+    spec = replace(ProblemSpec(bounds, mesh_intervals=6, speed=1.2, final_time=(0.4, 0.8, 0.6),
+                               weights=CostWeights(excitation=10.0)), **change)
+    with pytest.raises(ConfigError) as e:
+        check_spec(system, spec)
+    assert e.value.field == field
+
+
+def test_spasticity_needs_compliant_tendons(child, planar):
+    files, csys, _ = child
+    psys, pb = planar
+    spas = spasticity_spec(files, csys)
+    with pytest.raises(ConfigError) as e:
+        check_spec(psys, ProblemSpec(pb, mesh_intervals=6, spasticity=spas, weights=CostWeights(excitation=1.0)))
+    assert e.value.field == "problem.spasticity"
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"weights": CostWeights(excitation=1.0, actuator_mean=True)}, "problem.excitation_weight"),
+    ({"weights": CostWeights(actuator=0.1)}, "problem.actuator_mean"),
+    ({"weights": CostWeights(actuator_mean=True, per_distance=False)}, "per_distance"),
+    ({"speed": None}, "problem.speed"),
+])
+def test_compliant_tendons_refuse_what_they_cannot_carry(child, change, field):
+    _, system, bounds = child
+    with pytest.raises(ConfigError) as e:
+        check_spec(system, _child_spec(system, bounds, **change))
+    assert e.value.field == field
+
+
+def test_the_child_on_a_symmetric_half_cycle(child):
+    """A combination no front door offers yet: the compliant drive with synergies on the symmetric
+    half cycle, composed by the same builder, transcribes and evaluates finite at the CP guess."""
+    files, system, bounds = child
+    gp = build_problem(system, _child_spec(system, bounds, synergies=3, cycle="symmetric_half",
+                                           final_time=(0.05, 1.0, 0.5)))
+    names = [p.name for p in gp.ocp.pieces]
+    assert gp.extras["symmetric"] and names.index("symmetric_periodicity") == names.index("speed") - 1
+    nlp = transcribe(gp.ocp, 6, parallelization="serial")
+    w0 = nlp.initial_guess(data_guess(files, system, "cp", 6), tf=0.5)
+    f, g = ca.Function("fg", [nlp.w], [nlp.f, nlp.g])(w0)
+    assert np.isfinite(float(f)) and np.all(np.isfinite(np.asarray(g)))
+
+
+FINGERPRINTS = Path(__file__).with_name("data") / "nlp_fingerprints_N6.json"
+
+
+@pytest.mark.parametrize("name, config, mode", [
+    ("gait2d_symmetric_half_cycle", "gait2d_predictive.toml", None),
+    ("gait2d_full_cycle", "gait2d_predictive.toml", "full_cycle"),
+])
+def test_each_family_builds_the_nlp_it_was_solved_on(name, config, mode):
+    """The planar predictive problems at N = 6 have the NLP fingerprint (structure, bounds, cost terms
+    and constraints at a probe point) of the code before the one builder
+    (``tests/data/nlp_fingerprints_N6.json``; the tracking problems' is in ``tests/test_tracking.py``,
+    the child's in ``tests/test_child_regression.py``)."""
+    import json
+
+    from predgait.scenario import load_scenario
+    from predgait.scenario_setup import problem_from_scenario
+    from predgait.solve.state import nlp_fingerprint
+
+    sc = load_scenario(CONFIG.with_name(config), [] if mode is None else [f'problem.mode="{mode}"'])
+    _, _, _, gp = problem_from_scenario(sc.raw, sc.data_root, mesh_intervals=6)
+    assert nlp_fingerprint(transcribe(gp.ocp, 6)) == json.loads(FINGERPRINTS.read_text())[name]
