@@ -283,3 +283,48 @@ def test_a_separation_of_undeclared_points_is_refused_where_it_is_declared():
         with pytest.raises(ConfigError) as e:
             model_description(m, sc.data_root)
         assert e.value.file.endswith("moco_walk3d.toml") and ("'toe'" in str(e.value) or "twice" in str(e.value))
+
+
+def test_the_passive_torque_cost_of_a_rigid_tendon_model():
+    """Moco's model in the reference's passive-torque term: the elastic part (q̇ = 0) of its own
+    expression-based torques on the muscle-driven joints, then the reference's trunk torques,
+    which enter the cost only; the 3D prediction's problem carries the term."""
+    from pathlib import Path
+
+    from predgait.physics.passive import PASSIVE_TORQUE_TABLE, passive_torque
+    from predgait.scenario import load_scenario
+    from predgait.study.prepare import prepare
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "moco_walk3d_predictive.toml"
+    run = prepare(load_scenario(cfg, ["mesh_intervals=4"]))
+    system = run.gp.system
+    muscle_driven = [c for c in system.passive_coordinates if c in system.muscle_coordinates]
+    assert system.passive_cost_coordinates == (*muscle_driven, "lumbar_extension", "lumbar_bending",
+                                               "lumbar_rotation")
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-0.6, 0.6, len(system.coordinates))
+    qs = ca.SX.sym("q", len(system.coordinates))
+    got = np.asarray(ca.Function("c", [qs], [system.passive_cost_torques(qs)])(q)).ravel()
+    qdot = ca.SX.sym("qd", len(system.coordinates))
+    own = ca.Function("p", [qs, qdot], [system.passive_torques(qs, qdot)])(q, np.zeros(len(q)))
+    own = np.asarray(own).ravel()
+    np.testing.assert_allclose(got[:len(muscle_driven)],
+                               [own[system.passive_coordinates.index(c)] for c in muscle_driven], rtol=1e-12)
+    for k, (c, jt) in enumerate((("lumbar_extension", "trunk_extension"), ("lumbar_bending", "trunk_bending"),
+                                 ("lumbar_rotation", "trunk_rotation"))):
+        expected = passive_torque(q[system.coordinates.index(c)], 0.0, PASSIVE_TORQUE_TABLE[jt])
+        assert got[len(muscle_driven) + k] == pytest.approx(expected, rel=1e-12)
+    assert "passive_torque_cost" in [p.name for p in run.gp.ocp.pieces]
+
+
+@pytest.mark.parametrize("passive, field", [
+    ('[passive]\ntable = "model"\n[passive.cost_only]\nlumbar_extension = "trunk"', "passive.cost_only"),
+    ('[passive]\ntable = "model"\n[passive.cost_only]\nlumbar_twist = "trunk_rotation"',
+     "model.passive.cost_only.lumbar_twist"),
+])
+def test_a_cost_only_torque_is_checked(tmp_path, passive, field):
+    f = tmp_path / "walk3d_cost.toml"
+    f.write_text(DESCRIPTION + "\n" + passive + "\n")
+    with pytest.raises(ConfigError) as e:
+        build_system(load_description(f))
+    assert e.value.field == field and e.value.file == str(f)

@@ -54,7 +54,7 @@ def test_the_drive_follows_the_tendon(child, planar):
 @pytest.mark.parametrize("change, field", [
     ({"synergies": 3}, "problem.synergies"),
     ({"weights": CostWeights(excitation=1.0, rates=0.001)}, "weights.rates"),
-    ({"weights": CostWeights(excitation=1.0, passive_torque=1000.0)}, "weights.passive_torque"),
+    ({"weights": CostWeights(excitation=1.0, passive_torque=1000.0)}, "problem.passive_torque_weight"),
     ({"speed": None, "weights": CostWeights(excitation=1.0)}, "problem.speed"),
     ({"cycle": "half"}, "cycle"),
 ])

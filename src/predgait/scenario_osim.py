@@ -335,6 +335,7 @@ class ProblemSection(_Strict):
     actuator_weight: NonNegative | None = None
     actuator_exponent: Positive | None = None
     actuator_mean: Annotated[bool, Strict()] | None = None
+    passive_torque_weight: NonNegative | None = None
     bounds: Bounds = Bounds()
 
     @field_validator("initial_time")

@@ -121,6 +121,7 @@ def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = Non
         actuator_weight=None if "actuator_weight" not in sec else float(sec["actuator_weight"]),
         actuator_exponent=None if "actuator_exponent" not in sec else float(sec["actuator_exponent"]),
         actuator_mean=bool(sec.get("actuator_mean", False)),
+        passive_torque_weight=float(sec.get("passive_torque_weight", 0.0)),
         exclude=tuple(sec.get("exclude", (system.forward_coordinate,))),
         antisymmetric=tuple(sec.get("antisymmetric", ())))
 

@@ -29,7 +29,7 @@ from .ocp import FinalTime, OptimalControlProblem, Piece
 from .pieces import (AverageSpeed, JointBounds, KinematicsTracking, MuscleActivations, MuscleDrivenJoints,
                      Muscles, Separations, Skeleton, SpasticFeedback, SynergyActivations, TorqueActuators)
 from .pieces_excitation import (CoordinateActuators, ExcitationActivations, JointEquilibrium, MuscleEffort,
-                                RigidTendonMuscles, activation_constants)
+                                PassiveTorqueCost, RigidTendonMuscles, activation_constants)
 from .settings import ProblemSettings
 from .symmetry import SymmetricPeriodicity, WithoutPeriodicity
 from .system import GaitSystem
@@ -62,8 +62,9 @@ class CostWeights:
 
     Both drives: ``acceleration`` (mean((q̈/its bound)²)), ``metabolic`` (Σ Ėᵖ / (n·mass), W/kg),
     ``activation`` (Σ aᵠ / n), ``tracking`` (the kinematics tracking term, not per distance).
-    Compliant drive: ``rates`` (mean of the squared activation and tendon-force rates / 100),
-    ``passive_torque`` (mean(τ_pass²), N·m²), ``actuator`` (mean(e²) of the torque actuators).
+    Both drives: ``passive_torque`` (mean(τ_pass²), N·m²; a rigid-tendon model's over
+    ``system.passive_cost_torques``). Compliant drive: ``rates`` (mean of the squared activation
+    and tendon-force rates / 100), ``actuator`` (mean(e²) of the torque actuators).
     Rigid drive: ``excitation`` (Σ eᵖ), ``actuator`` (Σ |e|ᵖ, divided by the number of actuators
     with ``actuator_mean``; the compliant drive's is always the mean of e²); ``per_distance``:
     these two divided by the distance travelled.
@@ -160,9 +161,11 @@ def check_spec(system: GaitSystem, spec: ProblemSpec) -> None:
     if compliant and not w.actuator_mean:
         raise ConfigError("problem.actuator_mean", "with compliant-tendon muscles the torque actuators cost "
                                                    "mean(e²)")
-    for name in ("rates", "passive_torque"):
-        if not compliant and getattr(w, name):
-            raise ConfigError(f"weights.{name}", "rate and passive-torque terms belong to compliant-tendon muscles")
+    if not compliant and w.rates:
+        raise ConfigError("weights.rates", "rate terms belong to compliant-tendon muscles")
+    if not compliant and w.passive_torque and system.passive_cost_torques is None:
+        raise ConfigError("problem.passive_torque_weight", "the model has no passive torques on its muscle-driven "
+                                                           "coordinates and declares no passive.cost_only ones")
     if spec.kinematics_tracking is not None:
         tr = spec.kinematics_tracking
         if w.tracking <= 0:
@@ -193,6 +196,8 @@ def _rigid_pieces(system: GaitSystem, spec: ProblemSpec) -> list[Piece]:
                                       **activation_constants(system)), RigidTendonMuscles(system)]
         if w.metabolic or w.activation:
             out.append(MuscleEffort(system, w.metabolic, w.activation, w.metabolic_exponent, w.activation_exponent))
+    if w.passive_torque:
+        out.append(PassiveTorqueCost(system, w.passive_torque))
     return out + [CoordinateActuators(system, w.actuator, w.actuator_exponent, per_distance=w.per_distance,
                                       mean=w.actuator_mean), JointEquilibrium(system)]
 

@@ -18,7 +18,8 @@ N/m), angles of ``geometry.ranges_deg`` in degrees.
   subject's polynomial files (``"subject_polynomials"``), the model's own FunctionBasedPaths
   (``"model_paths"``), or ``"none"`` without muscles;
 * ``[passive]``: passive joint torques: ``"none"``, the ``"predictcpgait"`` table on the listed
-  coordinates, or the ``"model"``'s own ExpressionBasedCoordinateForces;
+  coordinates, or the ``"model"``'s own ExpressionBasedCoordinateForces; ``cost_only``: torques of
+  the predictcpgait table that enter only the passive-torque cost (the reference's trunk);
 * ``actuators`` (coordinate → optimal torque, N·m or N), ``residual_coordinates`` (must carry
   zero generalized force: the floating base), ``muscle_coordinates``, ``forward_coordinate``,
   ``joint_damping`` (N·m·s/rad on the muscle-driven coordinates).
@@ -218,10 +219,23 @@ class GeometrySection(_Strict):
 
 
 class PassiveSection(_Strict):
-    """Passive joint torques (N·m): the ``table`` and, for ``"predictcpgait"``, its ``coordinates``."""
+    """Passive joint torques (N·m): the ``table`` and, for ``"predictcpgait"``, its ``coordinates``;
+    ``cost_only``: coordinate → joint type of the predictcpgait table, torques that enter the
+    passive-torque cost term only, as the reference's trunk torques do (docs/formulation.md, "Cost")."""
 
     table: Literal["none", "predictcpgait", "model"] = "none"
     coordinates: tuple[str, ...] = ()
+    cost_only: dict[str, str] = {}
+
+    @field_validator("cost_only")
+    @classmethod
+    def _known_joint_types(cls, v):
+        from ..physics.passive import PASSIVE_TORQUE_TABLE
+
+        unknown = {c: t for c, t in v.items() if t not in PASSIVE_TORQUE_TABLE}
+        if unknown:
+            raise ValueError(f"{unknown} name no joint type of the predictcpgait table ({sorted(PASSIVE_TORQUE_TABLE)})")
+        return v
 
 
 class SeparationDeclaration(_Strict):

@@ -10,6 +10,7 @@ compliant tendons) with the formulation of OpenSim Moco's DeGrooteFregly2016Musc
   musculotendon geometry (no tendon state, no Hill equilibrium constraint);
 * :class:`CoordinateActuators`: ideal actuators τ = T_opt·e with e ∈ [−1, 1] and no dynamics
   (OpenSim's CoordinateActuator); cost w·Σ |e|ᵖ;
+* :class:`PassiveTorqueCost`: the reference's passive-torque term, w·mean(τ²);
 * :class:`JointEquilibrium`: the skeleton's generalized forces equal muscle moments plus
   actuator and passive torques on every coordinate that is not a residual (unactuated) one.
 
@@ -24,6 +25,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..physics.activation import TAU_ACTIVATION, TAU_DEACTIVATION, activation_dynamics_degroote2016
 from .ocp import CONTROL, STATE, Constraint, CostTerm, Piece, Var
+from .pieces import mean_sq
 from .system import GaitSystem
 
 
@@ -106,6 +108,23 @@ class MuscleEffort(Piece):
     def outputs(self, ctx):
         rate = ctx["muscle"].metabolic_rate
         return {"metabolic_rate": rate} if rate.numel() else {}
+
+
+class PassiveTorqueCost(Piece):
+    """The reference's passive-torque term on a rigid-tendon model (docs/formulation.md, "Cost"):
+    ``weight · mean(τ²)`` (N·m²) per distance over ``system.passive_cost_torques(q)``, the elastic
+    part of the model's passive torques on the muscle-driven coordinates and the cost-only ones."""
+
+    name = "passive_torque_cost"
+
+    def __init__(self, system: GaitSystem, weight: float):
+        if system.passive_cost_torques is None:
+            raise ConfigError("problem.passive_torque_weight", "the model has no passive torques on its muscle-driven "
+                                                               "coordinates and declares no passive.cost_only ones")
+        self.system, self.weight = system, weight
+
+    def cost(self, ctx):
+        return [CostTerm("passive_torque", mean_sq(self.system.passive_cost_torques(ctx["q"])), self.weight)]
 
 
 class RigidTendonMuscles(Piece):

@@ -32,7 +32,9 @@ class PredictiveSpec:
     ``antisymmetric``: labels that change sign between the ends of a half cycle (3-D models);
     ``metabolic_weight``, ``activation_weight`` (and exponents): the reference's muscle terms
     (:class:`~predgait.problem.pieces_excitation.MuscleEffort`); ``actuator_weight``/``_exponent``:
-    the coordinate actuators' term (default: the excitation weight and exponent).
+    the coordinate actuators' term (default: the excitation weight and exponent);
+    ``passive_torque_weight``: the reference's passive-torque term
+    (:class:`~predgait.problem.pieces_excitation.PassiveTorqueCost`).
     """
 
     bounds: JointBounds
@@ -53,6 +55,7 @@ class PredictiveSpec:
     actuator_weight: float | None = None       # None: the excitation weight and exponent
     actuator_exponent: float | None = None
     actuator_mean: bool = False                # the actuator term over the mean, not the sum
+    passive_torque_weight: float = 0.0         # the reference's passive-torque term (N·m², per distance)
 
 
 def as_problem_spec(spec: PredictiveSpec) -> ProblemSpec:
@@ -63,7 +66,7 @@ def as_problem_spec(spec: PredictiveSpec) -> ProblemSpec:
                           metabolic_exponent=spec.metabolic_exponent, activation=spec.activation_weight,
                           activation_exponent=spec.activation_exponent, excitation=spec.excitation_weight,
                           excitation_exponent=spec.excitation_exponent, actuator=w_act, actuator_exponent=p_act,
-                          actuator_mean=spec.actuator_mean)
+                          actuator_mean=spec.actuator_mean, passive_torque=spec.passive_torque_weight)
     return ProblemSpec(spec.bounds, spec.mesh_intervals, spec.collocation_degree, tuple(spec.final_time), spec.speed,
                        speed_end_offset=0, cycle="symmetric_half" if spec.symmetric else "full",
                        exclude=tuple(spec.exclude), antisymmetric=tuple(spec.antisymmetric), weights=weights)

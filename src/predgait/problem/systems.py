@@ -207,6 +207,37 @@ def _passive(desc: ModelDescription, coords, model=None):
     return (lambda q, qd: passive_torques(q[pidx], qd[pidx], pc)), pc
 
 
+def _passive_cost(desc: ModelDescription, coords, passive, passive_coords, muscle_coords):
+    """The torques a rigid-tendon model's passive-torque cost squares (docs/formulation.md, "Cost"):
+    the elastic part (at q̇ = 0) of the passive torques on the muscle-driven coordinates, then the
+    ``passive.cost_only`` torques of the predictcpgait table."""
+    extra = dict(desc.passive.cost_only)
+    for c in extra:
+        if c not in coords:
+            raise ConfigError(f"model.passive.cost_only.{c}", "not a coordinate of the model", desc.file)
+        if c in passive_coords:
+            raise ConfigError(f"model.passive.cost_only.{c}", "the coordinate has passive torques of the model's own",
+                              desc.file)
+    if extra and desc.muscles.tendon == "compliant" and desc.muscles.parameters != "none":
+        raise ConfigError("model.passive.cost_only", "a compliant-tendon model lists the torques of its cost in "
+                                                     "passive.coordinates", desc.file)
+    own = [c for c in passive_coords if c in muscle_coords]
+    if not own and not extra:
+        return None, ()
+    own_idx = [passive_coords.index(c) for c in own]
+    extra_idx = [coords.index(c) for c in extra]
+
+    def cost_torques(q):
+        parts = []
+        if own:
+            parts.append(passive(q, ca.SX.zeros(q.shape))[own_idx])
+        if extra:
+            qe = q[extra_idx]
+            parts.append(passive_torques(qe, ca.SX.zeros(qe.shape), tuple(extra), mapping=extra))
+        return ca.vertcat(*parts)
+    return cost_torques, (*own, *extra)
+
+
 def ground_coordinates(model) -> tuple[str, ...]:
     """Coordinates of the joints whose parent is ground (the floating base)."""
     return tuple(c for j in model.joints if j.parent == "ground" for c in j.coordinates)
@@ -261,11 +292,13 @@ def _build_system(desc: ModelDescription, data_root, name, polynomials) -> GaitS
             raise ConfigError("model.muscles.tendon", "fitted geometry drives rigid-tendon muscles here")
         muscles, legs, polys = _rigid_muscles(desc, params, coords, model_file(desc, data_root), polynomials)
     passive, passive_coords = _passive(desc, coords, model)
+    muscle_coords = tuple(desc.muscle_coordinates or (polys.coordinates if polys is not None else ()))
+    cost_passive, cost_coords = _passive_cost(desc, coords, passive, passive_coords, muscle_coords)
     system = GaitSystem(
         name=name or desc.name, coordinates=coords, muscles=tuple(params.names), mass=skel.total_mass(),
         skeleton=sk, muscle_model=muscles, passive_torques=passive, passive_coordinates=passive_coords,
         residual_coordinates=tuple(desc.residual_coordinates or ground_coordinates(model)),
-        muscle_coordinates=tuple(desc.muscle_coordinates or (polys.coordinates if polys is not None else ())),
+        muscle_coordinates=muscle_coords, passive_cost_torques=cost_passive, passive_cost_coordinates=cost_coords,
         torque_actuators={c: float(f) for c, f in desc.actuators.items()}, forward_coordinate=desc.forward_coordinate,
         legs=legs, separations=tuple(Separation(s.point_a, s.point_b, s.min_distance, s.max_distance)
                                      for s in desc.separations),
