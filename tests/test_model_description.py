@@ -304,8 +304,8 @@ def test_the_passive_torque_cost_of_a_rigid_tendon_model():
     rng = np.random.default_rng(3)
     q = rng.uniform(-0.6, 0.6, len(system.coordinates))
     qs = ca.SX.sym("q", len(system.coordinates))
-    got = np.asarray(ca.Function("c", [qs], [system.passive_cost_torques(qs)])(q)).ravel()
     qdot = ca.SX.sym("qd", len(system.coordinates))
+    got = np.asarray(ca.Function("c", [qs, qdot], [system.passive_cost_torques(qs, qdot)])(q, q)).ravel()
     own = ca.Function("p", [qs, qdot], [system.passive_torques(qs, qdot)])(q, np.zeros(len(q)))
     own = np.asarray(own).ravel()
     np.testing.assert_allclose(got[:len(muscle_driven)],
@@ -328,3 +328,57 @@ def test_a_cost_only_torque_is_checked(tmp_path, passive, field):
     with pytest.raises(ConfigError) as e:
         build_system(load_description(f))
     assert e.value.field == field and e.value.file == str(f)
+
+
+@pytest.fixture(scope="module")
+def compliant_3d():
+    """Moco's 3D model with the seed's compliant-tendon muscles on its own paths, 3 synergies per
+    leg (the study's compliant run, configs/moco_walk3d_study.toml), at N = 4."""
+    from pathlib import Path
+
+    from predgait.study.prepare import prepare
+    from predgait.scenario import load_scenario
+    from predgait.study.spec import load_study
+
+    study = load_study(Path(__file__).resolve().parents[1] / "configs" / "moco_walk3d_study.toml")
+    run = next(r for r in study.runs if r.name == "compliant")
+    return prepare(load_scenario(run.scenario_file, [*run.overrides, "mesh_intervals=4", "problem.synergies=3"]))
+
+
+def test_compliant_tendons_on_a_models_own_paths(compliant_3d):
+    """The seed's muscle model on any model's geometry: Hill equilibrium on the FunctionBasedPaths,
+    synergies per leg, the arms' and toes' passive torques in the dynamics, and an NLP that
+    evaluates at the measured-cycle guess."""
+    run = compliant_3d
+    system = run.gp.system
+    assert system.tendon == "compliant" and len(system.muscles) == 80
+    names = [p.name for p in run.gp.ocp.pieces]
+    assert names[:6] == ["skeleton", "synergies", "muscles", "joints", "torque_actuators", "passive_joints"]
+    free = next(p for p in run.gp.ocp.pieces if p.name == "passive_joints")
+    assert free.coords == ("mtp_angle_r", "mtp_angle_l")
+    assert {"arm_flex_r", "elbow_flex_l"} <= set(system.passive_acting) and "lumbar_rotation" not in system.passive_acting
+    blocks = run.nlp.layout.blocks
+    assert blocks["W_r"].size == blocks["W_l"].size == 40 * 3 and blocks["ft"].size == 80
+    label, overrides, tf = run.guesses[0]
+    w0 = np.asarray(run.nlp.initial_guess(overrides, tf=tf)).ravel()
+    f, g = ca.Function("fg", [run.nlp.w], [run.nlp.f, run.nlp.g])(w0)
+    assert math.isfinite(float(f)) and np.all(np.isfinite(np.asarray(g)))
+    terms = dict(zip(run.nlp.cost_names, np.asarray(run.nlp.cost_function(w0)).ravel()))
+    assert {"metabolic_energy", "tendon_force_rate", "passive_torque"} <= set(terms)
+
+
+def test_a_passive_joint_carries_only_its_passive_torque(compliant_3d):
+    """The toes of the compliant drive: the skeleton's generalized force equals the model's toe
+    spring and damper (−25·q − 2·q̇ N·m), nothing else."""
+    system = compliant_3d.gp.system
+    n = len(system.coordinates)
+    rng = np.random.default_rng(5)
+    q, qd, qdd = (rng.uniform(-0.3, 0.3, n) for _ in range(3))
+    free = next(p for p in compliant_3d.gp.ocp.pieces if p.name == "passive_joints")
+    Q, QD, QDD = (ca.SX.sym(k, n) for k in ("q", "qd", "qdd"))
+    node = {"q": Q, "qd": QD, "skeleton": system.skeleton(Q, QD, QDD)}   # what the piece reads of a node
+    residual = ca.Function("r", [Q, QD, QDD], [free.path(node)[0].expr])(q, qd, qdd)
+    tau = np.asarray(ca.Function("t", [Q, QD, QDD], [system.skeleton(Q, QD, QDD).tau])(q, qd, qdd)).ravel()
+    for k, c in enumerate(("mtp_angle_r", "mtp_angle_l")):
+        i = system.coordinates.index(c)
+        assert float(residual[k]) == pytest.approx(tau[i] - (-25.0 * q[i] - 2.0 * qd[i]), rel=1e-10, abs=1e-10)

@@ -145,13 +145,22 @@ class _Strict(BaseModel):
 
 # --------------------------------------------------------------------------- [model]
 class MuscleOptions(_Strict):
-    """``[model.muscles]``: the model's muscles as rigid-tendon DeGroote 2016 muscles."""
+    """``[model.muscles]`` of an inline model: its muscles as rigid-tendon DeGroote 2016 muscles
+    (compliant tendons need the passive torques and metabolic constants of a model description)."""
 
     curves: Literal["opensim", "spec"] | None = None
     tendon: Literal["rigid"] | None = None
     ignore_passive_fiber_force: StrictBool | None = None
     active_force_width_scale: Positive | None = None
     fiber_damping: NonNegative | None = None
+
+
+class DescribedMuscles(MuscleOptions):
+    """``[model.muscles]`` beside a ``description``: the fields that replace the description's own,
+    rigid or compliant tendons (docs/model-description.md)."""
+
+    tendon: Literal["rigid", "compliant"] | None = None
+    tendon_stiffness: Positive | None = None
 
 
 class GeometryOptions(_Strict):
@@ -221,27 +230,26 @@ class ScenarioModel(_Strict):
 
 class DescribedModel(_Strict):
     """``[model] description = "file.toml"``: the model description of that file (relative to the
-    scenario's folder), read when validated (its errors name that file); it must pose a rigid-tendon
-    or torque-driven model. ``points`` and ``separations`` add named body points and their
-    transverse-plane separations (docs/model-description.md) to the description's own, for a
-    problem that keeps the feet apart where another problem of the same model does not."""
+    scenario's folder), read when validated (its errors name that file). ``points`` and
+    ``separations`` add named body points and their transverse-plane separations
+    (docs/model-description.md) to the description's own, for a problem that keeps the feet apart
+    where another problem of the same model does not; ``muscles`` and ``joint_damping``
+    (N·m·s/rad) replace the description's, e.g. compliant tendons for a prediction of a model that
+    is tracked with rigid ones."""
 
     kind: ModelKind
     description: Text
     points: dict[str, PointDeclaration] = {}
     separations: list[SeparationDeclaration] = []
+    muscles: DescribedMuscles = DescribedMuscles()
+    joint_damping: NonNegative | None = None
 
     @field_validator("description")
     @classmethod
     def _described(cls, v, info: ValidationInfo):
-
         p = Path(v).expanduser()
         p = (p if p.is_absolute() else (info.context or {}).get("base", Path.cwd()) / p).resolve()
-        desc = load_description(p)
-        if desc.muscles.tendon != "rigid" and desc.muscles.parameters != "none":
-            raise PydanticCustomError("compliant", "{path} declares compliant-tendon muscles; this kind of scenario "
-                                      "poses the excitation-driven problem of rigid-tendon (or torque-driven) models",
-                                      {"path": str(p)})
+        load_description(p)   # a bad description is reported now, naming its file
         return str(p)
 
 
@@ -336,6 +344,8 @@ class ProblemSection(_Strict):
     actuator_exponent: Positive | None = None
     actuator_mean: Annotated[bool, Strict()] | None = None
     passive_torque_weight: NonNegative | None = None
+    rates_weight: NonNegative | None = None
+    synergies: Annotated[Count, Field(ge=0)] | None = None
     bounds: Bounds = Bounds()
 
     @field_validator("initial_time")
@@ -512,11 +522,12 @@ def osim_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = (
 def known_paths(raw: dict) -> list[str]:
     """Dotted paths an override may set: the schema's fields that hold a value (not a table) plus
     every leaf present in ``raw``."""
-    out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate"]
+    out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate",
+           "model.description", "model.joint_damping"]
     out += [f"guess.{k}" for k in GuessSection.model_fields]
     out += [f"problem.{k}" for k in ProblemSection.model_fields if k != "bounds"]
     out += [f"problem.bounds.data.{k}" for k in DataBounds.model_fields]
-    out += [f"model.muscles.{k}" for k in MuscleOptions.model_fields]
+    out += [f"model.muscles.{k}" for k in DescribedMuscles.model_fields]
     out += [f"model.contact.{k}" for k in ContactOptions.model_fields if k != "spheres"]
     out += ["model.geometry.samples", "model.geometry.seed"]
     out += [f"solver.{f.name}" for f in fields(SolverOptions)]

@@ -75,11 +75,16 @@ def _path(p: str, root) -> Path:
 
 def model_description(sec: dict, root=None) -> ModelDescription:
     """``[model]`` → its :class:`ModelDescription`: the file that ``description`` names, with the
-    scenario's ``points`` and ``separations`` added to its own; else the inline table (file,
+    scenario's ``muscles`` and ``joint_damping`` in place of its own and its ``points`` and
+    ``separations`` added to its own; else the inline table (file,
     forward_coordinate, muscles, geometry, contact, actuators) of a rigid-tendon model with fitted
     geometry and declared contact."""
     if "description" in sec:
         desc = load_description(sec["description"])
+        muscles = {k: v for k, v in sec.get("muscles", {}).items() if v is not None}
+        if muscles or sec.get("joint_damping") is not None:
+            desc = desc.with_updates(muscles=muscles, **({} if sec.get("joint_damping") is None else
+                                                         {"joint_damping": sec["joint_damping"]}))
         if not (sec.get("points") or sec.get("separations")):
             return desc
         twice = sorted(set(sec.get("points", {})) & set(desc.contact.points))
@@ -122,6 +127,7 @@ def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = Non
         actuator_exponent=None if "actuator_exponent" not in sec else float(sec["actuator_exponent"]),
         actuator_mean=bool(sec.get("actuator_mean", False)),
         passive_torque_weight=float(sec.get("passive_torque_weight", 0.0)),
+        rates_weight=float(sec.get("rates_weight", 0.0)), synergies=int(sec.get("synergies", 0)),
         exclude=tuple(sec.get("exclude", (system.forward_coordinate,))),
         antisymmetric=tuple(sec.get("antisymmetric", ())))
 

@@ -27,7 +27,8 @@ import numpy as np
 from ..errors import ConfigError
 from .ocp import FinalTime, OptimalControlProblem, Piece
 from .pieces import (AverageSpeed, JointBounds, KinematicsTracking, MuscleActivations, MuscleDrivenJoints,
-                     Muscles, Separations, Skeleton, SpasticFeedback, SynergyActivations, TorqueActuators)
+                     Muscles, PassiveJoints, Separations, Skeleton, SpasticFeedback, SynergyActivations,
+                     TorqueActuators)
 from .pieces_excitation import (CoordinateActuators, ExcitationActivations, JointEquilibrium, MuscleEffort,
                                 PassiveTorqueCost, RigidTendonMuscles, activation_constants)
 from .settings import ProblemSettings
@@ -185,7 +186,9 @@ def _compliant_pieces(system: GaitSystem, spec: ProblemSpec) -> list[Piece]:
         act = SynergyActivations(system, spec.synergies, w.rates)
     else:
         act = MuscleActivations(system, w.rates)
-    return [act, Muscles(system, w), MuscleDrivenJoints(system, w.passive_torque), TorqueActuators(system, w.actuator)]
+    out = [act, Muscles(system, w), MuscleDrivenJoints(system, w.passive_torque), TorqueActuators(system, w.actuator)]
+    free = PassiveJoints(system)
+    return out + [free] if free.coords else out
 
 
 def _rigid_pieces(system: GaitSystem, spec: ProblemSpec) -> list[Piece]:

@@ -86,11 +86,14 @@ class GeometryBlock:
 
 
 def polynomial_muscle_model(params: MuscleParameters, geometry: Sequence[GeometryBlock], n_coordinates: int,
-                            options: MuscleOptions = MuscleOptions(), metabolic_smoothing: float = 10.0) -> Callable:
+                            options: MuscleOptions = MuscleOptions(), metabolic_smoothing: float = 10.0,
+                            metabolics: tuple[np.ndarray, np.ndarray] | None = None) -> Callable:
     """A callable ``(a, ft, dft, q, qd) -> MuscleOutputs`` over all muscles of ``params``.
 
     ``a`` total activation, ``ft`` normalized tendon force, ``dft`` (1/s), ``q`` rad, ``qd`` rad/s.
-    Metabolics: smooth Bhargava 2004 with the activation as excitation (as the reference).
+    Metabolics: smooth Bhargava 2004 with the activation as excitation (as the reference), with
+    ``metabolics`` = (slow-twitch fractions (–), specific tensions (MPa)) per muscle, or the
+    predictcpgait child's tables by muscle name when None.
     """
     M = len(params)
     a, ft, dft = ca.SX.sym("a", M), ca.SX.sym("ft", M), ca.SX.sym("dft", M)
@@ -111,9 +114,10 @@ def polynomial_muscle_model(params: MuscleParameters, geometry: Sequence[Geometr
         raise ValueError(f"no muscle geometry for {missing}")
     lmt, vmt = ca.vertcat(*lmt), ca.vertcat(*vmt)
     hs = hill_equilibrium(params, a, lmt, vmt, ft, dft, options)
-    mass = params.mass(specific_tensions(params.names))
-    met = bhargava2004_smooth(a, a, hs.lM_tilde, hs.vM, hs.Fce, hs.Fpass, hs.f_L, params.fmax, mass,
-                              slow_twitch_fractions(params.names), b=metabolic_smoothing)
+    fst, sigma = (slow_twitch_fractions(params.names), specific_tensions(params.names)) if metabolics is None \
+        else metabolics
+    met = bhargava2004_smooth(a, a, hs.lM_tilde, hs.vM, hs.Fce, hs.Fpass, hs.f_L, params.fmax, params.mass(sigma),
+                              fst, b=metabolic_smoothing)
     moments = ca.mtimes(moment_arms.T, hs.FT)
     extra = {"lMT": lmt, "vMT": vmt, "lM_tilde": hs.lM_tilde, "vM": hs.vM, "Fpass": hs.Fpass}
     names = list(extra)

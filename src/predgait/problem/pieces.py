@@ -216,8 +216,8 @@ class Muscles(Piece):
 
 class MuscleDrivenJoints(Piece):
     """τ_i = Σ MA·F^T + τ_pass,i − d·q̇_i on the muscle-driven coordinates
-    (docs/formulation.md, "Transcription", constraint 2), and the
-    passive-torque cost w·mean(τ_pass²) over all passive coordinates (docs/formulation.md, "Cost").
+    (docs/formulation.md, "Transcription", constraint 2), and the passive-torque cost
+    w·mean(τ_pass²) over the system's passive-cost torques (docs/formulation.md, "Cost").
 
     The damping has the same sign on every joint (the reference's hip_add_r sign slip is
     not reproduced; docs/reference-differences.md)."""
@@ -241,7 +241,12 @@ class MuscleDrivenJoints(Piece):
         return [Constraint("muscle_driven_joints", tau - (muscle + passive - damping))]
 
     def cost(self, ctx):
-        return [CostTerm("passive_torque", mean_sq(ctx["passive"]), self.weight)]
+        s = self.system
+        if s.passive_cost_torques is None or s.passive_cost_coordinates == s.passive_coordinates:
+            value = ctx["passive"]   # the reference's: the table's torques, as the dynamics has them
+        else:
+            value = s.passive_cost_torques(ctx["q"], ctx["qd"])
+        return [CostTerm("passive_torque", mean_sq(value), self.weight)]
 
     def outputs(self, ctx):
         return {"passive_torque": ctx["passive"], "muscle_moment": ctx["muscle"].moments}
@@ -270,10 +275,37 @@ class TorqueActuators(Piece):
             return []
         idx = self.system.index(self.coords)
         topt = ca.DM([self.system.torque_actuators[c] for c in self.coords])
-        return [Constraint("torque_actuators", ctx["skeleton"].tau[idx] / topt - ctx["a_act"])]
+        tau = ctx["skeleton"].tau[idx]
+        acting = [k for k, c in enumerate(self.coords) if c in self.system.passive_acting]
+        if acting:   # the model's own passive torques beside the actuator's
+            tau = tau - _acting_passive(self.system, ctx, self.coords)
+        return [Constraint("torque_actuators", tau / topt - ctx["a_act"])]
 
     def cost(self, ctx):
         return [CostTerm("actuator_excitation", mean_sq(ctx["e_act"]), self.weight)] if self.coords else []
+
+
+def _acting_passive(system: GaitSystem, ctx, coords) -> ca.SX:
+    """The model's own passive torques (N·m) on ``coords`` (zero where it has none)."""
+    tau_p = system.passive_torques(ctx["q"], ctx["qd"])
+    return ca.vertcat(*[tau_p[system.passive_coordinates.index(c)] if c in system.passive_acting else ca.SX(0)
+                        for c in coords])
+
+
+class PassiveJoints(Piece):
+    """τ_i = τ_pass,i on the coordinates a compliant drive moves neither by muscles nor by
+    actuators (e.g. the toes on their spring; zero where the model has no passive torque)."""
+
+    name = "passive_joints"
+
+    def __init__(self, system: GaitSystem):
+        self.system = system
+        driven = set(system.residual_coordinates) | set(system.muscle_coordinates) | set(system.torque_actuators)
+        self.coords = tuple(c for c in system.coordinates if c not in driven)
+
+    def path(self, ctx):
+        tau = ctx["skeleton"].tau[self.system.index(self.coords)]
+        return [Constraint("passive_joints", tau - _acting_passive(self.system, ctx, self.coords))]
 
 
 class Separations(Piece):

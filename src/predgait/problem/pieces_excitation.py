@@ -112,7 +112,7 @@ class MuscleEffort(Piece):
 
 class PassiveTorqueCost(Piece):
     """The reference's passive-torque term on a rigid-tendon model (docs/formulation.md, "Cost"):
-    ``weight · mean(τ²)`` (N·m²) per distance over ``system.passive_cost_torques(q)``, the elastic
+    ``weight · mean(τ²)`` (N·m²) per distance over ``system.passive_cost_torques(q, q̇)``, the elastic
     part of the model's passive torques on the muscle-driven coordinates and the cost-only ones."""
 
     name = "passive_torque_cost"
@@ -124,7 +124,7 @@ class PassiveTorqueCost(Piece):
         self.system, self.weight = system, weight
 
     def cost(self, ctx):
-        return [CostTerm("passive_torque", mean_sq(self.system.passive_cost_torques(ctx["q"])), self.weight)]
+        return [CostTerm("passive_torque", mean_sq(self.system.passive_cost_torques(ctx["q"], ctx["qd"])), self.weight)]
 
 
 class RigidTendonMuscles(Piece):

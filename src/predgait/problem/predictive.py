@@ -1,12 +1,14 @@
-"""The excitation-driven predictive problem on any rigid-tendon system, optionally as a symmetric
+"""The predictive problem of an OpenSim-model scenario on any system, optionally as a symmetric
 half gait cycle.
 
 :func:`predictive_problem` takes the :class:`~predgait.problem.system.GaitSystem` that
 :func:`~predgait.problem.systems.build_system` makes of a model description (e.g.
 gait10dof18musc: its muscles as rigid-tendon De Groote 2016 muscles on polynomials fitted to
-OpenSim's paths, declared contact spheres and coordinate actuators) and poses an
-excitation-driven problem (Σ|e|ᵖ per distance), imposed average speed, free final time and
-either plain periodicity (full cycle) or the symmetric half cycle of
+OpenSim's paths, declared contact spheres and coordinate actuators) and poses, through
+:func:`~predgait.problem.gait.build_problem`, the drive its tendons call for: excitations and
+their cost Σ|e|ᵖ per distance with rigid tendons, activation rates with compliant ones; the
+reference's muscle, acceleration and passive-torque terms when weighted; imposed average speed,
+free final time and either plain periodicity (full cycle) or the symmetric half cycle of
 :mod:`predgait.problem.symmetry`.
 
 Units: SI, angles in rad (the scenario reader converts degrees).
@@ -34,7 +36,8 @@ class PredictiveSpec:
     (:class:`~predgait.problem.pieces_excitation.MuscleEffort`); ``actuator_weight``/``_exponent``:
     the coordinate actuators' term (default: the excitation weight and exponent);
     ``passive_torque_weight``: the reference's passive-torque term
-    (:class:`~predgait.problem.pieces_excitation.PassiveTorqueCost`).
+    (:class:`~predgait.problem.pieces_excitation.PassiveTorqueCost`); ``rates_weight`` and
+    ``synergies``: a compliant-tendon model's rate terms and synergies per leg.
     """
 
     bounds: JointBounds
@@ -56,6 +59,8 @@ class PredictiveSpec:
     actuator_exponent: float | None = None
     actuator_mean: bool = False                # the actuator term over the mean, not the sum
     passive_torque_weight: float = 0.0         # the reference's passive-torque term (N·m², per distance)
+    rates_weight: float = 0.0                  # compliant tendons: the activation and tendon-force rate terms
+    synergies: int = 0                         # compliant tendons: synergies per leg (0: independent activations)
 
 
 def as_problem_spec(spec: PredictiveSpec) -> ProblemSpec:
@@ -66,18 +71,20 @@ def as_problem_spec(spec: PredictiveSpec) -> ProblemSpec:
                           metabolic_exponent=spec.metabolic_exponent, activation=spec.activation_weight,
                           activation_exponent=spec.activation_exponent, excitation=spec.excitation_weight,
                           excitation_exponent=spec.excitation_exponent, actuator=w_act, actuator_exponent=p_act,
-                          actuator_mean=spec.actuator_mean, passive_torque=spec.passive_torque_weight)
+                          actuator_mean=spec.actuator_mean, passive_torque=spec.passive_torque_weight,
+                          rates=spec.rates_weight)
     return ProblemSpec(spec.bounds, spec.mesh_intervals, spec.collocation_degree, tuple(spec.final_time), spec.speed,
                        speed_end_offset=0, cycle="symmetric_half" if spec.symmetric else "full",
-                       exclude=tuple(spec.exclude), antisymmetric=tuple(spec.antisymmetric), weights=weights)
+                       exclude=tuple(spec.exclude), antisymmetric=tuple(spec.antisymmetric), weights=weights,
+                       synergies=spec.synergies)
 
 
 def predictive_problem(system: GaitSystem, spec: PredictiveSpec) -> GaitProblem:
-    """The excitation-driven predictive problem of ``spec`` on ``system`` (module docstring),
-    built by :func:`~predgait.problem.gait.build_problem`: skeleton (implicit: q̈ controls, zero
-    residual forces on the floating base), excitation-driven activations, rigid-tendon muscles,
-    coordinate actuators, joint equilibrium, average speed over the whole horizon; with
-    ``spec.symmetric`` the symmetric half cycle of q (minus ``exclude``), q̇ and a."""
+    """The predictive problem of ``spec`` on ``system`` (module docstring), built by
+    :func:`~predgait.problem.gait.build_problem`: skeleton (implicit: q̈ controls, zero residual
+    forces on the floating base), the muscle drive of the system's tendons, actuators, average
+    speed over the whole horizon; with ``spec.symmetric`` the symmetric half cycle of the states
+    (q minus ``exclude``)."""
     settings = ProblemSettings(mesh_intervals=spec.mesh_intervals, collocation_degree=spec.collocation_degree,
                                speed=spec.speed, final_time=spec.final_time)
     gp = build_problem(system, as_problem_spec(spec), settings)

@@ -62,8 +62,8 @@ class GaitSystem:
     * ``muscles(a, ft, dft, q, qd) -> MuscleOutputs`` with ``a`` the total activation,
       ``ft`` normalized tendon force, ``dft`` its time derivative (1/s);
     * ``passive_torques(q, qd) -> SX`` over :attr:`passive_coordinates` (N·m);
-    * ``passive_cost_torques(q) -> SX`` over :attr:`passive_cost_coordinates` (N·m): what a
-      rigid-tendon model's passive-torque cost term squares (docs/formulation.md, "Cost").
+    * ``passive_cost_torques(q, qd) -> SX`` over :attr:`passive_cost_coordinates` (N·m): what
+      the passive-torque cost term squares (docs/formulation.md, "Cost").
     """
 
     name: str
@@ -83,8 +83,11 @@ class GaitSystem:
     joint_damping: float = 0.1  # N·m·s/rad on muscle-driven coordinates
     tendon_stiffness: float = 35.0
     tendon: str = "compliant"  # "compliant" (muscle_model(a, ft, dft, q, qd)) or "rigid" (muscle_model(a, q, qd))
-    passive_cost_torques: Callable[[ca.SX], ca.SX] | None = None
+    passive_cost_torques: Callable[[ca.SX, ca.SX], ca.SX] | None = None
     passive_cost_coordinates: tuple[str, ...] = ()
+    # not muscle-driven coordinates whose passive torques act in a compliant drive's dynamics (the
+    # model's own forces; the reference's trunk torques act nowhere)
+    passive_acting: tuple[str, ...] = ()
 
     def index(self, names) -> list[int]:
         return [self.coordinates.index(n) for n in names]

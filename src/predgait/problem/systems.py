@@ -165,9 +165,10 @@ def _subject_geometry(desc: ModelDescription, params: MuscleParameters, coords, 
     return polynomial_muscle_model(params, blocks, len(coords), _options(desc)), legs, spanned
 
 
-def _rigid_muscles(desc: ModelDescription, params: MuscleParameters, coords, model_path: Path, polys=None):
-    """Rigid-tendon muscles on the geometry ``polys`` (the model's paths, or fitted polynomials), or
-    on polynomials fitted here to OpenSim's paths (through the bridge, cached) when it is None."""
+def _path_muscles(desc: ModelDescription, params: MuscleParameters, coords, model_path: Path, polys=None):
+    """Muscles with the description's tendon on the geometry ``polys`` (the model's paths, or
+    fitted polynomials), or on polynomials fitted here to OpenSim's paths (through the bridge,
+    cached) when it is None; compliant tendons as one geometry block over all muscles."""
     from ..physics.geometry_sampling import fit_polynomials
 
     g = desc.geometry
@@ -183,8 +184,19 @@ def _rigid_muscles(desc: ModelDescription, params: MuscleParameters, coords, mod
         if s:
             legs.setdefault(s, []).append(i)
     met = desc.muscles.metabolics
-    model = rigid_muscle_model(params, polys, coords, _options(desc),
-                               metabolics=None if met is None else met.per_muscle(params.names))
+    met = None if met is None else met.per_muscle(params.names)
+    if desc.muscles.tendon == "compliant":
+        missing = [m for m in params.names if m not in polys.muscle_names]
+        if missing:
+            raise ConfigError("model.geometry", f"no path geometry for the muscles {missing[:5]}")
+        if met is None:
+            raise ConfigError("model.muscles.metabolics", "compliant-tendon muscles of a model's own paths need "
+                                                          "their Bhargava 2004 constants declared")
+        block = GeometryBlock(polys, tuple(params.names.index(m) for m in polys.muscle_names if m in params.names),
+                              tuple(coords.index(c) for c in polys.coordinates))
+        model = polynomial_muscle_model(params, [block], len(coords), _options(desc), metabolics=met)
+    else:
+        model = rigid_muscle_model(params, polys, coords, _options(desc), metabolics=met)
     return model, {s: tuple(v) for s, v in legs.items()}, polys
 
 
@@ -208,9 +220,9 @@ def _passive(desc: ModelDescription, coords, model=None):
 
 
 def _passive_cost(desc: ModelDescription, coords, passive, passive_coords, muscle_coords):
-    """The torques a rigid-tendon model's passive-torque cost squares (docs/formulation.md, "Cost"):
-    the elastic part (at q̇ = 0) of the passive torques on the muscle-driven coordinates, then the
-    ``passive.cost_only`` torques of the predictcpgait table."""
+    """The torques the passive-torque cost squares (docs/formulation.md, "Cost"): the predictcpgait
+    table's own; else the elastic part (at q̇ = 0) of the model's passive torques on the
+    muscle-driven coordinates, then the ``passive.cost_only`` torques of the predictcpgait table."""
     extra = dict(desc.passive.cost_only)
     for c in extra:
         if c not in coords:
@@ -218,16 +230,15 @@ def _passive_cost(desc: ModelDescription, coords, passive, passive_coords, muscl
         if c in passive_coords:
             raise ConfigError(f"model.passive.cost_only.{c}", "the coordinate has passive torques of the model's own",
                               desc.file)
-    if extra and desc.muscles.tendon == "compliant" and desc.muscles.parameters != "none":
-        raise ConfigError("model.passive.cost_only", "a compliant-tendon model lists the torques of its cost in "
-                                                     "passive.coordinates", desc.file)
     own = [c for c in passive_coords if c in muscle_coords]
     if not own and not extra:
         return None, ()
+    if desc.passive.table == "predictcpgait":   # the reference's term: its table's torques, as they are
+        return passive, passive_coords
     own_idx = [passive_coords.index(c) for c in own]
     extra_idx = [coords.index(c) for c in extra]
 
-    def cost_torques(q):
+    def cost_torques(q, qd=None):
         parts = []
         if own:
             parts.append(passive(q, ca.SX.zeros(q.shape))[own_idx])
@@ -270,12 +281,10 @@ def _build_system(desc: ModelDescription, data_root, name, polynomials) -> GaitS
                                                        "muscles.parameters = 'none' for a torque-driven model")
         muscles, legs, polys = None, {}, None
     elif desc.geometry.source == "model_paths":
-        if desc.muscles.tendon != "rigid":
-            raise ConfigError("model.muscles.tendon", "the model's FunctionBasedPaths drive rigid-tendon muscles here")
         from ..physics.function_paths import FunctionPathGeometry
 
         polys = FunctionPathGeometry(model, params.names)
-        muscles, legs, polys = _rigid_muscles(desc, params, coords, None, polys)
+        muscles, legs, polys = _path_muscles(desc, params, coords, None, polys)
     elif desc.geometry.source == "subject_polynomials":
         if desc.muscles.tendon != "compliant":
             raise ConfigError("model.muscles.tendon", "the subject's polynomials drive compliant-tendon muscles")
@@ -288,9 +297,14 @@ def _build_system(desc: ModelDescription, data_root, name, polynomials) -> GaitS
             raise ConfigError("model.passive.coordinates", f"lacks the muscle-driven coordinates {missing}: "
                                                            "compliant-tendon joints balance muscle and passive torques")
     else:
-        if desc.muscles.tendon != "rigid":
-            raise ConfigError("model.muscles.tendon", "fitted geometry drives rigid-tendon muscles here")
-        muscles, legs, polys = _rigid_muscles(desc, params, coords, model_file(desc, data_root), polynomials)
+        muscles, legs, polys = _path_muscles(desc, params, coords, model_file(desc, data_root), polynomials)
+    if desc.muscles.tendon == "compliant" and params.names and desc.geometry.source in ("model_paths", "fit"):
+        own = {f.coordinate for f in model.coordinate_forces} if desc.passive.table == "model" else set()
+        uncovered = [c for c in (desc.muscle_coordinates or polys.coordinates)
+                     if c not in desc.passive.coordinates and c not in own]
+        if uncovered:
+            raise ConfigError("model.passive", f"no passive torques on the muscle-driven coordinates {uncovered}: "
+                                               "compliant-tendon joints balance muscle and passive torques")
     passive, passive_coords = _passive(desc, coords, model)
     muscle_coords = tuple(desc.muscle_coordinates or (polys.coordinates if polys is not None else ()))
     cost_passive, cost_coords = _passive_cost(desc, coords, passive, passive_coords, muscle_coords)
@@ -299,6 +313,8 @@ def _build_system(desc: ModelDescription, data_root, name, polynomials) -> GaitS
         skeleton=sk, muscle_model=muscles, passive_torques=passive, passive_coordinates=passive_coords,
         residual_coordinates=tuple(desc.residual_coordinates or ground_coordinates(model)),
         muscle_coordinates=muscle_coords, passive_cost_torques=cost_passive, passive_cost_coordinates=cost_coords,
+        passive_acting=tuple(c for c in passive_coords if c not in muscle_coords) if desc.passive.table == "model"
+        else (),
         torque_actuators={c: float(f) for c, f in desc.actuators.items()}, forward_coordinate=desc.forward_coordinate,
         legs=legs, separations=tuple(Separation(s.point_a, s.point_b, s.min_distance, s.max_distance)
                                      for s in desc.separations),
