@@ -382,3 +382,25 @@ def test_a_passive_joint_carries_only_its_passive_torque(compliant_3d):
     for k, c in enumerate(("mtp_angle_r", "mtp_angle_l")):
         i = system.coordinates.index(c)
         assert float(residual[k]) == pytest.approx(tau[i] - (-25.0 * q[i] - 2.0 * qd[i]), rel=1e-10, abs=1e-10)
+
+
+@pytest.mark.parametrize("override, field", [
+    ('problem.spasticity.gains="nowhere/gains.json"', "problem.spasticity.gains"),
+    ('problem.spasticity.gains="predictcpgait/OpenSimModel/subject1/Spasticity/SpasticGainEstimation/forceModel"',
+     "problem.spasticity"),   # the child's spastic muscles are not Moco's
+    ("problem.synergies=3", "problem.synergies"),
+    ("problem.speed_end_offset=-1", "problem.speed_end_offset"),
+])
+def test_the_impairments_of_a_scenario_are_checked(override, field):
+    """Impairments in an OpenSim-model scenario: a path that does not exist is named at load time;
+    gains of muscles the model lacks, and synergies on Moco's rigid-tendon muscles, are refused
+    where the problem is built, each with its field."""
+    from pathlib import Path
+
+    from predgait.scenario import load_scenario
+    from predgait.study.prepare import prepare
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "moco_walk3d_predictive.toml"
+    with pytest.raises(ConfigError) as e:
+        prepare(load_scenario(cfg, ["mesh_intervals=4", override]))
+    assert e.value.field == field, str(e.value)

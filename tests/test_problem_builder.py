@@ -124,3 +124,61 @@ def test_each_family_builds_the_nlp_it_was_solved_on(name, config, mode):
     sc = load_scenario(CONFIG.with_name(config), [] if mode is None else [f'problem.mode="{mode}"'])
     _, _, _, gp = problem_from_scenario(sc.raw, sc.data_root, mesh_intervals=6)
     assert nlp_fingerprint(transcribe(gp.ocp, 6)) == json.loads(FINGERPRINTS.read_text())[name]
+
+
+SUBJECT = "predictcpgait/OpenSimModel/subject1"
+
+
+def _child_as_described_model(problem=None, muscles=None) -> str:
+    """The NLP fingerprint (N = 6) of the child posed as an OpenSim-model scenario: the packaged
+    description, the bounds its problem file declares (paths from the data root) and the
+    reference's terms and distance rule written out in ``[problem]``."""
+    import copy
+
+    from predgait.problem.cp_child import problem_data
+    from predgait.scenario_osim import osim_scenario_from_dict
+    from predgait.scenario_setup import problem_from_scenario
+    from predgait.solve.state import nlp_fingerprint
+
+    bounds = copy.deepcopy(problem_data()["bounds"])
+    bounds["data"]["files"] = [{**f, "file": f"{SUBJECT}/{f['file']}"} for f in bounds["data"]["files"]]
+    raw = {"name": "child", "model": {"kind": "osim", "description": "cp_child", "muscles": muscles or {}},
+           "problem": {"mode": "full_cycle", "mesh_intervals": 6, "speed": 1.0, "final_time": [0.1, 2.0, 1.0],
+                       "speed_end_offset": 1, "excitation_weight": 0.0, "acceleration_weight": 50.0,
+                       "metabolic_weight": 0.25, "activation_weight": 2500.0, "passive_torque_weight": 1000.0,
+                       "rates_weight": 0.001, "actuator_weight": 0.1, "actuator_exponent": 2.0, "actuator_mean": True,
+                       "bounds": bounds, **(problem or {})},
+           "guess": {"kinds": ["data"], "file": f"{SUBJECT}/IK/Gait/KS_Gait_average_r.mot"}}
+    sc = osim_scenario_from_dict(raw)
+    gp = problem_from_scenario(sc.raw, sc.data_root)[3]
+    return nlp_fingerprint(transcribe(gp.ocp, 6))
+
+
+def _td_tracking() -> dict:
+    from predgait.problem.cp_child import problem_data
+
+    d = problem_data()
+    td = d["guesses"]["td"]
+    return {"weight": 100.0, "file": f"{SUBJECT}/{td['file']}", "cutoff_hz": td["cutoff_hz"], "samples": 150,
+            "zero": d["guesses"]["zero"], "coordinates": d["tracking"]["coordinates"]}
+
+
+@pytest.mark.parametrize("variant", ["personalized", "generic_syn3", "spasticity", "track_td"])
+def test_the_child_posed_as_an_opensim_model_scenario_is_the_same_nlp(variant):
+    """The general scenario schema poses each impairment of the child's problem exactly as the
+    child's own scenario kind does: same variables, bounds, constraints, cost terms and values."""
+    from predgait.problem.cp_child import cp_child_problem
+    from predgait.problem.settings import ProblemSettings, Weights
+    from predgait.solve.state import nlp_fingerprint
+
+    files = SubjectFiles.locate()
+    spastic = f"{SUBJECT}/Spasticity/SpasticGainEstimation/forceModel"
+    settings, mt, problem, muscles = {
+        "personalized": ({}, "personalized", {}, {}),
+        "generic_syn3": ({"synergies": 3}, "generic", {"synergies": 3}, {"parameters": "generic"}),
+        "spasticity": ({"spasticity": True}, "personalized", {"spasticity": {"gains": spastic}}, {}),
+        "track_td": ({"track_td": True, "weights": Weights(tracking=100.0)}, "personalized",
+                     {"kinematics_tracking": _td_tracking()}, {}),
+    }[variant]
+    own = cp_child_problem(files, ProblemSettings(mesh_intervals=6, **settings), mt)
+    assert _child_as_described_model(problem, muscles) == nlp_fingerprint(transcribe(own.ocp, 6))

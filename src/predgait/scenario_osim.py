@@ -37,7 +37,7 @@ from pydantic_core import PydanticCustomError
 from . import paths
 from .errors import ConfigError
 from .problem.bounds import DATA_BOUND_DEFAULTS, DATA_BOUND_MIN_SAMPLES
-from .problem.model_description import PointDeclaration, SeparationDeclaration, load_description
+from .problem.model_description import PACKAGED, PointDeclaration, SeparationDeclaration, load_description
 from .solve.options import SolverOptions
 
 __all__ = ["OsimScenario", "osim_scenario_from_dict", "known_paths", "check_against_model", "ScenarioModel",
@@ -136,6 +136,19 @@ NonNegative = Annotated[Number, Field(ge=0)]
 Interval = Annotated[list[Number], Field(min_length=2, max_length=2), AfterValidator(_ordered)]   # [lower, upper]
 TimeRange = Annotated[list[Number], Field(min_length=3, max_length=3), AfterValidator(_time_range)]
 DataFile = Annotated[Text, AfterValidator(_data_file)]
+
+
+def _data_path(v: str, info: ValidationInfo) -> str:
+    """The absolute path of an existing file or folder named relative to the data root."""
+    root = paths.data_root((info.context or {}).get("root"))
+    p = paths.data_file(Path(v).expanduser(), root)
+    if not p.exists():
+        raise PydanticCustomError("no_path", "{path} does not exist (relative paths are relative to the data root "
+                                             "{root})", {"path": str(p), "root": str(root)})
+    return str(p)
+
+
+DataPath = Annotated[Text, AfterValidator(_data_path)]
 ModelKind = Literal[OSIM_KINDS]
 
 
@@ -161,6 +174,8 @@ class DescribedMuscles(MuscleOptions):
 
     tendon: Literal["rigid", "compliant"] | None = None
     tendon_stiffness: Positive | None = None
+    parameters: Text | None = None
+    edits: dict[str, dict[str, Positive]] | None = None
 
 
 class GeometryOptions(_Strict):
@@ -249,6 +264,8 @@ class DescribedModel(_Strict):
     def _described(cls, v, info: ValidationInfo):
         p = Path(v).expanduser()
         p = (p if p.is_absolute() else (info.context or {}).get("base", Path.cwd()) / p).resolve()
+        if not p.is_file() and (PACKAGED / f"{v}.toml").is_file():   # a description shipped with predgait
+            p = PACKAGED / f"{v}.toml"
         load_description(p)   # a bad description is reported now, naming its file
         return str(p)
 
@@ -321,6 +338,31 @@ class Bounds(_Strict):
     data: DataBounds | None = None
 
 
+class SpasticitySection(_Strict):
+    """``[problem.spasticity]``: force and force-rate feedback on the spastic muscles
+    (docs/formulation.md, "Impairments") with the ``gains`` of a ``gains.json`` of ``predgait
+    estimate spasticity`` or of a folder of the reference's estimation outputs (relative to the
+    data root). Compliant tendons only."""
+
+    gains: DataPath
+
+
+class KinematicsTrackingSection(_Strict):
+    """``[problem.kinematics_tracking]``: the kinematics-tracking term (docs/formulation.md, "Cost"),
+    ``weight`` · Σ (scaled q error)² (not per distance), towards the ``coordinates`` (in this
+    order) of a measured trajectory: ``file`` (relative to the data root), ``cutoff_hz``,
+    ``in_degrees``, preprocessed on ``samples`` points (default: the mesh) and resampled to the
+    mesh; ``zero``: coordinates held at zero (they may be missing from the file)."""
+
+    weight: Positive
+    file: DataFile
+    coordinates: Annotated[list[Text], Field(min_length=1)]
+    cutoff_hz: Positive | None = None
+    in_degrees: StrictBool | None = None
+    samples: Annotated[Count, Field(ge=DATA_BOUND_MIN_SAMPLES)] | None = None
+    zero: list[Text] = []
+
+
 class ProblemSection(_Strict):
     """``[problem]`` of a predictive scenario: ``final_time`` = [lower, upper, guess] (s), the
     imposed ``speed`` (m/s), the cost's weights and the bounds. ``mode = "tracking"`` is a
@@ -346,6 +388,10 @@ class ProblemSection(_Strict):
     passive_torque_weight: NonNegative | None = None
     rates_weight: NonNegative | None = None
     synergies: Annotated[Count, Field(ge=0)] | None = None
+    spasticity: SpasticitySection | None = None
+    kinematics_tracking: KinematicsTrackingSection | None = None
+    speed_end_offset: Annotated[Count, Field(ge=0)] | None = None
+    collocation_degree: Annotated[Count, Field(ge=1, le=5)] | None = None
     bounds: Bounds = Bounds()
 
     @field_validator("initial_time")
@@ -506,6 +552,9 @@ def osim_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = (
         checked["guess"]["file"] = guess.file
     if problem.bounds.data is not None:
         checked["problem"]["bounds"]["data"] = problem.bounds.data.model_dump(exclude_none=True)
+    for key in ("spasticity", "kinematics_tracking"):   # their files made absolute
+        if getattr(problem, key, None) is not None:
+            checked["problem"][key] = getattr(problem, key).model_dump(exclude_none=True)
     if tracking:
         if raw.get("tracking") is None:
             raise ConfigError("tracking", "missing: a tracking problem needs a [tracking] table", file)
@@ -525,7 +574,10 @@ def known_paths(raw: dict) -> list[str]:
     out = ["name", "description", "data_root", "model.kind", "model.file", "model.forward_coordinate",
            "model.description", "model.joint_damping"]
     out += [f"guess.{k}" for k in GuessSection.model_fields]
-    out += [f"problem.{k}" for k in ProblemSection.model_fields if k != "bounds"]
+    out += [f"problem.{k}" for k in ProblemSection.model_fields
+            if k not in ("bounds", "spasticity", "kinematics_tracking")]
+    out += ["problem.spasticity.gains"] + [f"problem.kinematics_tracking.{k}"
+                                           for k in KinematicsTrackingSection.model_fields]
     out += [f"problem.bounds.data.{k}" for k in DataBounds.model_fields]
     out += [f"model.muscles.{k}" for k in DescribedMuscles.model_fields]
     out += [f"model.contact.{k}" for k in ContactOptions.model_fields if k != "spheres"]

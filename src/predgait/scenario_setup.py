@@ -21,8 +21,8 @@ import numpy as np
 from . import paths
 from .errors import ConfigError
 from .solve.ipopt import SolverOptions
-from .problem.gait import GaitProblem
-from .problem.guesses import Guess, carry_load, data_guess, standing_guess
+from .problem.gait import GaitProblem, spasticity_of
+from .problem.guesses import Guess, carry_load, data_guess, kinematics_reference, standing_guess
 from .problem.bounds import TIME_TOLERANCE_S, joint_bounds
 from .problem.model_description import ModelDescription, description_from_dict, load_description
 from .problem.predictive import PredictiveSpec, predictive_problem
@@ -109,13 +109,25 @@ def model_description(sec: dict, root=None) -> ModelDescription:
     return description_from_dict(raw, prefix="model")
 
 
+def _kinematics_tracking(sec: dict, system: GaitSystem, N: int):
+    if not sec:
+        return None, 0.0
+    src = {k: sec[k] for k in ("file", "cutoff_hz", "in_degrees") if k in sec}
+    ref = kinematics_reference(system, src, N, sec["coordinates"], sec.get("samples"), tuple(sec.get("zero", ())),
+                               "problem.kinematics_tracking")
+    return ref, float(sec["weight"])
+
+
 def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = None, root=None) -> PredictiveSpec:
     """``[problem]`` → :class:`PredictiveSpec`."""
     mode = sec.get("mode", "symmetric_half_cycle")
     if mode not in ("symmetric_half_cycle", "full_cycle"):
         raise ConfigError("problem.mode", f"must be 'symmetric_half_cycle' or 'full_cycle', got {mode!r}")
+    N = int(mesh_intervals or sec.get("mesh_intervals", 50))
+    tracking, tracking_weight = _kinematics_tracking(sec.get("kinematics_tracking"), system, N)
+    spas = sec.get("spasticity")
     return PredictiveSpec(
-        joint_bounds(sec.get("bounds", {}), system, root), mesh_intervals=int(mesh_intervals or sec.get("mesh_intervals", 50)),
+        joint_bounds(sec.get("bounds", {}), system, root), mesh_intervals=N,
         speed=float(sec.get("speed", 1.2)), final_time=tuple(float(x) for x in sec.get("final_time", (0.4, 0.8, 0.6))),
         symmetric=mode == "symmetric_half_cycle", excitation_weight=float(sec.get("excitation_weight", 10.0)),
         excitation_exponent=float(sec.get("excitation_exponent", 3.0)),
@@ -128,6 +140,9 @@ def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = Non
         actuator_mean=bool(sec.get("actuator_mean", False)),
         passive_torque_weight=float(sec.get("passive_torque_weight", 0.0)),
         rates_weight=float(sec.get("rates_weight", 0.0)), synergies=int(sec.get("synergies", 0)),
+        spasticity=None if not spas else spasticity_of(system, spas["gains"]), kinematics_tracking=tracking,
+        tracking_weight=tracking_weight, speed_end_offset=int(sec.get("speed_end_offset", 0)),
+        collocation_degree=int(sec.get("collocation_degree", 3)),
         exclude=tuple(sec.get("exclude", (system.forward_coordinate,))),
         antisymmetric=tuple(sec.get("antisymmetric", ())))
 

@@ -21,8 +21,8 @@ from ..physics.contact import ContactParameters
 from ..physics.muscle import MuscleParameters
 from ..tomlfile import read_toml
 from .bounds import joint_bounds as declared_bounds
-from .gait import GaitProblem, SpasticitySpec, TrackingSpec, build_gait_problem
-from .guesses import kinematic_guess, trajectory_on_mesh
+from .gait import GaitProblem, SpasticitySpec, TrackingSpec, build_gait_problem, spasticity_of
+from .guesses import kinematic_guess, kinematics_reference, trajectory_on_mesh
 from .model_description import PACKAGED, ContactSection, ModelDescription, packaged_description
 from .pieces import JointBounds
 from .settings import ProblemSettings
@@ -146,31 +146,19 @@ def tracking_reference(files: SubjectFiles, system: GaitSystem, N: int) -> Track
     """The TD-tracking reference (docs/formulation.md, "Cost"): q (rad, m) of the guess
     :data:`PROBLEM_FILE` names (the TD result at 20 Hz), on N samples, of the coordinates it lists."""
     t = problem_data()["tracking"]
-    kin = mesh_kinematics(files, system, t["guess"], N)
-    coords = tuple(t["coordinates"])
-    missing = [c for c in coords if c not in kin.names]
-    if missing:
-        raise ConfigError("tracking.coordinates", f"{missing} are not coordinates of the trajectory", PROBLEM_FILE)
-    q = np.vstack([kin.q[:, kin.names.index(c)] for c in coords])
-    return TrackingSpec(coordinates=coords, q=q)
+    src, g = _guess_source(t["guess"])
+    try:
+        return kinematics_reference(system, {**src, "file": files.subject_dir / src["file"]}, N, t["coordinates"],
+                                    int(g["samples"]), tuple(g["zero"]), f"guesses.{t['guess']}")
+    except ConfigError as e:
+        raise ConfigError("tracking.coordinates", str(e).split(f"field '{e.field}': ", 1)[-1], PROBLEM_FILE) from None
 
 
 def spasticity_spec(files: SubjectFiles, system: GaitSystem, gains_file=None) -> SpasticitySpec:
     """Gains and gait thresholds (minimum over the trials) of the estimation outputs, applied to
     both legs (docs/formulation.md, "Impairments"), in the order [left muscles, right muscles];
     ``gains_file``: a ``gains.json`` of ``predgait estimate spasticity`` instead of the stored gains."""
-    from ..data.predictcpgait import load_spasticity_gains
-
-    if gains_file is not None:
-        from ..data.neuro import load_gains_json
-
-        names, g_force, g_rate, theta_force = load_gains_json(gains_file).bilateral()
-    else:
-        names, g_force, g_rate, theta_force = load_spasticity_gains(files.spasticity_dir).bilateral()
-    missing = [m for m in names if m not in system.muscles]
-    if missing:
-        raise ConfigError("problem.spasticity", f"spastic muscles {missing} are not in the model")
-    return SpasticitySpec(tuple(names), np.asarray(g_force), np.asarray(theta_force), np.asarray(g_rate))
+    return spasticity_of(system, files.spasticity_dir if gains_file is None else gains_file)
 
 
 @dataclass

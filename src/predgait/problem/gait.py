@@ -48,6 +48,22 @@ class SpasticitySpec:
     g_rate: np.ndarray
 
 
+def spasticity_of(system: GaitSystem, gains) -> SpasticitySpec:
+    """The spastic feedback of ``gains`` (docs/formulation.md, "Impairments"): a ``gains.json`` of
+    ``predgait estimate spasticity`` or a folder of the reference's estimation outputs, applied to
+    both legs in the order [left muscles, right muscles]."""
+    from pathlib import Path
+
+    from ..data.neuro import load_gains_json, load_spasticity_gains
+
+    g = load_spasticity_gains(gains) if Path(gains).is_dir() else load_gains_json(gains)
+    names, g_force, g_rate, theta_force = g.bilateral()
+    missing = [m for m in names if m not in system.muscles]
+    if missing:
+        raise ConfigError("problem.spasticity", f"spastic muscles {missing} are not in the model")
+    return SpasticitySpec(tuple(names), np.asarray(g_force), np.asarray(theta_force), np.asarray(g_rate))
+
+
 @dataclass
 class TrackingSpec:
     """Reference trajectories (coordinates × N, physical units, time-normalized)."""

@@ -264,3 +264,20 @@ def trajectory_on_mesh(system: GaitSystem, source: dict, N: int, samples: int | 
     if missing:
         raise DataError(str(source["file"]), f"lacks coordinates {missing[:5]} of the model", field=missing[0])
     return resampled(kin, N)
+
+
+def kinematics_reference(system: GaitSystem, source: dict, N: int, coordinates, samples: int | None = None, zero=(),
+                         where: str = "kinematics_tracking"):
+    """The kinematics-tracking reference (docs/formulation.md, "Cost"): q (rad, m) of
+    ``coordinates``, in that order, of the measured trajectory ``source``
+    (:func:`trajectory_on_mesh`) on N samples; a ConfigError names ``where`` for a coordinate the
+    trajectory lacks."""
+    from ..errors import ConfigError
+    from .gait import TrackingSpec
+
+    kin = trajectory_on_mesh(system, source, N, samples, zero, where)
+    coords = tuple(coordinates)
+    missing = [c for c in coords if c not in kin.names]
+    if missing:
+        raise ConfigError(f"{where}.coordinates", f"{missing} are not coordinates of the trajectory")
+    return TrackingSpec(coordinates=coords, q=np.vstack([kin.q[:, kin.names.index(c)] for c in coords]))

@@ -18,9 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-from .gait import CostWeights, GaitProblem, ProblemSpec, build_problem
+from .gait import CostWeights, GaitProblem, ProblemSpec, SpasticitySpec, TrackingSpec, build_problem
 from .pieces import JointBounds
-from .settings import ProblemSettings
+from .settings import ProblemSettings, Weights
 from .system import GaitSystem
 
 
@@ -37,7 +37,8 @@ class PredictiveSpec:
     the coordinate actuators' term (default: the excitation weight and exponent);
     ``passive_torque_weight``: the reference's passive-torque term
     (:class:`~predgait.problem.pieces_excitation.PassiveTorqueCost`); ``rates_weight`` and
-    ``synergies``: a compliant-tendon model's rate terms and synergies per leg.
+    ``synergies``: a compliant-tendon model's rate terms and synergies per leg; ``spasticity``,
+    ``kinematics_tracking`` (weight ``tracking_weight``): the impairment pieces' inputs.
     """
 
     bounds: JointBounds
@@ -61,6 +62,10 @@ class PredictiveSpec:
     passive_torque_weight: float = 0.0         # the reference's passive-torque term (N·m², per distance)
     rates_weight: float = 0.0                  # compliant tendons: the activation and tendon-force rate terms
     synergies: int = 0                         # compliant tendons: synergies per leg (0: independent activations)
+    spasticity: SpasticitySpec | None = None   # compliant tendons: spastic feedback
+    kinematics_tracking: TrackingSpec | None = None
+    tracking_weight: float = 0.0               # the kinematics-tracking term (not per distance)
+    speed_end_offset: int = 0                  # the distance to mesh point N − offset (the reference's 1)
 
 
 def as_problem_spec(spec: PredictiveSpec) -> ProblemSpec:
@@ -72,11 +77,12 @@ def as_problem_spec(spec: PredictiveSpec) -> ProblemSpec:
                           activation_exponent=spec.activation_exponent, excitation=spec.excitation_weight,
                           excitation_exponent=spec.excitation_exponent, actuator=w_act, actuator_exponent=p_act,
                           actuator_mean=spec.actuator_mean, passive_torque=spec.passive_torque_weight,
-                          rates=spec.rates_weight)
+                          rates=spec.rates_weight, tracking=spec.tracking_weight)
     return ProblemSpec(spec.bounds, spec.mesh_intervals, spec.collocation_degree, tuple(spec.final_time), spec.speed,
-                       speed_end_offset=0, cycle="symmetric_half" if spec.symmetric else "full",
+                       speed_end_offset=spec.speed_end_offset, cycle="symmetric_half" if spec.symmetric else "full",
                        exclude=tuple(spec.exclude), antisymmetric=tuple(spec.antisymmetric), weights=weights,
-                       synergies=spec.synergies)
+                       synergies=spec.synergies, spasticity=spec.spasticity,
+                       kinematics_tracking=spec.kinematics_tracking)
 
 
 def predictive_problem(system: GaitSystem, spec: PredictiveSpec) -> GaitProblem:
@@ -86,7 +92,10 @@ def predictive_problem(system: GaitSystem, spec: PredictiveSpec) -> GaitProblem:
     speed over the whole horizon; with ``spec.symmetric`` the symmetric half cycle of the states
     (q minus ``exclude``)."""
     settings = ProblemSettings(mesh_intervals=spec.mesh_intervals, collocation_degree=spec.collocation_degree,
-                               speed=spec.speed, final_time=spec.final_time)
+                               speed=spec.speed, final_time=spec.final_time, synergies=spec.synergies,
+                               spasticity=spec.spasticity is not None,
+                               track_td=spec.kinematics_tracking is not None,
+                               weights=Weights(tracking=spec.tracking_weight))
     gp = build_problem(system, as_problem_spec(spec), settings)
     gp.extras["predictive_spec"] = spec
     return gp
