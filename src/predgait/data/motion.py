@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import DataError
 from .names import is_translation
 
-__all__ = ["Motion", "read_motion", "read_coordinates", "write_motion", "write_kinematics", "atomic_write_text",
+__all__ = ["Motion", "read_motion", "write_motion", "write_kinematics", "atomic_write_text",
            "atomic_write_bytes"]
 
 
@@ -319,15 +319,3 @@ def write_kinematics(path: str | os.PathLike, time, q, names: Sequence[str], ext
         if extra else q
     m = Motion(time=time, labels=labels, values=values, in_degrees=False, source=str(path))
     return write_motion(path, m.to_degrees([n for n in names if n not in trans]))
-
-
-def read_coordinates(path, in_degrees: bool | None = None):
-    """The coordinate trajectories of ``path`` as a :class:`~predgait.data.motion.Motion`: an
-    OpenSim .sto/.mot (plain coordinate names; ``in_degrees`` where its header does not say), or
-    a predictcpgait ``ReferenceTracking.mat`` (rad, m; docs/formulation.md, "Data files")."""
-    if str(path).lower().endswith(".mat"):
-        from .predictcpgait import load_reference_tracking   # imported here: it imports this module
-
-        rt = load_reference_tracking(path)
-        return Motion(rt.time, rt.joint_names, rt.q, in_degrees=False, source=str(path))
-    return read_motion(path, in_degrees=in_degrees).with_coordinate_labels()

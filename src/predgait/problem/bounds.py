@@ -57,7 +57,7 @@ def measured_trajectory(src: dict, system: GaitSystem, samples: int, where: str 
     from ..data.processing import preprocess_kinematics
     from ..errors import DataError
 
-    from ..data.motion import read_coordinates
+    from ..data.coordinates import read_coordinates
 
     f = src["file"]
     mot = read_coordinates(f, src.get("in_degrees"))
