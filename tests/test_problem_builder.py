@@ -129,27 +129,36 @@ def test_each_family_builds_the_nlp_it_was_solved_on(name, config, mode):
 SUBJECT = "predictcpgait/OpenSimModel/subject1"
 
 
-def _child_as_described_model(problem=None, muscles=None) -> str:
-    """The NLP fingerprint (N = 6) of the child posed as an OpenSim-model scenario: the packaged
-    description, the bounds its problem file declares (paths from the data root) and the
-    reference's terms and distance rule written out in ``[problem]``."""
+def _child_as_osim_scenario(problem=None, muscles=None):
+    """The child posed as an OpenSim-model scenario at N = 6: the packaged description, the bounds
+    and data guesses its problem file declares (paths from the data root) and the reference's
+    terms and distance rule written out in ``[problem]``."""
     import copy
 
     from predgait.problem.cp_child import problem_data
     from predgait.scenario_osim import osim_scenario_from_dict
-    from predgait.scenario_setup import problem_from_scenario
-    from predgait.solve.state import nlp_fingerprint
 
-    bounds = copy.deepcopy(problem_data()["bounds"])
+    d = problem_data()
+    bounds = copy.deepcopy(d["bounds"])
     bounds["data"]["files"] = [{**f, "file": f"{SUBJECT}/{f['file']}"} for f in bounds["data"]["files"]]
+    trajectories = {k: {**v, "file": f"{SUBJECT}/{v['file']}", "samples": d["guesses"]["samples"],
+                        "zero": d["guesses"]["zero"]} for k, v in d["guesses"].items() if isinstance(v, dict)}
     raw = {"name": "child", "model": {"kind": "osim", "description": "cp_child", "muscles": muscles or {}},
            "problem": {"mode": "full_cycle", "mesh_intervals": 6, "speed": 1.0, "final_time": [0.1, 2.0, 1.0],
                        "speed_end_offset": 1, "excitation_weight": 0.0, "acceleration_weight": 50.0,
                        "metabolic_weight": 0.25, "activation_weight": 2500.0, "passive_torque_weight": 1000.0,
                        "rates_weight": 0.001, "actuator_weight": 0.1, "actuator_exponent": 2.0, "actuator_mean": True,
                        "bounds": bounds, **(problem or {})},
-           "guess": {"kinds": ["data"], "file": f"{SUBJECT}/IK/Gait/KS_Gait_average_r.mot"}}
-    sc = osim_scenario_from_dict(raw)
+           "guess": {"kinds": ["td", "cp"], "trajectories": trajectories}}
+    return osim_scenario_from_dict(raw)
+
+
+def _child_as_described_model(problem=None, muscles=None) -> str:
+    """The NLP fingerprint of :func:`_child_as_osim_scenario`."""
+    from predgait.scenario_setup import problem_from_scenario
+    from predgait.solve.state import nlp_fingerprint
+
+    sc = _child_as_osim_scenario(problem, muscles)
     gp = problem_from_scenario(sc.raw, sc.data_root)[3]
     return nlp_fingerprint(transcribe(gp.ocp, 6))
 
@@ -182,3 +191,20 @@ def test_the_child_posed_as_an_opensim_model_scenario_is_the_same_nlp(variant):
     }[variant]
     own = cp_child_problem(files, ProblemSettings(mesh_intervals=6, **settings), mt)
     assert _child_as_described_model(problem, muscles) == nlp_fingerprint(transcribe(own.ocp, 6))
+
+
+def test_the_child_posed_as_an_opensim_model_scenario_starts_from_the_same_guesses():
+    """The child's TD and CP guesses declared as trajectories of the general schema: the same
+    objective and constraint values at each initial guess (1e-9 relative)."""
+    from predgait.scenario import load_scenario
+    from predgait.study.prepare import prepare
+
+    own = prepare(load_scenario(CONFIG.with_name("cp_child_personalized.toml"), ["mesh_intervals=6"]))
+    general = prepare(_child_as_osim_scenario())
+    fg = [ca.Function("fg", [r.nlp.w], [r.nlp.f, r.nlp.g]) for r in (own, general)]
+    assert [g[0] for g in own.guesses] == [g[0] for g in general.guesses] == ["td", "cp"]
+    for (label, o1, tf1), (_, o2, tf2) in zip(own.guesses, general.guesses):
+        f1, g1 = (np.asarray(x, float).ravel() for x in fg[0](own.nlp.initial_guess(o1, tf=tf1)))
+        f2, g2 = (np.asarray(x, float).ravel() for x in fg[1](general.nlp.initial_guess(o2, tf=tf2)))
+        np.testing.assert_allclose(f2, f1, rtol=1e-9, err_msg=label)
+        np.testing.assert_allclose(g2, g1, rtol=1e-9, atol=1e-12, err_msg=label)

@@ -439,15 +439,47 @@ def _unique_kinds(v: list) -> list:
     return v
 
 
-class GuessSection(_Strict):
-    """``[guess]``: the multi-start ``kinds``; for ``"data"`` the coordinates ``file`` (.sto/.mot,
-    relative to the data root, read when validated), the coordinates ``hold`` at the model's
-    default and the ``start_time`` (s) of the data used."""
+def _guess_kind(v: str, info: ValidationInfo) -> str:
+    known = (*GUESS_KINDS, *info.data.get("trajectories", {}))
+    if v not in known:
+        raise PydanticCustomError("guess_kind", "guess {kind} is none of {known}", {"kind": repr(v), "known": list(known)})
+    return v
 
-    kinds: Annotated[list[Literal[GUESS_KINDS]], Field(min_length=1), AfterValidator(_unique_kinds)] = ["data"]
+
+class TrajectoryGuess(_Strict):
+    """``[guess.trajectories.<label>]``: a guess of q, q̇ and q̈ from a measured trajectory (the
+    reference's data-informed guesses, docs/formulation.md, "Initial guesses"): ``file``
+    (.sto/.mot or a predictcpgait ReferenceTracking.mat, relative to the data root), filtered at
+    ``cutoff_hz``, preprocessed on ``samples`` points (default: the mesh) and resampled to the mesh;
+    ``zero``: coordinates held at zero; every other variable at its default guess."""
+
+    file: DataFile
+    cutoff_hz: Positive | None = None
+    in_degrees: StrictBool | None = None
+    samples: Annotated[Count, Field(ge=DATA_BOUND_MIN_SAMPLES)] | None = None
+    zero: list[Text] = []
+
+
+class GuessSection(_Strict):
+    """``[guess]``: the multi-start ``kinds`` (``"data"``, ``"quasi_random"`` or the label of one
+    of the ``trajectories``); for ``"data"`` the coordinates ``file`` (.sto/.mot, relative to the
+    data root, read when validated), the coordinates ``hold`` at the model's default and the
+    ``start_time`` (s) of the data used."""
+
+    trajectories: dict[Text, TrajectoryGuess] = {}
+    kinds: Annotated[list[Annotated[Text, AfterValidator(_guess_kind)]], Field(min_length=1),
+                     AfterValidator(_unique_kinds)] = ["data"]
     file: Text | None = Field(None, validate_default=True)
     hold: list[Text] | None = None
     start_time: NonNegative | None = None
+
+    @field_validator("trajectories")
+    @classmethod
+    def _labels(cls, v):
+        taken = sorted(set(v) & set(GUESS_KINDS))
+        if taken:
+            raise PydanticCustomError("label", "{labels} name guess kinds of their own", {"labels": taken})
+        return v
 
     @field_validator("file")
     @classmethod
@@ -550,6 +582,8 @@ def osim_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = (
         checked["model"]["file"] = model.file
     if "file" in g:
         checked["guess"]["file"] = guess.file
+    if guess.trajectories:
+        checked["guess"]["trajectories"] = {k: t.model_dump(exclude_none=True) for k, t in guess.trajectories.items()}
     if problem.bounds.data is not None:
         checked["problem"]["bounds"]["data"] = problem.bounds.data.model_dump(exclude_none=True)
     for key in ("spasticity", "kinematics_tracking"):   # their files made absolute

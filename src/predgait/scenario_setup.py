@@ -22,7 +22,7 @@ from . import paths
 from .errors import ConfigError
 from .solve.ipopt import SolverOptions
 from .problem.gait import GaitProblem, spasticity_of
-from .problem.guesses import Guess, carry_load, data_guess, kinematics_reference, standing_guess
+from .problem.guesses import Guess, carry_load, data_guess, kinematics_reference, standing_guess, trajectory_guess
 from .problem.bounds import TIME_TOLERANCE_S, joint_bounds
 from .problem.model_description import ModelDescription, description_from_dict, load_description
 from .problem.predictive import PredictiveSpec, predictive_problem
@@ -50,7 +50,8 @@ class ScenarioSetup:
     data_file: Path | None
 
     def make_guess(self, kind: str) -> Guess:
-        """'data' (data-informed) or 'quasi_random' (standing, translating)."""
+        """'data' (data-informed), 'quasi_random' (standing, translating) or the label of one of
+        ``[guess.trajectories]`` (a measured trajectory's kinematics)."""
         if kind == "data":
             if self.data_file is None:
                 raise ConfigError("guess.file", "a data-informed guess needs a coordinates file")
@@ -62,11 +63,18 @@ class ScenarioSetup:
             if tracking and self.spec.reference.grf:   # the feet carry the measured vertical load
                 guess = carry_load(self.system, guess, self.spec.reference.grf)
             return guess
+        trajectories = self.scenario.get("guess", {}).get("trajectories", {})
+        if kind in trajectories:
+            t = trajectories[kind]
+            src = {k: t[k] for k in ("file", "cutoff_hz", "in_degrees") if k in t}
+            return trajectory_guess(self.system, self.spec, src, t.get("samples"), tuple(t.get("zero", ())),
+                                    f"guess.trajectories.{kind}")
         if kind in ("quasi_random", "standing"):
             if isinstance(self.spec, TrackingSpec):
                 raise ConfigError("guess.kinds", "a tracking problem starts from data: use 'data'")
             return standing_guess(self.system, self.spec)
-        raise ConfigError("guess.kind", f"must be 'data' or 'quasi_random', got {kind!r}")
+        raise ConfigError("guess.kind", f"must be 'data', 'quasi_random' or a label of guess.trajectories, "
+                                        f"got {kind!r}")
 
 
 def _path(p: str, root) -> Path:

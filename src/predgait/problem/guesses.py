@@ -281,3 +281,14 @@ def kinematics_reference(system: GaitSystem, source: dict, N: int, coordinates, 
     if missing:
         raise ConfigError(f"{where}.coordinates", f"{missing} are not coordinates of the trajectory")
     return TrackingSpec(coordinates=coords, q=np.vstack([kin.q[:, kin.names.index(c)] for c in coords]))
+
+
+def trajectory_guess(system: GaitSystem, spec, source: dict, samples: int | None = None, zero=(),
+                     where: str = "guess.trajectories") -> Guess:
+    """The guess of a measured trajectory ``source`` (:func:`trajectory_on_mesh`, then
+    :func:`kinematic_guess`) on ``spec``'s mesh, with its final-time guess (s); every other
+    variable keeps its default guess."""
+    N = spec.mesh_intervals
+    blocks = kinematic_guess(system, trajectory_on_mesh(system, source, N, samples, zero, where), N, zero)
+    tf = float(spec.final_time[2])
+    return Guess("trajectory", tf, np.linspace(0.0, tf, N + 1), blocks, {"file": str(source["file"])})
