@@ -404,3 +404,43 @@ def test_the_impairments_of_a_scenario_are_checked(override, field):
     with pytest.raises(ConfigError) as e:
         prepare(load_scenario(cfg, ["mesh_intervals=4", override]))
     assert e.value.field == field, str(e.value)
+
+
+def test_the_compliant_drive_squares_the_elastic_passive_torques(compliant_3d):
+    """With a model's own passive forces the compliant drive's passive-torque term squares what the
+    rigid drive's does (the elastic part and the cost-only torques), not the damped torques of the
+    dynamics."""
+    system = compliant_3d.gp.system
+    joints = next(p for p in compliant_3d.gp.ocp.pieces if p.name == "joints")
+    n = len(system.coordinates)
+    Q, QD = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    term = joints.cost({"q": Q, "qd": QD, "passive": system.passive_torques(Q, QD)})[0]
+    rng = np.random.default_rng(7)
+    q, qd = rng.uniform(-0.5, 0.5, n), rng.uniform(-3.0, 3.0, n)
+    got = float(ca.Function("c", [Q, QD], [term.value])(q, qd))
+    elastic = np.asarray(ca.Function("e", [Q, QD], [system.passive_cost_torques(Q, QD)])(q, qd)).ravel()
+    assert term.name == "passive_torque" and got == pytest.approx(np.mean(elastic ** 2), rel=1e-12)
+
+
+def test_a_joint_with_two_drives_is_refused(compliant_3d):
+    from dataclasses import replace
+
+    from predgait.problem.gait import ProblemSpec, check_spec
+
+    system = compliant_3d.gp.system
+    both = replace(system, torque_actuators={**system.torque_actuators, "knee_angle_r": 100.0})
+    with pytest.raises(ConfigError) as e:
+        check_spec(both, ProblemSpec(compliant_3d.gp.bounds, mesh_intervals=4))
+    assert e.value.field == "model.actuators" and "knee_angle_r" in str(e.value)
+
+
+def test_cost_only_torques_belong_to_a_models_own_table(tmp_path):
+    from predgait.problem.model_description import PACKAGED
+
+    text = (PACKAGED / "cp_child.toml").read_text().replace(
+        "[contact]", '[passive.cost_only]\nlumbar_pitch = "trunk_extension"\n\n[contact]', 1)
+    f = tmp_path / "child_cost_only.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        build_system(load_description(f))
+    assert e.value.field == "model.passive.cost_only" and e.value.file == str(f)

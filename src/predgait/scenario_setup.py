@@ -65,6 +65,9 @@ class ScenarioSetup:
             return guess
         trajectories = self.scenario.get("guess", {}).get("trajectories", {})
         if kind in trajectories:
+            if getattr(self.spec, "symmetric", False):
+                raise ConfigError(f"guess.trajectories.{kind}", "a measured cycle starts a full cycle: set "
+                                                                "problem.mode = 'full_cycle'")
             t = trajectories[kind]
             src = {k: t[k] for k in ("file", "cutoff_hz", "in_degrees") if k in t}
             return trajectory_guess(self.system, self.spec, src, t.get("samples"), tuple(t.get("zero", ())),
@@ -132,6 +135,9 @@ def problem_spec(sec: dict, system: GaitSystem, mesh_intervals: int | None = Non
     if mode not in ("symmetric_half_cycle", "full_cycle"):
         raise ConfigError("problem.mode", f"must be 'symmetric_half_cycle' or 'full_cycle', got {mode!r}")
     N = int(mesh_intervals or sec.get("mesh_intervals", 50))
+    if mode == "symmetric_half_cycle" and sec.get("kinematics_tracking"):
+        raise ConfigError("problem.kinematics_tracking", "a measured cycle is tracked over a full cycle: set "
+                                                         "problem.mode = 'full_cycle'")
     tracking, tracking_weight = _kinematics_tracking(sec.get("kinematics_tracking"), system, N)
     spas = sec.get("spasticity")
     return PredictiveSpec(

@@ -160,6 +160,14 @@ def check_spec(system: GaitSystem, spec: ProblemSpec) -> None:
         raise ConfigError("cycle", f"periodicity must be one of {CYCLES}, got {spec.cycle!r}")
     compliant = compliant_drive(system)
     w = spec.weights
+    if compliant:   # each joint has one equation: its muscles, its actuator or its passive torque
+        for a, b in (("muscle_coordinates", "torque_actuators"), ("residual_coordinates", "torque_actuators"),
+                     ("residual_coordinates", "muscle_coordinates")):
+            both = sorted(set(getattr(system, a)) & set(getattr(system, b)))
+            if both:
+                raise ConfigError("model.actuators" if "torque_actuators" in (a, b) else "model.muscle_coordinates",
+                                  f"{both} are both {a.split('_')[0]}- and {b.split('_')[0].replace('torque', 'actuator')}"
+                                  "-driven: a compliant-tendon drive gives each joint one equation")
     if spec.synergies and not compliant:
         raise ConfigError("problem.synergies", "synergies drive activation rates: they need compliant-tendon muscles")
     if spec.synergies and not system.legs:
@@ -190,7 +198,7 @@ def check_spec(system: GaitSystem, spec: ProblemSpec) -> None:
         if tr.q.shape != (len(tr.coordinates), spec.mesh_intervals):
             raise ConfigError("problem.track_td", f"the tracking reference is {tr.q.shape[0]} × {tr.q.shape[1]}, "
                                                   f"need {len(tr.coordinates)} × {spec.mesh_intervals}")
-    if spec.speed is None and (compliant or w.acceleration or w.metabolic or w.activation or
+    if spec.speed is None and (compliant or w.acceleration or w.metabolic or w.activation or w.passive_torque or
                                (w.per_distance and (w.excitation or w.actuator))):
         raise ConfigError("problem.speed", "cost terms per distance (all of the compliant drive's) need an "
                                            "imposed speed")

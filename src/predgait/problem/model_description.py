@@ -149,7 +149,7 @@ class ContactSection(_Strict):
 
 
 class MetabolicsSection(_Strict):
-    """Bhargava 2004 metabolics of rigid-tendon muscles: the slow-twitch fraction (–) and the
+    """Bhargava 2004 metabolics of a model's muscles: the slow-twitch fraction (–) and the
     specific tension (MPa, which sets the muscle mass) of every muscle, with per-muscle values
     (by name, or by name without its side suffix) overriding them."""
 
@@ -182,7 +182,8 @@ class MuscleSection(_Strict):
     options: ``active_force_width_scale`` (≥ 1, –), ``fiber_damping`` (normalized force per
     normalized fiber velocity), ``tendon_stiffness`` kT (–), ``activation_time_constants``
     (activation, deactivation; s; default 15 and 60 ms) of excitation-driven muscles, ``metabolics``
-    (rigid tendon: the Bhargava 2004 constants, :class:`MetabolicsSection`); ``edits``: muscle or stem →
+    (the Bhargava 2004 constants, :class:`MetabolicsSection`, of muscles that are not the child's);
+    ``edits``: muscle or stem →
     parameter (fmax, lopt, ltslack, alpha0, vmax) → factor."""
 
     parameters: str = Field("osim", min_length=1)

@@ -242,7 +242,7 @@ class MuscleDrivenJoints(Piece):
 
     def cost(self, ctx):
         s = self.system
-        if s.passive_cost_torques is None or s.passive_cost_coordinates == s.passive_coordinates:
+        if s.passive_cost_torques is None or s.passive_cost_torques is s.passive_torques:
             value = ctx["passive"]   # the reference's: the table's torques, as the dynamics has them
         else:
             value = s.passive_cost_torques(ctx["q"], ctx["qd"])

@@ -112,8 +112,9 @@ class MuscleEffort(Piece):
 
 class PassiveTorqueCost(Piece):
     """The reference's passive-torque term on a rigid-tendon model (docs/formulation.md, "Cost"):
-    ``weight · mean(τ²)`` (N·m²) per distance over ``system.passive_cost_torques(q, q̇)``, the elastic
-    part of the model's passive torques on the muscle-driven coordinates and the cost-only ones."""
+    ``weight · mean(τ²)`` (N·m²) per distance over ``system.passive_cost_torques(q, q̇)``: the
+    predictcpgait table's torques as they are, or the elastic part of the model's own passive
+    torques on the muscle-driven coordinates and the cost-only ones."""
 
     name = "passive_torque_cost"
 

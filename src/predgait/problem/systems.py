@@ -187,12 +187,14 @@ def _path_muscles(desc: ModelDescription, params: MuscleParameters, coords, mode
     met = None if met is None else met.per_muscle(params.names)
     if desc.muscles.tendon == "compliant":
         missing = [m for m in params.names if m not in polys.muscle_names]
-        if missing:
-            raise ConfigError("model.geometry", f"no path geometry for the muscles {missing[:5]}")
+        extra = [m for m in polys.muscle_names if m not in params.names]
+        if missing or extra:
+            raise ConfigError("model.geometry", f"the path geometry lacks the muscles {missing[:5]}" if missing else
+                              f"the path geometry holds muscles {extra[:5]} the parameters lack")
         if met is None:
             raise ConfigError("model.muscles.metabolics", "compliant-tendon muscles of a model's own paths need "
                                                           "their Bhargava 2004 constants declared")
-        block = GeometryBlock(polys, tuple(params.names.index(m) for m in polys.muscle_names if m in params.names),
+        block = GeometryBlock(polys, tuple(params.names.index(m) for m in polys.muscle_names),
                               tuple(coords.index(c) for c in polys.coordinates))
         model = polynomial_muscle_model(params, [block], len(coords), _options(desc), metabolics=met)
     else:
@@ -224,6 +226,11 @@ def _passive_cost(desc: ModelDescription, coords, passive, passive_coords, muscl
     table's own; else the elastic part (at q̇ = 0) of the model's passive torques on the
     muscle-driven coordinates, then the ``passive.cost_only`` torques of the predictcpgait table."""
     extra = dict(desc.passive.cost_only)
+    if desc.passive.table == "predictcpgait":   # the reference's term: its table's torques, as they are
+        if extra:
+            raise ConfigError("model.passive.cost_only", "the predictcpgait table lists its cost-only torques in "
+                                                         "passive.coordinates", desc.file)
+        return passive, passive_coords
     for c in extra:
         if c not in coords:
             raise ConfigError(f"model.passive.cost_only.{c}", "not a coordinate of the model", desc.file)
@@ -233,8 +240,6 @@ def _passive_cost(desc: ModelDescription, coords, passive, passive_coords, muscl
     own = [c for c in passive_coords if c in muscle_coords]
     if not own and not extra:
         return None, ()
-    if desc.passive.table == "predictcpgait":   # the reference's term: its table's torques, as they are
-        return passive, passive_coords
     own_idx = [passive_coords.index(c) for c in own]
     extra_idx = [coords.index(c) for c in extra]
 
@@ -299,9 +304,9 @@ def _build_system(desc: ModelDescription, data_root, name, polynomials) -> GaitS
     else:
         muscles, legs, polys = _path_muscles(desc, params, coords, model_file(desc, data_root), polynomials)
     if desc.muscles.tendon == "compliant" and params.names and desc.geometry.source in ("model_paths", "fit"):
-        own = {f.coordinate for f in model.coordinate_forces} if desc.passive.table == "model" else set()
-        uncovered = [c for c in (desc.muscle_coordinates or polys.coordinates)
-                     if c not in desc.passive.coordinates and c not in own]
+        covered = {f.coordinate for f in model.coordinate_forces} if desc.passive.table == "model" else \
+            set(desc.passive.coordinates) if desc.passive.table == "predictcpgait" else set()
+        uncovered = [c for c in (desc.muscle_coordinates or polys.coordinates) if c not in covered]
         if uncovered:
             raise ConfigError("model.passive", f"no passive torques on the muscle-driven coordinates {uncovered}: "
                                                "compliant-tendon joints balance muscle and passive torques")
