@@ -124,3 +124,27 @@ def test_fingerprint_ignores_spelling_and_cosmetics(tmp_path):
     assert fingerprint(a.load()) == fingerprint(b.load()) != fingerprint(c.load())
     with pytest.raises(ConfigError):
         load_study(_study(tmp_path, '[[run]]\nname = ".."\n'))
+
+
+def test_an_opensim_model_scenario_has_the_same_fingerprint_wherever_it_lies(tmp_path):
+    """A study of an OpenSim-model scenario resumes from its records in a clone elsewhere: the
+    fingerprint reads its paths relative to the data root and the scenario's folder."""
+    import os
+    import shutil
+
+    from predgait import paths
+    from predgait.scenario import load_scenario
+    from predgait.study.spec import fingerprint
+
+    copy = tmp_path / "elsewhere" / "configs"
+    (copy / "models").mkdir(parents=True)
+    shutil.copy(CONFIGS / "moco_walk3d_predictive.toml", copy)
+    shutil.copy(CONFIGS / "models" / "moco_walk3d.toml", copy / "models")
+    data = tmp_path / "data"   # another folder holding the same data
+    data.mkdir()
+    for entry in paths.data_root().iterdir():
+        os.symlink(entry, data / entry.name)
+    here = load_scenario(CONFIGS / "moco_walk3d_predictive.toml")
+    there = load_scenario(copy / "moco_walk3d_predictive.toml", [f'data_root="{data}"'])
+    assert str(there.data_root) != str(here.data_root) and fingerprint(there) == fingerprint(here)
+    assert fingerprint(load_scenario(copy / "moco_walk3d_predictive.toml", ["speed=1.3"])) != fingerprint(here)

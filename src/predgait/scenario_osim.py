@@ -89,6 +89,31 @@ class OsimScenario:
         d["solver"] = {k: v for k, v in asdict(self.solver).items() if v is not None}
         return {"name": self.name, "description": self.description, "data_root": str(self.data_root), **d}
 
+    def portable_dict(self) -> dict:
+        """:meth:`to_dict` with every path under the data root, the scenario's folder or the
+        package's model descriptions written relative to it (``data:``, ``scenario:``,
+        ``package:`` prefixes) and the data root left out: what the study's fingerprint of this
+        scenario reads, the same wherever the checkout and the data lie."""
+        roots = [("data:", Path(self.data_root))]
+        if self.file is not None:
+            roots.append(("scenario:", Path(self.file).parent))
+        roots.append(("package:", PACKAGED))
+
+        def rel(v):
+            if isinstance(v, dict):
+                return {k: rel(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [rel(x) for x in v]
+            if isinstance(v, str) and v.startswith("/"):
+                for tag, root in roots:
+                    for a, b in ((Path(v), root), (Path(v).resolve(), root.resolve())):
+                        if a.is_relative_to(b):
+                            return tag + a.relative_to(b).as_posix()
+            return v
+        d = self.to_dict()
+        d.pop("data_root", None)
+        return rel(d)
+
     def to_toml(self) -> str:
         """TOML text of :meth:`to_dict` (readable by :func:`predgait.scenario.load_scenario`)."""
         from .tomlfile import toml_text

@@ -87,10 +87,13 @@ def _without_unset(d):
 
 
 def fingerprint(scenario) -> str:
-    """SHA-256 of the scenario's effective values (sorted JSON of ``to_dict()`` without
-    :data:`COSMETIC` fields and unset ones): the same for any spelling or order of the same overrides, and
-    different whenever a value that shapes the solution changes."""
-    d = _without_unset(json.loads(json.dumps(scenario.to_dict(), default=str)))
+    """SHA-256 of the scenario's effective values (sorted JSON of ``to_dict()``, or of
+    ``portable_dict()`` where the scenario has one: its paths relative to where the data and the
+    scenario lie, so that a clone elsewhere resumes from the same records; without
+    :data:`COSMETIC` fields and unset ones): the same for any spelling or order of the same
+    overrides, and different whenever a value that shapes the solution changes."""
+    as_dict = getattr(scenario, "portable_dict", scenario.to_dict)
+    d = _without_unset(json.loads(json.dumps(as_dict(), default=str)))
     for key in COSMETIC:
         *head, leaf = key.split(".")
         t = d
