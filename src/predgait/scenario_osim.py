@@ -465,9 +465,11 @@ def _unique_kinds(v: list) -> list:
 
 
 def _guess_kind(v: str, info: ValidationInfo) -> str:
-    known = (*GUESS_KINDS, *info.data.get("trajectories", {}))
-    if v not in known:
-        raise PydanticCustomError("guess_kind", "guess {kind} is none of {known}", {"kind": repr(v), "known": list(known)})
+    labels = list(info.data.get("trajectories", {}))
+    if v not in (*GUESS_KINDS, *labels):
+        raise PydanticCustomError("guess_kind", "Input should be 'data' or 'quasi_random' or a label of "
+                                                "guess.trajectories {labels}, got {kind}",
+                                  {"kind": repr(v), "labels": labels})
     return v
 
 
