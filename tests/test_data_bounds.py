@@ -9,7 +9,7 @@ from predgait.data.motion import Motion, write_motion
 from predgait.errors import ConfigError, DataError
 from predgait.scenario_setup import joint_bounds
 from predgait.scenario import load_scenario
-from predgait.scenario_osim import DataBounds
+from predgait.scenario_tables import DataBounds
 
 from test_tracking import CONFIG, system  # noqa: F401  (the torque-driven model)
 
@@ -133,7 +133,7 @@ def test_the_childs_bounds_are_declared_data():
     from predgait.data.predictcpgait import load_gait_bounds
     from predgait.data.subject import SubjectFiles
     from predgait.problem.cp_child import cp_child_system, joint_bounds as child_bounds, problem_data
-    from predgait.scenario_osim import Bounds
+    from predgait.scenario_tables import Bounds
 
     files = SubjectFiles.locate()
     Bounds.model_validate(problem_data()["bounds"], context={"root": files.subject_dir})
