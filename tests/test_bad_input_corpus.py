@@ -20,7 +20,7 @@ from predgait.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 GAIT2D = ROOT / "configs" / "gait2d_predictive.toml"
-CHILD = ROOT / "configs" / "cp_child_personalized.toml"
+CHILD = ROOT / "configs" / "predictcpgait_personalized.toml"
 SMALL = ("mesh_intervals=4", "solver.guess_workers=1")   # the child's problem at N = 4, one process
 
 

@@ -11,7 +11,7 @@ from predgait import bridge
 from predgait.cli import EXIT_ERROR, EXIT_SOLVER, main
 from predgait.osim.reader import read_osim
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
 REPORT_KEYS = {"n_coordinates", "n_muscles", "id_max_abs_error", "lmt_rmse_max_m", "moment_arm_rmse_max_m"}
 HAVE_REPORT = importlib.util.find_spec("predgait.analysis.report") is not None
 

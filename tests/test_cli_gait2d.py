@@ -11,7 +11,7 @@ import pytest
 
 from predgait.cli import main
 from predgait.errors import ConfigError
-from predgait.scenario import load_scenario
+from predgait.scenario import GuessSpec, load_scenario
 from predgait.scenario_osim import OsimScenario
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gait2d_predictive.toml"
@@ -35,10 +35,10 @@ def _edited(tmp_path, old: str, new: str) -> Path:
 def test_config_loads_with_both_guesses_and_overrides():
     sc = load_scenario(CONFIG, ["mesh_intervals=20", "solver.max_iter=123", 'guess.kinds=["quasi_random"]'])
     assert isinstance(sc, OsimScenario) and sc.kind == "gait2d"
-    assert sc.mesh_intervals == 20 and sc.solver.max_iter == 123 and sc.guesses == ("quasi_random",)
-    assert load_scenario(CONFIG).guesses == ("data",)  # the quick demo: one data-informed start
+    assert sc.mesh_intervals == 20 and sc.solver.max_iter == 123 and sc.guesses == (GuessSpec("quasi_random"),)
+    assert load_scenario(CONFIG).guesses == (GuessSpec("data"),)  # the quick demo: one data-informed start
     both = load_scenario(CONFIG, ['guess.kinds=["data", "quasi_random"]'])
-    assert both.guesses == ("data", "quasi_random")
+    assert [g.label for g in both.guesses] == ["data", "quasi_random"]
     assert "mesh_intervals = 20" in sc.to_toml()
 
 
@@ -236,3 +236,33 @@ def test_resume_continues_a_stopped_solve_where_it_was(tmp_path, capsys):
     assert now["iterations"] == 2 and second["iterations"] == 7
     assert second["trace"][0][1] == pytest.approx(first["objective"], rel=1e-12)   # the stopped iterate
     assert "no interrupted solve" not in capsys.readouterr().err
+
+
+def test_an_opensim_model_scenario_starts_from_an_earlier_result(demo, tmp_path):
+    """``guess.kinds`` takes an earlier result folder as a guess, as the child's scenarios do: every
+    variable of its solution on the same mesh (the NLP starts at that optimum's objective), or the
+    seed's kinematics warm start on a full cycle; a half cycle refuses the full stride's kinematics."""
+    import casadi as ca
+    import numpy as np
+
+    from predgait.study.prepare import prepare
+
+    out, rc = demo
+    assert rc == 0
+    objective = json.loads((out / "summary.json").read_text())["objective"]
+    sc = load_scenario(CONFIG, [f"mesh_intervals={SMOKE_N}", f'guess.kinds=[{{previous = "{out}"}}]'])
+    assert [g.label for g in sc.guesses] == ["previous:demo"]
+    run = prepare(sc)
+    label, blocks, tf = run.guesses[0]
+    f0 = float(ca.Function("f", [run.nlp.w], [run.nlp.f])(run.nlp.initial_guess(blocks, tf=tf)))
+    assert f0 == pytest.approx(objective, rel=2e-2)
+    warm = load_scenario(CONFIG, ["mesh_intervals=12", 'problem.mode="full_cycle"', "problem.exclude=[]",
+                                  f'guess.kinds=[{{previous = "{out}", warm = "kinematics"}}]'])
+    run = prepare(warm)
+    label, blocks, tf = run.guesses[0]
+    assert label == "previous:demo:kinematics" and tf is None
+    knee = run.gp.system.coordinates.index("knee_angle_r")
+    assert np.ptp(blocks["q"][knee]) > np.radians(20)   # the solution's knee swings, not the default guess
+    half = load_scenario(CONFIG, ["mesh_intervals=12", f'guess.kinds=[{{previous = "{out}", warm = "kinematics"}}]'])
+    with pytest.raises(ConfigError, match="full stride"):
+        prepare(half)

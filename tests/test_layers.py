@@ -18,7 +18,8 @@ LAYERS = (
     ("problem",),
     ("solve",),
     ("analysis",),
-    ("scenario", "scenario_osim", "scenario_tables", "scenario_checks", "scenario_setup"),   # TOML configuration → typed settings
+    ("scenario", "scenario_osim", "scenario_tables", "scenario_checks", "scenario_setup",
+     "scenario_guesses"),   # TOML configuration → typed settings
     ("study",),
     ("cli", "__init__", "__main__"),
 )

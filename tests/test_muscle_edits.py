@@ -41,7 +41,7 @@ def test_scenario_edit_reaches_the_muscle_model():
     from predgait.problem.cp_child import cp_child_system
     from predgait.scenario import load_scenario
 
-    sc = load_scenario("configs/cp_child_personalized.toml", ["model.muscle_edits={soleus = {fmax = 0.5}}"])
+    sc = load_scenario("configs/predictcpgait_personalized.toml", ["model.muscle_edits={soleus = {fmax = 0.5}}"])
     assert sc.model.muscle_edits == {"soleus": {"fmax": 0.5}}
     files = SubjectFiles.locate()
     forces = []

@@ -146,7 +146,7 @@ def test_a_written_parameter_file_reads_back_and_feeds_the_prediction(files, tmp
     back = load_mt_parameters(p)
     assert np.array_equal(back.as_matrix(), table.as_matrix())
     assert mt_parameters(files, str(p)).lopt == pytest.approx(table.lMo)
-    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
     assert load_scenario(child, [f'model.muscle_parameters="{p}"']).model.muscle_parameters == str(p)
 
 

@@ -193,14 +193,21 @@ def test_the_child_posed_as_an_opensim_model_scenario_is_the_same_nlp(variant):
     assert _child_as_described_model(problem, muscles) == nlp_fingerprint(transcribe(own.ocp, 6))
 
 
-def test_the_child_posed_as_an_opensim_model_scenario_starts_from_the_same_guesses():
-    """The child's TD and CP guesses declared as trajectories of the general schema: the same
-    objective and constraint values at each initial guess (1e-9 relative)."""
+@pytest.mark.parametrize("variant", ["personalized", "generic"])
+def test_the_childs_configs_pose_through_the_general_path_the_nlp_of_its_own_kind(variant):
+    """configs/cp_child_<variant>.toml (an OpenSim-model scenario of the packaged description) and
+    configs/predictcpgait_<variant>.toml (the child's own kind): the same NLP, the same objective and
+    constraint values at each initial guess (1e-9 relative), and the same report data."""
     from predgait.scenario import load_scenario
+    from predgait.scenario_osim import OsimScenario
+    from predgait.solve.state import nlp_fingerprint
     from predgait.study.prepare import prepare
 
-    own = prepare(load_scenario(CONFIG.with_name("cp_child_personalized.toml"), ["mesh_intervals=6"]))
-    general = prepare(_child_as_osim_scenario())
+    general_sc = load_scenario(CONFIG.with_name(f"cp_child_{variant}.toml"), ["mesh_intervals=6"])
+    assert isinstance(general_sc, OsimScenario)
+    own = prepare(load_scenario(CONFIG.with_name(f"predictcpgait_{variant}.toml"), ["mesh_intervals=6"]))
+    general = prepare(general_sc)
+    assert nlp_fingerprint(general.nlp) == nlp_fingerprint(own.nlp)
     fg = [ca.Function("fg", [r.nlp.w], [r.nlp.f, r.nlp.g]) for r in (own, general)]
     assert [g[0] for g in own.guesses] == [g[0] for g in general.guesses] == ["td", "cp"]
     for (label, o1, tf1), (_, o2, tf2) in zip(own.guesses, general.guesses):
@@ -208,3 +215,11 @@ def test_the_child_posed_as_an_opensim_model_scenario_starts_from_the_same_guess
         f2, g2 = (np.asarray(x, float).ravel() for x in fg[1](general.nlp.initial_guess(o2, tf=tf2)))
         np.testing.assert_allclose(f2, f1, rtol=1e-9, err_msg=label)
         np.testing.assert_allclose(g2, g1, rtol=1e-9, atol=1e-12, err_msg=label)
+    a, b = own.report, general.report
+    for field in ("contact_bodies", "knee", "knee_flexion_sign", "joints", "muscles", "emg", "half_cycle"):
+        assert getattr(b, field) == getattr(a, field), field
+    assert b.mass_kg == pytest.approx(33.01394) and b.forward_coordinate == "lower_torso_TX"
+    assert set(b.translations) == {"lower_torso_TX", "lower_torso_TY", "lower_torso_TZ"}
+    for side in ("r", "l"):   # the same measured bands, the same reference synergies
+        np.testing.assert_array_equal(b.experimental[side].Q.mean, a.experimental[side].Q.mean)
+    np.testing.assert_array_equal(b.synergies.W["r"][4], a.synergies.W["r"][4])

@@ -76,7 +76,7 @@ def test_resume_with_nothing_saved_says_so_and_solves_from_the_guesses(tmp_path,
 
 def test_a_corrupted_solver_state_is_an_error_naming_the_file(tmp_path, capsys):
     """A truncated state file (BadZipFile) under --resume: one line naming it, with the advice."""
-    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
     states = staging_folder(tmp_path / "r") / "solver_states"
     states.mkdir(parents=True)
     (states / "td.npz").write_bytes(b"PK\x03\x04 truncated")
@@ -87,7 +87,7 @@ def test_a_corrupted_solver_state_is_an_error_naming_the_file(tmp_path, capsys):
 
 def test_a_checkpoint_that_cannot_be_written_is_an_error_with_its_path(tmp_path, capsys):
     """Not a stop reported as the user's: exit 2, the checkpoint's path named."""
-    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
     stage = staging_folder(tmp_path / "r")
     stage.mkdir()
     (stage / "solver_states").write_text("a file where the states folder goes")
@@ -98,7 +98,7 @@ def test_a_checkpoint_that_cannot_be_written_is_an_error_with_its_path(tmp_path,
 
 
 def test_a_mesh_too_large_for_memory_is_refused_before_building(tmp_path, capsys):
-    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
     rc = main(["simulate", str(child), "--out", str(tmp_path / "big"), "--set", "mesh_intervals=5000000", "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "problem.mesh_intervals" in err and "GiB" in err and "Traceback" not in err

@@ -14,7 +14,7 @@ import pytest
 
 from predgait.cli import EXIT_ERROR, EXIT_SOLVER
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
 SMALL = ["--set", "mesh_intervals=10", "--set", "solver.guess_workers=1"]
 
 

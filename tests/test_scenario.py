@@ -8,8 +8,8 @@ from predgait.scenario import (TRAJECTORIES_FILE, GuessSpec, apply_overrides, lo
                                scenario_from_dict)
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-PERSONALIZED = CONFIGS / "cp_child_personalized.toml"
-GENERIC = CONFIGS / "cp_child_generic.toml"
+PERSONALIZED = CONFIGS / "predictcpgait_personalized.toml"
+GENERIC = CONFIGS / "predictcpgait_generic.toml"
 
 
 def _write(tmp_path, text, name="s.toml"):
@@ -58,7 +58,7 @@ def test_round_trip_through_toml(tmp_path):
         return o.lbfgs_mu_globalization, o.lbfgs_mu_oracle, o.lbfgs_aug_solver
 
     assert lbfgs(s.solver) == ("never-monotone-mode", "loqo", "extended")
-    generic = load_scenario(PERSONALIZED.with_name("cp_child_generic.toml")).solver
+    generic = load_scenario(PERSONALIZED.with_name("predictcpgait_generic.toml")).solver
     assert phases(generic) == (900, 300, 0.08, 0.05)
     assert lbfgs(generic) == ("never-monotone-mode", "loqo", "extended")
     # key=none removes a setting: the dataclass default, as if the file left it out

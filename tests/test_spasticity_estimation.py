@@ -114,7 +114,7 @@ def test_scenario_names_a_gains_file(tmp_path):
     from predgait.scenario import load_scenario
 
     from pathlib import Path
-    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
     with pytest.raises(ConfigError) as e:
         load_scenario(child, [f'model.spasticity_gains="{tmp_path / "none.json"}"'])
     assert e.value.field == "model.spasticity_gains"

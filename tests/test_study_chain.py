@@ -21,7 +21,7 @@ from predgait.study.runner import RUN_RECORD, report_from_index, run_study
 from predgait.study.spec import Comparison, Condition, StudyRun, dependency_order, fingerprint, load_study
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-CHILD = CONFIGS / "cp_child_personalized.toml"
+CHILD = CONFIGS / "predictcpgait_personalized.toml"
 #: a child solve that converges in seconds (4 mesh intervals, loose tolerance): the runs'
 #: gaits mean nothing, their order, records and warm starts are what is tested
 TINY = ["mesh_intervals=4", "solver.tol=1e-2", "solver.max_iter=2000", "solver.guess_workers=1"]

@@ -224,7 +224,7 @@ def _cmd_check_model(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from .scenario import GuessSpec, load_scenario
+    from .scenario import load_scenario
     from .study.simulate import continue_saved, run_scenario
 
     sets = tuple(args.set or ())
@@ -235,8 +235,7 @@ def _cmd_simulate(args) -> int:
     sc = load_scenario(args.config, sets)
     if args.resume:
         sc = continue_saved(sc, args.out, limits=True)
-        saved = [g.state for g in sc.guesses if isinstance(g, GuessSpec)] + [f for _, f in getattr(sc, "states", ())]
-        if not any(saved):
+        if not any(g.state for g in sc.guesses):
             sys.stderr.write(f"--resume: no interrupted solve of this scenario's guesses in {args.out}; "
                              "solving from the guesses\n")
     summary = run_scenario(sc, args.out, progress=not args.quiet, overwrite=args.overwrite)

@@ -26,7 +26,6 @@ a :class:`~predgait.scenario_osim.OsimScenario`, validated the same way.
 """
 from __future__ import annotations
 
-import re
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -39,33 +38,26 @@ except ImportError:  # Python 3.10
 from . import paths
 from .errors import ConfigError
 from .scenario_checks import check_keys, choice, relative_path, relocated, solver_table, typed_table
+from .scenario_guesses import NAME_RE, TRAJECTORIES_FILE, WARM_KINDS, GuessSpec, guess_list
 from .tomlfile import read_toml, toml_text
 from .problem.settings import ProblemSettings, Weights
 from .solve.options import SolverOptions
 
 __all__ = ["Scenario", "ModelSpec", "GuessSpec", "load_scenario", "scenario_from_dict", "apply_overrides",
-           "parse_override", "TRAJECTORIES_FILE"]
+           "parse_override", "TRAJECTORIES_FILE", "WARM_KINDS"]
 
-#: File a previous result holds its trajectories in (written by ``analysis.report.write_results``).
-TRAJECTORIES_FILE = "trajectories.nc"
 MODEL_KINDS = ("cp_child",)
 #: Kinds read by :mod:`predgait.scenario_osim` (any OpenSim model with declared contact).
 OSIM_KINDS = ("gait2d", "planar", "osim")
 MUSCLE_PARAMETER_SETS = ("personalized", "generic")
 FRICTION_LAWS = ("reference", "smooth")
 DATA_GUESSES = ("td", "cp")
-#: what an earlier solution gives a new solve (``warm`` of a previous/run guess; docs/formulation.md,
-#: "Initial guesses"): "kinematics" = the seed's warm start (its right-heel-strike kinematics
-#: file, re-filtered and re-differentiated; every other variable at its default guess, tf 1 s);
-#: "full" = every state, control and static parameter the result holds, and its tf (no multipliers)
-WARM_KINDS = ("kinematics", "full")
 #: ProblemSettings fields a scenario does not expose: the child's contact-body separations are
 #: fixed by the system (docs/formulation.md, "Transcription", constraint 6), so a value here
 #: would have no effect.
 _PROBLEM_HIDDEN: tuple[str, ...] = ()
 _TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guesses", "solver", "analysis")
 _MODEL_KEYS = ("kind", "muscle_parameters", "contact_friction", "muscle_edits", "spasticity_gains")
-_NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 
 @dataclass(frozen=True)
@@ -79,46 +71,6 @@ class ModelSpec:
     contact_friction: str = "reference"
     muscle_edits: dict = field(default_factory=dict)   # muscle or stem -> {parameter: factor}
     spasticity_gains: str | None = None   # a gains.json of `predgait estimate spasticity` (None: the stored gains)
-
-
-@dataclass(frozen=True)
-class GuessSpec:
-    """One initial guess: ``kind`` ``"td"`` (TD tracking result), ``"cp"`` (the child's mean IK),
-    ``"previous"`` (the trajectories of an earlier result folder ``path``) or ``"resume"``
-    (continue the solve of guess ``guess`` of the result folder ``path`` from its saved iterate
-    and multipliers; ``guess`` None = the folder's selected guess).
-
-    ``state``: set by :func:`predgait.study.simulate.continue_saved` (never read from TOML), the
-    solver state of an interrupted solve of this very guess, continued instead of starting over
-    when it belongs to the same problem."""
-
-    kind: str
-    path: Path | None = None
-    guess: str | None = None
-    state: Path | None = None   # a saved solver state of this guess to continue, if it is of the same problem
-    warm: str = "full"          # "previous"/"run": which variables the earlier solution gives (WARM_KINDS)
-    run: str | None = None      # "run": the name of the study run whose solution is the guess
-
-    @property
-    def label(self) -> str:
-        warm = f":{self.warm}" if self.warm != "full" else ""
-        if self.kind == "run":
-            return f"run:{self.run}{warm}"
-        if self.path is None:
-            return self.kind
-        return f"{self.kind}:{self.path.name}" + (f":{self.guess}" if self.guess else "") + warm
-
-    def to_toml_value(self):
-        if self.kind == "run":
-            return {"run": self.run, "warm": self.warm}
-        if self.path is None:
-            return self.kind
-        warm = {"warm": self.warm} if self.warm != "full" else {}
-        return {self.kind: str(self.path), **({"guess": self.guess} if self.guess else {}), **warm}
-
-    def resolved(self, folder: Path) -> "GuessSpec":
-        """A ``run`` guess as the ``previous`` guess of that run's result ``folder``."""
-        return replace(self, kind="previous", path=Path(folder), run=None) if self.kind == "run" else self
 
 
 @dataclass(frozen=True)
@@ -252,60 +204,6 @@ def _problem(table, file) -> ProblemSettings:
         raise relocated(e, "problem", file) from None
 
 
-def _folder_guess(g: dict, where: str, base: Path, file) -> GuessSpec:
-    """``{previous = "folder", warm = ...}``, ``{run = "study run", warm = ...}`` or
-    ``{resume = "folder", guess = "label"}`` (see :class:`GuessSpec` and :data:`WARM_KINDS`)."""
-    check_keys(g, ("previous", "resume", "run", "guess", "warm"), where, file)
-    kinds = [k for k in ("previous", "resume", "run") if k in g]
-    if len(kinds) != 1:
-        raise ConfigError(where, "a table guess needs exactly one of 'previous = \"result folder\"', "
-                                 "'run = \"study run\"' or 'resume = \"result folder\"'", file)
-    kind = kinds[0]
-    warm = g.get("warm", "full")
-    if kind == "resume" and "warm" in g:
-        raise ConfigError(f"{where}.warm", "a resume guess continues the solve itself; 'warm' is for previous/run", file)
-    warm = choice(warm, WARM_KINDS, f"{where}.warm", file)
-    if "guess" in g and kind != "resume":
-        raise ConfigError(f"{where}.guess", "only a resume guess names the guess to continue", file)
-    if kind == "run":
-        name = g["run"]
-        if not isinstance(name, str) or not _NAME_RE.match(name):
-            raise ConfigError(f"{where}.run", f"expected the name of a run of the same study, got {name!r}", file)
-        return GuessSpec("run", warm=warm, run=name)
-    p = relative_path(g[kind], f"{where}.{kind}", base, file)
-    if kind == "previous":
-        if not (p / TRAJECTORIES_FILE).is_file():
-            raise ConfigError(f"{where}.previous", f"{p} holds no {TRAJECTORIES_FILE} (not a result folder)", file)
-        return GuessSpec("previous", p, warm=warm)
-    label = g.get("guess")
-    if label is not None and (not isinstance(label, str) or not label):
-        raise ConfigError(f"{where}.guess", f"expected the label of a guess of that run (e.g. 'cp'), got {label!r}",
-                          file)
-    if not p.is_dir() and not p.with_name(p.name + ".partial").is_dir():
-        raise ConfigError(f"{where}.resume", f"{p} is not a result folder (nor is {p.name}.partial)", file)
-    return GuessSpec("resume", p, label)
-
-
-def _guesses(value, base: Path, file) -> tuple[GuessSpec, ...]:
-    if not isinstance(value, list) or not value:
-        raise ConfigError("guesses", f"expected a non-empty array of guesses, got {value!r}", file)
-    out = []
-    for i, g in enumerate(value):
-        where = f"guesses[{i}]"
-        if isinstance(g, dict):
-            spec = _folder_guess(g, where, base, file)
-        elif isinstance(g, str):
-            spec = GuessSpec(choice(g, DATA_GUESSES, where, file))
-        else:
-            raise ConfigError(where, f"expected 'td', 'cp', {{previous = \"folder\"}}, {{run = \"name\"}} or "
-                                     f"{{resume = \"folder\"}}, "
-                                     f"got {g!r}", file)
-        if spec.label in [o.label for o in out]:
-            raise ConfigError(where, f"guess {spec.label!r} is listed twice", file)
-        out.append(spec)
-    return tuple(out)
-
-
 def scenario_from_dict(raw: dict, file: str | Path | None = None, base_dir: str | Path | None = None,
                        overrides: tuple[str, ...] = ()) -> Scenario:
     """Validate a parsed scenario table; relative paths resolve against ``base_dir`` (default: the
@@ -317,7 +215,7 @@ def scenario_from_dict(raw: dict, file: str | Path | None = None, base_dir: str 
         if k not in raw:
             raise ConfigError(k, "missing (required)", file)
     name = raw["name"]
-    if not isinstance(name, str) or not _NAME_RE.match(name):
+    if not isinstance(name, str) or not NAME_RE.match(name):
         raise ConfigError("name", f"expected a non-empty string of letters, digits, '_', '.', '-', got {name!r}", file)
     desc = raw.get("description", "")
     if not isinstance(desc, str):
@@ -329,7 +227,7 @@ def scenario_from_dict(raw: dict, file: str | Path | None = None, base_dir: str 
     else:
         root = paths.data_root()
     return Scenario(name=name, description=desc, data_root=root, model=_model(raw.get("model", {}), base, file),
-                    problem=_problem(raw.get("problem", {}), file), guesses=_guesses(raw["guesses"], base, file),
+                    problem=_problem(raw.get("problem", {}), file), guesses=guess_list(raw["guesses"], DATA_GUESSES, "guesses", base, file),
                     solver=solver_table(raw.get("solver", {}), file), file=file, overrides=tuple(overrides),
                     analysis=_analysis(raw.get("analysis", {}), file))
 

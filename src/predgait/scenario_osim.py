@@ -33,6 +33,7 @@ from pydantic import ValidationError
 from . import paths
 from .errors import ConfigError
 from .problem.model_description import PACKAGED
+from .scenario_guesses import GuessSpec, guess_list
 from .scenario_tables import (GUESS_KINDS, OSIM_KINDS, PROBLEM_MODES, AnalysisSection, ContactOptions, DataBounds,
                               DescribedModel, DescribedMuscles, GuessSection, KinematicsTrackingSection,
                               MeasuredSection, ProblemSection, ScenarioModel, TrackingProblem, TrackingSection, _Strict)
@@ -48,25 +49,20 @@ _TOP_KEYS = ("name", "description", "data_root", "model", "problem", "guess", "s
 @dataclass
 class OsimScenario:
     """A validated scenario of an OpenSim model: ``raw`` is the checked table in the file's layout (paths
-    absolute), ``guesses`` the multi-start kinds, ``solver`` the typed options."""
+    absolute), ``guesses`` the multi-start guesses, ``solver`` the typed options."""
 
     name: str
     description: str
     data_root: Path
     raw: dict
-    guesses: tuple[str, ...]
+    guesses: tuple[GuessSpec, ...]
     solver: SolverOptions
     file: Path | None = None
     overrides: tuple[str, ...] = ()
-    states: tuple[tuple[str, Path], ...] = ()   # (guess kind, saved solver state to continue)
 
     @property
     def kind(self) -> str:
         return "gait2d"
-
-    def state_of(self, kind: str) -> Path | None:
-        """The saved solver state the guess ``kind`` continues (``predgait simulate --resume``)."""
-        return dict(self.states).get(kind)
 
     @property
     def mesh_intervals(self) -> int:
@@ -76,7 +72,8 @@ class OsimScenario:
         """This scenario on ``n`` mesh intervals (a mesh-continuation stage)."""
         raw = copy.deepcopy(self.raw)
         raw["problem"]["mesh_intervals"] = int(n)
-        return replace(self, raw=raw, states=())   # a saved state belongs to the problem's own mesh
+        # a saved state belongs to the problem's own mesh
+        return replace(self, raw=raw, guesses=tuple(replace(g, state=None) for g in self.guesses))
 
     def to_dict(self) -> dict:
         """The effective scenario as JSON-able data."""
@@ -162,6 +159,9 @@ def osim_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = (
         checked["model"]["file"] = model.file
     if "file" in g:
         checked["guess"]["file"] = guess.file
+    guesses = guess_list(list(guess.kinds), (*GUESS_KINDS, *guess.trajectories), "guess.kinds", base, file)
+    if any(isinstance(k, dict) for k in guess.kinds):   # their folders made absolute
+        checked["guess"]["kinds"] = [g.to_toml_value() for g in guesses]
     if guess.trajectories:
         checked["guess"]["trajectories"] = {k: t.model_dump(exclude_none=True) for k, t in guess.trajectories.items()}
     if problem.bounds.data is not None:
@@ -179,7 +179,7 @@ def osim_scenario_from_dict(raw: dict, file=None, overrides: tuple[str, ...] = (
     if "analysis" in raw:
         checked["analysis"] = _validated(AnalysisSection, raw["analysis"], "analysis", file, ctx).model_dump(
             exclude_none=True)
-    return OsimScenario(name, desc, root, checked, tuple(guess.kinds), solver, file, tuple(overrides))
+    return OsimScenario(name, desc, root, checked, guesses, solver, file, tuple(overrides))
 
 
 def known_paths(raw: dict) -> list[str]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Union
 
 from pydantic import (AfterValidator, BaseModel, model_validator, ConfigDict, Field, Strict, StrictBool, StringConstraints,
                       ValidationInfo, field_validator)
@@ -366,8 +366,10 @@ def _unique_kinds(v: list) -> list:
     return v
 
 
-def _guess_kind(v: str, info: ValidationInfo) -> str:
+def _guess_kind(v, info: ValidationInfo):
     labels = list(info.data.get("trajectories", {}))
+    if isinstance(v, dict):   # an earlier result: read by predgait.scenario_guesses.folder_guess
+        return v
     if v not in (*GUESS_KINDS, *labels):
         raise PydanticCustomError("guess_kind", "Input should be 'data' or 'quasi_random' or a label of "
                                                 "guess.trajectories {labels}, got {kind}",
@@ -390,14 +392,17 @@ class TrajectoryGuess(_Strict):
 
 
 class GuessSection(_Strict):
-    """``[guess]``: the multi-start ``kinds`` (``"data"``, ``"quasi_random"`` or the label of one
-    of the ``trajectories``); for ``"data"`` the coordinates ``file`` (.sto/.mot, relative to the
-    data root, read when validated), the coordinates ``hold`` at the model's default and the
-    ``start_time`` (s) of the data used."""
+    """``[guess]``: the multi-start ``kinds`` (``"data"``, ``"quasi_random"``, the label of one
+    of the ``trajectories``, or a table naming an earlier result, :mod:`predgait.scenario_guesses`);
+    for ``"data"`` the coordinates ``file`` (.sto/.mot, relative to the data root, read when
+    validated), the coordinates ``hold`` at the model's default and the ``start_time`` (s) of the
+    data used; ``warm_start_zero``: the coordinates a kinematics warm start from an earlier solution
+    starts at zero (the reference's trunk)."""
 
     trajectories: dict[Text, TrajectoryGuess] = {}
-    kinds: Annotated[list[Annotated[Text, AfterValidator(_guess_kind)]], Field(min_length=1),
+    kinds: Annotated[list[Annotated[Union[Text, dict[str, Any]], AfterValidator(_guess_kind)]], Field(min_length=1),
                      AfterValidator(_unique_kinds)] = ["data"]
+    warm_start_zero: list[Text] = []
     file: Text | None = Field(None, validate_default=True)
     hold: list[Text] | None = None
     start_time: NonNegative | None = None
@@ -461,7 +466,30 @@ class MeasuredSection(_Strict):
         return self
 
 
+class LabSection(_Strict):
+    """``[analysis.lab]``: the subject's processed gait-lab data in the predictcpgait layout
+    (docs/formulation.md, "Gait measures"): ``right`` and ``left`` (ExperimentalData .mat: mean ± SD of
+    joint angles, GRFs and EMG over the lab's gait cycles), ``synergies`` (Synergies.mat, the
+    synergies extracted from its EMG), ``emg`` (muscle stem → EMG channel stem, side letter
+    prefixed), ``joints`` (coordinate stem → figure title, in panel order); files relative to the
+    data root."""
+
+    right: DataFile
+    left: DataFile
+    synergies: DataFile | None = None
+    emg: dict[Text, Text] = {}
+    joints: dict[Text, Text] = {}
+
+
 class AnalysisSection(_Strict):
-    """``[analysis]``: how the results are analysed (``measured``: :class:`MeasuredSection`)."""
+    """``[analysis]``: how the results are analysed, against ``measured`` (:class:`MeasuredSection`,
+    a measured cycle) or ``lab`` (:class:`LabSection`, the lab's processed gait)."""
 
     measured: MeasuredSection | None = None
+    lab: LabSection | None = None
+
+    @model_validator(mode="after")
+    def _one_reference(self):
+        if self.measured is not None and self.lab is not None:
+            raise ValueError("give the measured gait once: [analysis.measured] or [analysis.lab]")
+        return self

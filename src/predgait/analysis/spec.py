@@ -23,7 +23,7 @@ import numpy as np
 
 from ..problem.symmetry import side_of
 
-__all__ = ["ReportSpec", "cp_child_report", "system_report", "contact_feet", "side_stems", "point_function"]
+__all__ = ["ReportSpec", "cp_child_report", "system_report", "with_lab", "contact_feet", "side_stems", "point_function"]
 
 SIDES = ("r", "l")
 
@@ -168,3 +168,20 @@ def system_report(gp, experimental=None) -> ReportSpec:
                       half_cycle=bool(gp.extras.get("symmetric", False)),
                       antisymmetric=tuple(getattr(spec, "antisymmetric", ())), points=points,
                       mass_kg=mass, forward_coordinate=getattr(s, "forward_coordinate", None))
+
+
+def with_lab(spec: ReportSpec, lab: Mapping) -> ReportSpec:
+    """``spec`` drawn and measured against a subject's processed gait-lab data ``lab`` (an
+    ``[analysis.lab]`` table with absolute files: ``right``/``left`` ExperimentalData .mat, optional
+    ``synergies``, ``emg`` muscle stem → channel stem, ``joints`` coordinate stem → title): its
+    mean ± SD bands, EMG panels of the ``emg`` muscles and reference synergies."""
+    from dataclasses import replace
+
+    from ..data.neuro import load_synergies
+    from ..data.predictcpgait import load_experimental_data
+
+    exp = {"r": load_experimental_data(lab["right"]), "l": load_experimental_data(lab["left"])}
+    emg = dict(lab.get("emg") or {})
+    return replace(spec, experimental=exp, emg=emg, muscles=tuple(emg) or spec.muscles,
+                   joints=tuple((lab.get("joints") or {}).items()) or spec.joints,
+                   synergies=load_synergies(lab["synergies"]) if lab.get("synergies") else None)

@@ -10,19 +10,18 @@ layout) and computed by the general functions of :mod:`predgait.problem.bounds` 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..data.names import MUSCLE_NAMES
 from ..data.subject import SubjectFiles
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError
 from ..physics.contact import ContactParameters
 from ..physics.muscle import MuscleParameters
 from ..tomlfile import read_toml
 from .bounds import joint_bounds as declared_bounds
 from .gait import GaitProblem, SpasticitySpec, TrackingSpec, build_gait_problem, spasticity_of
-from .guesses import kinematic_guess, kinematics_reference, trajectory_on_mesh
+from .guesses import kinematic_guess, kinematics_reference, solution_kinematics_guess, trajectory_on_mesh
 from .model_description import PACKAGED, ContactSection, ModelDescription, packaged_description
 from .pieces import JointBounds
 from .settings import ProblemSettings
@@ -123,23 +122,10 @@ def data_guess(files: SubjectFiles, system: GaitSystem, which: str, N: int) -> d
     return kinematic_guess(system, mesh_kinematics(files, system, which, N), N, tuple(g["zero"]))
 
 
-#: Cut-off frequency (Hz) of the filter applied to an earlier solution's kinematics (seed IG = 3)
-SOLUTION_CUTOFF_HZ = 6.0
-
-
 def solution_guess(system: GaitSystem, kinematics_mot, N: int) -> dict[str, np.ndarray]:
-    """The seed's warm start from an earlier solution (docs/formulation.md, "Initial guesses"):
-    its kinematics file (from right heel strike, pelvis forward translation re-zeroed; rotations
-    deg, translations m) filtered at :data:`SOLUTION_CUTOFF_HZ`, resampled to N samples and
-    differentiated by splines like the CP guess; trunk zero. Every other variable keeps its
-    default guess (the caller's tf too)."""
-    path = Path(kinematics_mot)
-    if not path.is_file():
-        raise DataError(path, "earlier solution has no kinematics file")
-    zero = tuple(problem_data()["guesses"]["zero"])
-    kin = trajectory_on_mesh(system, {"file": path, "cutoff_hz": SOLUTION_CUTOFF_HZ, "in_degrees": True}, N,
-                             zero=zero, where="the earlier solution's kinematics")
-    return kinematic_guess(system, kin, N, zero)
+    """The seed's warm start from an earlier solution (:func:`~predgait.problem.guesses.solution_kinematics_guess`),
+    the trunk at zero as :data:`PROBLEM_FILE` declares."""
+    return solution_kinematics_guess(system, kinematics_mot, N, tuple(problem_data()["guesses"]["zero"]))
 
 
 def tracking_reference(files: SubjectFiles, system: GaitSystem, N: int) -> TrackingSpec:

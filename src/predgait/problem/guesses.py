@@ -21,6 +21,7 @@ tool can be started from exactly the same trajectory.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -281,6 +282,24 @@ def kinematics_reference(system: GaitSystem, source: dict, N: int, coordinates, 
     if missing:
         raise ConfigError(f"{where}.coordinates", f"{missing} are not coordinates of the trajectory")
     return TrackingSpec(coordinates=coords, q=np.vstack([kin.q[:, kin.names.index(c)] for c in coords]))
+
+
+#: Cut-off frequency (Hz) of the filter applied to an earlier solution's kinematics (seed IG = 3)
+SOLUTION_CUTOFF_HZ = 6.0
+
+
+def solution_kinematics_guess(system: GaitSystem, kinematics_mot, N: int, zero=()) -> dict[str, np.ndarray]:
+    """The seed's warm start from an earlier solution (docs/formulation.md, "Initial guesses"):
+    its kinematics file (from right heel strike, forward translation re-zeroed; rotations deg,
+    translations m) filtered at :data:`SOLUTION_CUTOFF_HZ`, resampled to N samples and
+    differentiated by splines like a measured trajectory; the coordinates in ``zero`` at 0. Every
+    other variable keeps its default guess (the caller's tf too)."""
+    path = Path(kinematics_mot)
+    if not path.is_file():
+        raise DataError(path, "earlier solution has no kinematics file")
+    kin = trajectory_on_mesh(system, {"file": path, "cutoff_hz": SOLUTION_CUTOFF_HZ, "in_degrees": True}, N,
+                             zero=zero, where="the earlier solution's kinematics")
+    return kinematic_guess(system, kin, N, zero)
 
 
 def trajectory_guess(system: GaitSystem, spec, source: dict, samples: int | None = None, zero=(),

@@ -27,7 +27,7 @@ from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
 from ..solve.state import STATE_DIR, WarmStart, load_state, state_file
 
-__all__ = ["PreparedRun", "prepare", "viewer_model", "build_guess", "previous_guess", "resume_file"]
+__all__ = ["PreparedRun", "prepare", "viewer_model", "build_guess", "earlier_guess", "previous_guess", "resume_file"]
 
 KINEMATICS_FILE = "kinematics.mot"   # a result folder's kinematics from right heel strike (analysis.report)
 
@@ -133,26 +133,36 @@ def resume_file(spec: GuessSpec) -> Path:
 
 
 
-def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict | WarmStart,
-                                                                                         float | None]:
-    """(block overrides, tf or None) for one guess of the scenario; for a resume guess
-    (:class:`~predgait.solve.state.WarmStart`, None)."""
-    N = nlp.layout.N
+def earlier_guess(spec: GuessSpec, nlp: TranscribedNLP, warm_kinematics: Callable[[Path], tuple]):
+    """(block overrides | WarmStart, tf or None) of a guess that continues a saved solve or starts
+    from an earlier result, else None (a guess the scenario builds from its data).
+    ``warm_kinematics``: the model's seed warm start from an earlier result's kinematics file."""
     if spec.state is not None:
         try:
             return load_state(spec.state, nlp), None
         except DataError as e:
             sys.stderr.write(f"[{spec.label}] not continuing the saved solve ({e}); starting over\n")
-    if spec.kind in ("td", "cp"):
-        return data_guess(files, gp.system, spec.kind, N), None
     if spec.kind == "previous" and spec.warm == "kinematics":
-        return solution_guess(gp.system, Path(spec.path) / KINEMATICS_FILE, N), None
+        return warm_kinematics(Path(spec.path) / KINEMATICS_FILE)
     if spec.kind == "previous":
         return previous_guess(spec.path, nlp)
     if spec.kind == "run":
         raise ConfigError("guesses", f"guess {{run = {spec.run!r}}} names a study run: it works only in a study")
     if spec.kind == "resume":
         return load_state(resume_file(spec), nlp), None
+    return None
+
+
+def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict | WarmStart,
+                                                                                         float | None]:
+    """(block overrides, tf or None) for one guess of the child's scenario; for a resume guess
+    (:class:`~predgait.solve.state.WarmStart`, None)."""
+    N = nlp.layout.N
+    got = earlier_guess(spec, nlp, lambda mot: (solution_guess(gp.system, mot, N), None))
+    if got is not None:
+        return got
+    if spec.kind in ("td", "cp"):
+        return data_guess(files, gp.system, spec.kind, N), None
     raise ConfigError("guesses", f"unknown guess kind {spec.kind!r}")
 
 
@@ -177,18 +187,18 @@ def _cp_child(sc) -> PreparedRun:
 
 
 def _osim(sc) -> PreparedRun:
-    from ..analysis.spec import system_report
     from ..scenario_setup import setup_from_scenario, model_description
     from ..problem.nlp import check_memory, transcribe
+    from ..problem.guesses import solution_kinematics_guess
     from ..problem.systems import skeleton_model
     from ..scenario_osim import check_against_model
 
     model = skeleton_model(model_description(sc.raw["model"], sc.data_root), sc.data_root)
     check_against_model(sc, model.independent_coordinates(), model.bodies)
     t0 = time.perf_counter()
-    raw = {**sc.raw, "guess": {**sc.raw["guess"], "kind": sc.guesses[0]}}
+    own = [g.kind for g in sc.guesses if g.path is None and g.kind != "run"]   # built from the scenario's data
     try:
-        setup = setup_from_scenario(raw, data_root=sc.data_root)
+        setup = setup_from_scenario(sc.raw, data_root=sc.data_root, guess=own[0] if own else None)
     except ConfigError as e:   # attach the scenario file to the builder's errors that name none
         if e.file is not None:
             raise
@@ -199,35 +209,54 @@ def _osim(sc) -> PreparedRun:
     nlp = transcribe(setup.problem.ocp, setup.spec.mesh_intervals, degree=setup.spec.collocation_degree,
                      parallelization=opts.parallelization, n_threads=opts.n_threads, compiled=opts.compiled)
     build_s = time.perf_counter() - t0
+    N, zero = setup.spec.mesh_intervals, tuple(sc.raw["guess"].get("warm_start_zero", ()))
+
+    def warm_kinematics(mot: Path):
+        if getattr(setup.spec, "symmetric", False):
+            raise ConfigError("guess.kinds", "a kinematics warm start is a full stride: set problem.mode = "
+                                             "'full_cycle', or use warm = 'full'", sc.file)
+        return solution_kinematics_guess(setup.system, mot, N, zero), None
+
     guesses = []
-    for kind in sc.guesses:
-        state = sc.state_of(kind)
-        if state is not None:
-            try:
-                guesses.append((kind, load_state(state, nlp), None))
-                continue
-            except DataError as e:
-                sys.stderr.write(f"[{kind}] not continuing the saved solve ({e}); starting over\n")
-        g = setup.guess if kind == sc.guesses[0] else setup.make_guess(kind)
-        guesses.append((kind, g.overrides(), g.tf))
-    return PreparedRun(sc.name, setup.problem, nlp, guesses, opts, system_report(setup.problem, measured), build_s)
+    for g in sc.guesses:
+        got = earlier_guess(g, nlp, warm_kinematics)
+        if got is None:
+            built = setup.guess if g.kind == own[0] else setup.make_guess(g.kind)
+            got = (built.overrides(), built.tf)
+        guesses.append((g.label, *got))
+    return PreparedRun(sc.name, setup.problem, nlp, guesses, opts, _report(sc, setup.problem, measured), build_s)
+
+
+def _report(sc, problem, measured):
+    """The ReportSpec of an OpenSim-model scenario's problem, against its ``[analysis.measured]`` cycle
+    or its ``[analysis.lab]`` data."""
+    from ..analysis.spec import system_report, with_lab
+
+    spec = system_report(problem, measured)
+    lab = (sc.raw.get("analysis") or {}).get("lab")
+    return with_lab(spec, lab) if lab else spec
 
 
 def osim_report(sc):
     """The :class:`~predgait.analysis.spec.ReportSpec` of an OpenSim-model scenario, with its
     measured cycle (``[analysis.measured]``), from its problem without a guess or a transcription:
     what a results folder's report is rebuilt with."""
-    from ..analysis.spec import system_report
     from ..scenario_setup import problem_from_scenario
 
     _, system, _, problem = problem_from_scenario(sc.raw, data_root=sc.data_root)
-    return system_report(problem, measured_cycles_of(sc, system))
+    return _report(sc, problem, measured_cycles_of(sc, system))
 
 
 def osim_measured(sc) -> dict | None:
     """:func:`measured_cycles_of` an OpenSim-model scenario, from its model's system alone (no
     problem): the measured gait a comparison draws."""
-    if not (sc.raw.get("analysis") or {}).get("measured"):
+    analysis = sc.raw.get("analysis") or {}
+    if analysis.get("lab"):
+        from ..data.predictcpgait import load_experimental_data
+
+        return {"r": load_experimental_data(analysis["lab"]["right"]),
+                "l": load_experimental_data(analysis["lab"]["left"])}
+    if not analysis.get("measured"):
         return None
     from ..problem.systems import build_system
     from ..scenario_setup import model_description

@@ -42,7 +42,8 @@ def measured_gait(folder: str | os.PathLike) -> Mapping | None:
 
 def _osim_spec(sc):
     """The ReportSpec of an OpenSim-model scenario that declares a measured cycle, else None."""
-    if sc.kind == "cp_child" or not (sc.raw.get("analysis") or {}).get("measured"):
+    analysis = (sc.raw.get("analysis") or {}) if sc.kind != "cp_child" else {}
+    if not (analysis.get("measured") or analysis.get("lab")):
         return None
     from .prepare import osim_report
 
@@ -264,12 +265,12 @@ def _progress_line(records: list[dict]) -> str:
             t0 = dt.datetime.fromisoformat(r["started"])
             spans.append((t0, t0 + dt.timedelta(seconds=r["elapsed_s"])))
     text = f"Runs: {len(records)}; " + ", ".join(f"{n} {s}" for s, n in sorted(states.items())) + "."
-    if timed:
-        total = sum(r["elapsed_s"] for r in timed) / 3600
-        text += f" The finished runs took {total:.2f} h of wall time in all"
+    if timed:   # a resumed run's solve time sums its attempts (its summary), its span is the last attempt's
+        total = sum((r.get("summary") or {}).get("wall_time_s") or r["elapsed_s"] for r in timed) / 3600
+        text += f" The finished runs took {total:.2f} h of solve wall time in all, over every attempt"
         if len(spans) == len(timed):
             span = (max(b for _, b in spans) - min(a for a, _ in spans)).total_seconds() / 3600
-            text += f", {span:.2f} h from the first start to the last end"
+            text += f"; their last attempts spanned {span:.2f} h from the first start to the last end"
         text += "."
     return text
 

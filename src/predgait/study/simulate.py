@@ -23,7 +23,6 @@ from typing import Callable
 
 from ..data.motion import atomic_write_text
 from ..errors import DataError, SolverError
-from ..scenario import GuessSpec
 from ..solve.ipopt import SolveResult
 from ..solve.state import interrupted_state, nlp_fingerprint, save_state, state_file
 from .multistart import parallel_allowed, solve_guesses
@@ -54,18 +53,10 @@ def continue_saved(scenario, folder, limits: bool = False, fingerprint: str | No
     to continue from it (:attr:`GuessSpec.state`); the others start over. What a rerun of an
     interrupted study run, or ``predgait simulate --resume``, does; the latter passes
     ``limits`` to continue solves stopped by their iteration or time limit as well. With a study
-    run's ``fingerprint``, states of a folder marked with another scenario's are never continued. A gait2d
-    scenario's guesses (kinds, not :class:`GuessSpec`) continue through its ``states``."""
+    run's ``fingerprint``, states of a folder marked with another scenario's are never continued."""
     from ..analysis.folders import staging_folder
 
     folders = [f for f in (staging_folder(folder), Path(folder)) if not _of_other_scenario(f, fingerprint)]
-    if not all(isinstance(g, GuessSpec) for g in scenario.guesses):
-        found = []
-        for kind in scenario.guesses:
-            f = next((f for f in (state_file(d, kind) for d in folders) if interrupted_state(f, limits)), None)
-            if f is not None:
-                found.append((kind, f))
-        return replace(scenario, states=tuple(found))
     guesses = []
     for g in scenario.guesses:   # the staging folder of a run that did not finish first, then the result
         f = next((f for f in (state_file(d, g.label) for d in folders)

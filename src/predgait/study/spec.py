@@ -4,7 +4,7 @@ A study TOML names one base scenario and the variants to run::
 
     name = "cp_child_mt_parameters"
     description = "Personalized vs generic muscle-tendon parameters, from both guesses."
-    scenario = "cp_child_personalized.toml"      # relative to this file
+    scenario = "predictcpgait_personalized.toml"      # relative to this file
     profile = "fast"                             # solver profile (optional; solve.profiles)
     set = ["solver.n_threads=1"]                 # applied to every run (optional)
 
