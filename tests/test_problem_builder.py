@@ -223,3 +223,26 @@ def test_the_childs_configs_pose_through_the_general_path_the_nlp_of_its_own_kin
     for side in ("r", "l"):   # the same measured bands, the same reference synergies
         np.testing.assert_array_equal(b.experimental[side].Q.mean, a.experimental[side].Q.mean)
     np.testing.assert_array_equal(b.synergies.W["r"][4], a.synergies.W["r"][4])
+
+
+@pytest.mark.parametrize("run,own", [
+    ("personalized__spasticity", ["problem.spasticity=true"]),
+    ("personalized__track_td", ["problem.track_td=true", "problem.weights.tracking=100.0"]),
+    ("personalized__gastrocnemius_lengthening",
+     ["model.muscle_edits={gas_med = {ltslack = 1.05}, gas_lat = {ltslack = 1.05}}"]),
+    ("parameters-generic__kinds-cp", ['model.muscle_parameters="generic"', 'guesses=["cp"]']),
+])
+def test_the_childs_study_poses_each_variant_as_the_childs_own_kind(run, own):
+    """configs/cp_child_study.toml's runs, on the general path, are the NLPs of the child's own kind
+    with the same impairment or treatment."""
+    from predgait.scenario import load_scenario
+    from predgait.solve.state import nlp_fingerprint
+    from predgait.study.prepare import prepare
+    from predgait.study.spec import load_study
+
+    runs = {r.name: r for r in load_study(CONFIG.with_name("cp_child_study.toml")).runs}
+    assert run in runs, sorted(runs)
+    general = prepare(runs[run].load().with_mesh(6))
+    mine = prepare(load_scenario(CONFIG.with_name("predictcpgait_personalized.toml"), own + ["mesh_intervals=6"]))
+    assert nlp_fingerprint(general.nlp) == nlp_fingerprint(mine.nlp)
+    assert [g[0] for g in general.guesses] == [g[0] for g in mine.guesses]
