@@ -246,3 +246,38 @@ def test_the_childs_study_poses_each_variant_as_the_childs_own_kind(run, own):
     mine = prepare(load_scenario(CONFIG.with_name("predictcpgait_personalized.toml"), own + ["mesh_intervals=6"]))
     assert nlp_fingerprint(general.nlp) == nlp_fingerprint(mine.nlp)
     assert [g[0] for g in general.guesses] == [g[0] for g in mine.guesses]
+
+
+def _measures(summary: dict, prefix: str = "") -> dict:
+    """The summary's values by dotted key, without timings, fingerprints and the scenario's record."""
+    out = {}
+    for k, v in summary.items():
+        key = f"{prefix}{k}"
+        if any(s in key for s in ("time", "timing", "_s", "fingerprint", "scenario", "files", "rss", "phases")):
+            continue
+        if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            v = {str(i): x for i, x in enumerate(v)}
+        out.update(_measures(v, f"{key}.") if isinstance(v, dict) else {key: v})
+    return out
+
+
+def test_the_childs_general_config_writes_the_results_of_its_own_kind(tmp_path):
+    """The same iterates and the same gait measures in summary.json (stride, step width, knee RMSE
+    against the lab's data, stance knee flexion, cost terms) from both kinds, 5 iterations
+    at N = 10 from the TD guess."""
+    import json
+
+    from predgait.cli import main
+
+    sets = ["--set", "mesh_intervals=10", "--set", "solver.max_iter=5", "--set", "solver.guess_workers=1",
+            "--set", "solver.exact_hessian_after=none"]
+    found = {}
+    for name, guess in (("cp_child_personalized", "guess.kinds"), ("predictcpgait_personalized", "guesses")):
+        out = tmp_path / name
+        main(["simulate", str(CONFIG.with_name(f"{name}.toml")), "--out", str(out), "--quiet", *sets,
+              "--set", f'{guess}=["td"]'])
+        found[name] = _measures(json.loads((tmp_path / f"{name}.partial" / "summary.json").read_text()))
+    general, own = found["cp_child_personalized"], found["predictcpgait_personalized"]
+    assert general.keys() == own.keys()
+    assert sorted(k for k, v in general.items() if v != own[k]) == []
+    assert own["stride_length_m"] > 0 and own["knee_rmse_deg.right"] > 0

@@ -73,12 +73,15 @@ def _cot(traj: GaitTrajectory) -> float:
     return M.cost_of_transport(traj["metabolic_rate"], traj.mass, traj.time, traj.forward_position())
 
 
-def _stride(points: dict) -> float:
-    """Stride length (m) from the right calcaneus: rows 0 → end point (mesh point N, the whole
-    cycle) when the quantity has one, else the reference's rows 0 → N−1."""
+def _stride(points: dict, end_offset: int = 0) -> float:
+    """Stride length (m) from the right calcaneus: rows 0 → mesh point N − ``end_offset`` (the
+    whole cycle when the quantity has its end point and the offset is 0), else the reference's rows
+    0 → N−1."""
     p = np.asarray(points["values"], float)
     if points["end"] is not None:
         p = np.vstack([p, np.asarray(points["end"], float).reshape(1, 3)])
+        if end_offset > 0:
+            p = p[:p.shape[0] - end_offset]
     return M.stride_length(p)
 
 
@@ -116,7 +119,7 @@ def gait_metrics(traj: GaitTrajectory, experimental: dict | None = None,
         return {"values": qn.values, "end": qn.end}
 
     put("cot_j_per_kg_m", lambda: _cot(traj))
-    put("stride_length_m", lambda: _stride(heel_point("r")))
+    put("stride_length_m", lambda: _stride(heel_point("r"), spec.stride_end_offset if spec else 0))
     put("gait_cycle_s", lambda: M.gait_cycle_duration(traj.time))
     if "half_cycle_s" in traj.attrs:
         out["half_cycle_s"] = float(traj.attrs["half_cycle_s"])

@@ -55,6 +55,8 @@ class ReportSpec:
         mass_kg: the body mass (kg) the measured gait is normalized with (None: the child's).
         forward_coordinate: the coordinate of forward progression (m) in ``experimental``
             (None: the child's).
+        stride_end_offset: the stride is measured to mesh point N − offset, as the problem
+            measures its distance (docs/formulation.md, "Gait measures"; the reference's 1).
     """
 
     experimental: Mapping | None
@@ -73,6 +75,7 @@ class ReportSpec:
     points: Callable | None = None
     mass_kg: float | None = None
     forward_coordinate: str | None = None
+    stride_end_offset: int = 0
 
 
 #: The child's joint panels: (coordinate stem, title).
@@ -167,7 +170,8 @@ def system_report(gp, experimental=None) -> ReportSpec:
                       muscles=side_stems(s.muscles), translations=trans,
                       half_cycle=bool(gp.extras.get("symmetric", False)),
                       antisymmetric=tuple(getattr(spec, "antisymmetric", ())), points=points,
-                      mass_kg=mass, forward_coordinate=getattr(s, "forward_coordinate", None))
+                      mass_kg=mass, forward_coordinate=getattr(s, "forward_coordinate", None),
+                      stride_end_offset=int(getattr(spec, "speed_end_offset", 0) or 0))
 
 
 def with_lab(spec: ReportSpec, lab: Mapping) -> ReportSpec:
