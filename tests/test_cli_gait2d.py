@@ -40,6 +40,8 @@ def test_config_loads_with_both_guesses_and_overrides():
     both = load_scenario(CONFIG, ['guess.kinds=["data", "quasi_random"]'])
     assert [g.label for g in both.guesses] == ["data", "quasi_random"]
     assert "mesh_intervals = 20" in sc.to_toml()
+    assert sc.right_heel_strike_threshold is None   # the default 30 N; the seed's case 34 cuts at 28 N:
+    assert load_scenario(CONFIG, ["analysis.right_heel_strike_threshold=28.0"]).right_heel_strike_threshold == 28.0
 
 
 @pytest.mark.parametrize("old,new,field", [

@@ -24,7 +24,8 @@ MINIMAL = 'name = "t"\nguesses = ["td"]\n'
 @pytest.mark.parametrize("path, mt", [(PERSONALIZED, "personalized"), (GENERIC, "generic")])
 def test_shipped_configs(path, mt):
     s = load_scenario(path)
-    assert s.name == path.stem and s.file == path.resolve()
+    # the name the paper study's records were fingerprinted with (the file was cp_child_*.toml then)
+    assert s.name == path.stem.replace("predictcpgait", "cp_child") and s.file == path.resolve()
     assert s.model.kind == "cp_child" and s.model.muscle_parameters == mt and s.model.contact_friction == "reference"
     p = s.problem
     assert (p.mesh_intervals, p.collocation_degree, p.speed, p.synergies, p.spasticity, p.track_td) == \

@@ -99,6 +99,11 @@ class Scenario:
     analysis: AnalysisSpec = field(default_factory=AnalysisSpec)
 
     @property
+    def right_heel_strike_threshold(self) -> float | None:
+        """:attr:`AnalysisSpec.right_heel_strike_threshold` (N), or None for the default."""
+        return self.analysis.right_heel_strike_threshold
+
+    @property
     def kind(self) -> str:
         """The model kind (``model.kind``)."""
         return self.model.kind

@@ -65,6 +65,11 @@ class OsimScenario:
         return "gait2d"
 
     @property
+    def right_heel_strike_threshold(self) -> float | None:
+        """``[analysis] right_heel_strike_threshold`` (N), or None for the default."""
+        return (self.raw.get("analysis") or {}).get("right_heel_strike_threshold")
+
+    @property
     def mesh_intervals(self) -> int:
         return int(self.raw["problem"].get("mesh_intervals", 50))
 
@@ -198,7 +203,7 @@ def known_paths(raw: dict) -> list[str]:
     out += ["model.geometry.samples", "model.geometry.seed"]
     out += [f"solver.{f.name}" for f in fields(SolverOptions)]
     out += [f"tracking.{k}" for k in TrackingSection.model_fields]
-    out += [f"analysis.measured.{k}" for k in MeasuredSection.model_fields]
+    out += [f"analysis.measured.{k}" for k in MeasuredSection.model_fields] + ["analysis.right_heel_strike_threshold"]
 
     def walk(t, pre):
         for k, v in t.items():

@@ -121,7 +121,7 @@ def model_description(sec: dict, root=None) -> ModelDescription:
 
 
 def _kinematics_tracking(sec: dict, system: GaitSystem, N: int):
-    if not sec:
+    if not sec or not float(sec["weight"]) > 0.0:   # weight 0: the reference declared, no term
         return None, 0.0
     src = {k: sec[k] for k in ("file", "cutoff_hz", "in_degrees") if k in sec}
     ref = kinematics_reference(system, src, N, sec["coordinates"], sec.get("samples"), tuple(sec.get("zero", ())),

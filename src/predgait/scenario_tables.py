@@ -279,9 +279,10 @@ class KinematicsTrackingSection(_Strict):
     ``weight`` · Σ (scaled q error)² (not per distance), towards the ``coordinates`` (in this
     order) of a measured trajectory: ``file`` (relative to the data root), ``cutoff_hz``,
     ``in_degrees``, preprocessed on ``samples`` points (default: the mesh) and resampled to the
-    mesh; ``zero``: coordinates held at zero (they may be missing from the file)."""
+    mesh; ``zero``: coordinates held at zero (they may be missing from the file). ``weight = 0``
+    declares the reference without the term (a study's tracking cases set the weight)."""
 
-    weight: Positive
+    weight: NonNegative
     file: DataFile
     coordinates: Annotated[list[Text], Field(min_length=1)]
     cutoff_hz: Positive | None = None
@@ -483,10 +484,13 @@ class LabSection(_Strict):
 
 class AnalysisSection(_Strict):
     """``[analysis]``: how the results are analysed, against ``measured`` (:class:`MeasuredSection`,
-    a measured cycle) or ``lab`` (:class:`LabSection`, the lab's processed gait)."""
+    a measured cycle) or ``lab`` (:class:`LabSection`, the lab's processed gait);
+    ``right_heel_strike_threshold`` (N): the vertical GRF the right heel strike that cuts the cycle
+    rises through (default 30 N, docs/formulation.md, "Gait measures"; the seed's case 34 uses 28 N)."""
 
     measured: MeasuredSection | None = None
     lab: LabSection | None = None
+    right_heel_strike_threshold: Positive | None = None
 
     @model_validator(mode="after")
     def _one_reference(self):

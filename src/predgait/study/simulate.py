@@ -201,7 +201,6 @@ def _write_run(scenario, run, solved, out_dir: Path) -> tuple[dict, str, SolveRe
     extra = {**scenario.to_dict(), "file": None if scenario.file is None else str(scenario.file),
              "overrides": list(scenario.overrides), "selected_guess": best_label, "converged": bool(best.success),
              "build_time_s": run.build_s}
-    analysis = getattr(scenario, "analysis", None)
     summary = write_results(out_dir, run.gp, nlp, best, guesses=outcomes, extra=extra, report=run.report,
-                            right_heel_strike_n=getattr(analysis, "right_heel_strike_threshold", None))
+                            right_heel_strike_n=scenario.right_heel_strike_threshold)
     return summary, best_label, best
