@@ -13,7 +13,9 @@ with the new study's fingerprint only when the old and the new NLP are the same 
 - every initial guess gives a bitwise equal initial point (a guess naming a run reads that run's
   result in the study folder ``--results``, default ``OUT``: e.g. the full study folder while ``OUT``
   is its committed copy, which keeps only the selected runs' solutions);
-- their solver options and the right heel-strike threshold of the analysis agree.
+- their solver options and the right heel-strike threshold of the analysis agree;
+- every run it depends on has a finished record of the new study (or gets one here): its solution
+  started from theirs.
 
 Then IPOPT takes the same iterates from either scenario and a record of the old one is a record of
 the new one. A record that is not of the old study's run fingerprint is left alone, and so is every
@@ -69,6 +71,7 @@ def migrate(old_study, new_study, out, apply: bool = False, log=print, results=N
     new_runs = {r.name: r for r in new_study.runs}
     fps_old: dict[str, str] = {}
     fps_new: dict[str, str] = {}
+    settled: set[str] = set()   # runs whose finished record is (or, applied, would be) of the new study
     rows = []
     for r in dependency_order(old_study.runs, old_study.file):
         old_sc = r.load()
@@ -80,6 +83,8 @@ def migrate(old_study, new_study, out, apply: bool = False, log=print, results=N
         new_sc = n.load()
         fps_new[r.name] = run_fingerprint(new_sc, [fps_new.get(a, "") for a in n.after])
         row = {"run": r.name, "fingerprint": fps_old[r.name], "new_fingerprint": fps_new[r.name], "migrated": False}
+        if _fingerprint_of(out / "runs" / r.name / "run.json") == fps_new[r.name]:
+            settled.add(r.name)
         found = [(suffix, name) for suffix, name in RECORDS
                  if _fingerprint_of(out / "runs" / f"{r.name}{suffix}" / name) == fps_old[r.name]]
         row["records"] = [f"runs/{r.name}{suffix}/{name}" for suffix, name in found]
@@ -91,6 +96,11 @@ def migrate(old_study, new_study, out, apply: bool = False, log=print, results=N
             row["reason"] = f"other dependencies: {list(r.after)} against {list(n.after)}"
             rows.append(row)
             continue
+        unsettled = [a for a in n.after if a not in settled]
+        if unsettled:   # its solution started from theirs: they must be the new study's records first
+            row["reason"] = f"dependencies without a record of the new study: {unsettled}"
+            rows.append(row)
+            continue
         try:
             row["proof"] = same_computation(_resolved(old_sc, results), _resolved(new_sc, results))
         except Exception as e:  # noqa: BLE001 - reported: the run stays as it is
@@ -99,7 +109,9 @@ def migrate(old_study, new_study, out, apply: bool = False, log=print, results=N
             continue
         if not row["proof"]["same"]:
             row["reason"] = "not the same computation"
-        elif apply:
+        elif ("", "run.json") in found:
+            settled.add(r.name)
+        if row["proof"]["same"] and apply:
             for suffix, name in found:
                 _remark(out / "runs" / f"{r.name}{suffix}" / name, fps_old[r.name], fps_new[r.name])
             row["migrated"] = True

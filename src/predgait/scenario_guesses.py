@@ -35,10 +35,12 @@ NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 @dataclass(frozen=True)
 class GuessSpec:
-    """One initial guess: ``kind`` ``"td"`` (TD tracking result), ``"cp"`` (the child's mean IK),
-    ``"previous"`` (the trajectories of an earlier result folder ``path``) or ``"resume"``
-    (continue the solve of guess ``guess`` of the result folder ``path`` from its saved iterate
-    and multipliers; ``guess`` None = the folder's selected guess).
+    """One initial guess: ``kind`` the name of a guess the scenario builds from its data (the
+    child's ``"td"``/``"cp"``; ``"data"``, ``"quasi_random"`` or a trajectory label of an
+    OpenSim-model scenario), ``"previous"`` (the solution of an earlier result folder ``path``),
+    ``"run"`` (the result of the study run ``run``) or ``"resume"`` (continue the solve of guess
+    ``guess`` of the result folder ``path`` from its saved iterate and multipliers; ``guess`` None =
+    the folder's selected guess).
 
     ``state``: set by :func:`predgait.study.simulate.continue_saved` (never read from TOML), the
     solver state of an interrupted solve of this very guess, continued instead of starting over

@@ -241,9 +241,10 @@ def check_against_model(sc: OsimScenario, coordinates, bodies) -> None:
         for k in names:
             if k not in coords:
                 fail(f"{where}.{k}" if isinstance(names, dict) else where, f"no coordinate {k!r} in the model")
-    for k in sc.raw.get("guess", {}).get("hold", []):
-        if k not in coords:
-            fail("guess.hold", f"no coordinate {k!r} in the model")
+    for where in ("hold", "warm_start_zero"):
+        for k in sc.raw.get("guess", {}).get(where, []):
+            if k not in coords:
+                fail(f"guess.{where}", f"no coordinate {k!r} in the model")
     for k in (sc.raw.get("tracking") or {}).get("state_weights", {}):
         if k.removesuffix("/speed") not in coords:
             fail(f"tracking.state_weights.{k}", f"no state {k!r} in the model (a coordinate, or "

@@ -44,7 +44,7 @@ class ScenarioSetup:
     system: GaitSystem
     spec: PredictiveSpec | TrackingSpec
     description: ModelDescription
-    guess: Guess
+    guess: Guess | None   # None when every guess of the scenario names an earlier result
     solver: SolverOptions
     scenario: dict
     data_file: Path | None
@@ -250,13 +250,13 @@ def setup_from_scenario(scenario: dict, data_root=None, mesh_intervals: int | No
                          guess: str | None = None) -> ScenarioSetup:
     """Build problem, guess and solver options from a scenario's ``[model]``, ``[problem]``,
     ``[guess]`` and ``[solver]`` sections (module docstring). ``mesh_intervals`` and ``guess``
-    ('data' | 'quasi_random') override the file; without them the guess is ``guess.kind``, else
-    the first of ``guess.kinds`` the scenario builds itself (None when each names an earlier result)."""
+    ('data' | 'quasi_random') override the file; without them the guess is the first of
+    ``guess.kinds`` the scenario builds itself (None when each names an earlier result)."""
     ms, system, spec, problem = problem_from_scenario(scenario, data_root, mesh_intervals)
     gsec = scenario.get("guess", {})
     data_file = _path(gsec["file"], data_root) if gsec.get("file") else None
     setup = ScenarioSetup(problem, system, spec, ms, None, solver_options(scenario.get("solver", {})),
                         scenario, data_file)
-    kind = guess or gsec.get("kind") or next((k for k in gsec.get("kinds") or ["data"] if isinstance(k, str)), None)
+    kind = guess or next((k for k in gsec.get("kinds") or ["data"] if isinstance(k, str)), None)
     setup.guess = setup.make_guess(kind) if kind else None   # None: every guess is of an earlier result
     return setup

@@ -133,10 +133,12 @@ def resume_file(spec: GuessSpec) -> Path:
 
 
 
-def earlier_guess(spec: GuessSpec, nlp: TranscribedNLP, warm_kinematics: Callable[[Path], tuple]):
+def earlier_guess(spec: GuessSpec, nlp: TranscribedNLP, warm_kinematics: Callable[[Path], tuple],
+                  field: str = "guesses", file=None):
     """(block overrides | WarmStart, tf or None) of a guess that continues a saved solve or starts
     from an earlier result, else None (a guess the scenario builds from its data).
-    ``warm_kinematics``: the model's seed warm start from an earlier result's kinematics file."""
+    ``warm_kinematics``: the model's seed warm start from an earlier result's kinematics file;
+    ``field``, ``file``: the scenario's list of guesses, for a ConfigError."""
     if spec.state is not None:
         try:
             return load_state(spec.state, nlp), None
@@ -147,7 +149,7 @@ def earlier_guess(spec: GuessSpec, nlp: TranscribedNLP, warm_kinematics: Callabl
     if spec.kind == "previous":
         return previous_guess(spec.path, nlp)
     if spec.kind == "run":
-        raise ConfigError("guesses", f"guess {{run = {spec.run!r}}} names a study run: it works only in a study")
+        raise ConfigError(field, f"guess {{run = {spec.run!r}}} names a study run: it works only in a study", file)
     if spec.kind == "resume":
         return load_state(resume_file(spec), nlp), None
     return None
@@ -219,7 +221,7 @@ def _osim(sc) -> PreparedRun:
 
     guesses = []
     for g in sc.guesses:
-        got = earlier_guess(g, nlp, warm_kinematics)
+        got = earlier_guess(g, nlp, warm_kinematics, "guess.kinds", sc.file)
         if got is None:
             built = setup.guess if g.kind == own[0] else setup.make_guess(g.kind)
             got = (built.overrides(), built.tf)

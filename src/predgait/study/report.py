@@ -251,6 +251,13 @@ def _conditions_section(conditions, comparisons, records: list[dict], out: Path)
     return lines
 
 
+def _solve_time(record: dict) -> float:
+    """A finished run's solve wall time (s): every guess's solve over every attempt (its summary),
+    else the selected guess's, else its last attempt's elapsed time."""
+    s = record.get("summary") or {}
+    return s.get("all_guesses_wall_time_s") or s.get("wall_time_s") or record["elapsed_s"]
+
+
 def _progress_line(records: list[dict]) -> str:
     """How far the study is: runs per state, the runs' summed wall time and the span from the
     first run's start to the last one's end (h)."""
@@ -266,7 +273,7 @@ def _progress_line(records: list[dict]) -> str:
             spans.append((t0, t0 + dt.timedelta(seconds=r["elapsed_s"])))
     text = f"Runs: {len(records)}; " + ", ".join(f"{n} {s}" for s, n in sorted(states.items())) + "."
     if timed:   # a resumed run's solve time sums its attempts (its summary), its span is the last attempt's
-        total = sum((r.get("summary") or {}).get("wall_time_s") or r["elapsed_s"] for r in timed) / 3600
+        total = sum(_solve_time(r) for r in timed) / 3600
         text += f" The finished runs took {total:.2f} h of solve wall time in all, over every attempt"
         if len(spans) == len(timed):
             span = (max(b for _, b in spans) - min(a for a, _ in spans)).total_seconds() / 3600

@@ -33,7 +33,7 @@ from .spec import Study, StudyRun, dependency_order, fingerprint
 __all__ = ["RUN_RECORD", "run_study", "run_one"]
 
 RUN_RECORD = "run.json"
-SUMMARY_KEYS = ("status", "iterations", "wall_time_s", "objective", "cot_j_per_kg_m", "stride_length_m",
+SUMMARY_KEYS = ("status", "iterations", "wall_time_s", "all_guesses_wall_time_s", "objective", "cot_j_per_kg_m", "stride_length_m",
                 "gait_cycle_s", "step_width_m", "knee_rmse_deg", "stance_knee_flexion_deg", "cost_terms",
                 "speed_m_per_s", "max_constraint_violation", "warnings")
 
