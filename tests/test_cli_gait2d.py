@@ -49,6 +49,8 @@ def test_config_loads_with_both_guesses_and_overrides():
     ("speed = 1.2 ", "speed = -1.0 ", "problem.speed"),
     ("mesh_intervals = 50", "mesh_intervals = 50.5", "problem.mesh_intervals"),
     ('kinds = ["data"]', 'kinds = ["data", "random"]', "guess.kinds[1]"),
+    ('kinds = ["data"]', 'kinds = ["data", 3]', "guess.kinds[1]"),
+    ('kinds = ["data"]', 'kinds = [{previous = "nowhere"}]', "guess.kinds[0].previous"),
     ("radius = 0.015", "radius = -0.015", "model.contact.spheres[1].radius"),
     ("stiffness = 3067776.0", "stifness = 3067776.0", "model.contact.stifness"),
     ("pelvis_tilt = [-30, 30]", "pelvis_tilt = [30, -30]", "problem.bounds.q.pelvis_tilt"),

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import (AfterValidator, BaseModel, model_validator, ConfigDict, Field, Strict, StrictBool, StringConstraints,
                       ValidationInfo, field_validator)
@@ -371,6 +371,10 @@ def _guess_kind(v, info: ValidationInfo):
     labels = list(info.data.get("trajectories", {}))
     if isinstance(v, dict):   # an earlier result: read by predgait.scenario_guesses.folder_guess
         return v
+    if not isinstance(v, str):
+        raise PydanticCustomError("guess", "expected a guess name ('data', 'quasi_random', a label of "
+                                           "guess.trajectories) or a table naming an earlier result (previous, run or resume), got {kind}",
+                                  {"kind": repr(v)})
     if v not in (*GUESS_KINDS, *labels):
         raise PydanticCustomError("guess_kind", "Input should be 'data' or 'quasi_random' or a label of "
                                                 "guess.trajectories {labels}, got {kind}",
@@ -401,7 +405,7 @@ class GuessSection(_Strict):
     starts at zero (the reference's trunk)."""
 
     trajectories: dict[Text, TrajectoryGuess] = {}
-    kinds: Annotated[list[Annotated[Union[Text, dict[str, Any]], AfterValidator(_guess_kind)]], Field(min_length=1),
+    kinds: Annotated[list[Annotated[Any, AfterValidator(_guess_kind)]], Field(min_length=1),
                      AfterValidator(_unique_kinds)] = ["data"]
     warm_start_zero: list[Text] = []
     file: Text | None = Field(None, validate_default=True)
