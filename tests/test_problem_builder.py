@@ -281,3 +281,8 @@ def test_the_childs_general_config_writes_the_results_of_its_own_kind(tmp_path):
     assert general.keys() == own.keys()
     assert sorted(k for k, v in general.items() if v != own[k]) == []
     assert own["stride_length_m"] > 0 and own["knee_rmse_deg.right"] > 0
+    from predgait.study.report import measured_reference   # the lab's bands, muscle-tendon lengths too
+
+    mg = {n: measured_reference(tmp_path / f"{n}.partial")[1] for n in found}
+    assert all(m is not None and sorted(m.geometry) == ["l", "r"] for m in mg.values())
+    assert mg["cp_child_personalized"].geometry["r"].muscle_names == mg["predictcpgait_personalized"].geometry["r"].muscle_names

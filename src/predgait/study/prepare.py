@@ -266,6 +266,19 @@ def osim_measured(sc) -> dict | None:
     return measured_cycles_of(sc, build_system(model_description(sc.raw["model"], sc.data_root), sc.data_root))
 
 
+def osim_subject_polynomials(sc) -> dict | None:
+    """Side → the subject's muscle-path polynomials of an OpenSim-model scenario whose model reads
+    its geometry from them (``[geometry] source = "subject_polynomials"``), else None: what the
+    measured muscle-tendon lengths are computed with."""
+    from ..physics.polynomials import load_reference_polynomials
+    from ..scenario_setup import model_description
+
+    desc = model_description(sc.raw["model"], sc.data_root)
+    if desc.geometry.source != "subject_polynomials":
+        return None
+    return {s: load_reference_polynomials(s, sc.data_root) for s in desc.geometry.sides}
+
+
 def measured_cycles_of(sc, system) -> dict | None:
     """The measured gait cycle of each leg of an OpenSim-model scenario's ``[analysis.measured]``
     (:func:`~predgait.data.measured_cycle.measured_cycles`), or None without one."""

@@ -82,7 +82,8 @@ def measured_reference(folder: str | os.PathLike):
     """(ReportSpec, MeasuredGait) of the results ``folder``'s subject: for the CP child its
     panels and measured cycles, with the model's muscle-path polynomials (muscle-tendon lengths
     along the measured kinematics); for an OpenSim-model scenario its panels and the measured cycle
-    of its ``[analysis.measured]``; (None, None) for a model without measured gait or when the
+    of its ``[analysis.measured]`` or ``[analysis.lab]`` (with the subject's polynomials when its
+    model's geometry is read from them); (None, None) for a model without measured gait or when the
     data are not found."""
     from ..analysis.measures import measured_gait
     from ..errors import ConfigError, DataError
@@ -91,11 +92,14 @@ def measured_reference(folder: str | os.PathLike):
     if files is None:
         try:
             from ..scenario import load_scenario
+            from .prepare import osim_subject_polynomials
 
-            spec = _osim_spec(load_scenario(Path(folder) / "scenario.toml"))
+            sc = load_scenario(Path(folder) / "scenario.toml")
+            spec = _osim_spec(sc)
+            geometry = None if spec is None else osim_subject_polynomials(sc)
         except (ConfigError, DataError, OSError, ValueError):
             return None, None
-        return (None, None) if spec is None else (spec, measured_gait(spec))
+        return (None, None) if spec is None else (spec, measured_gait(spec, geometry))
     from ..analysis.spec import cp_child_report
 
     spec = cp_child_report(files)
