@@ -5,11 +5,11 @@
     python benchmarks/child_instance.py --mesh 150 --json benchmarks/results/child_instance.json
 
 Per variant the JSON records: the number of variables and constraints, whether the NLP fingerprints
-(:func:`predgait.solve.state.nlp_fingerprint`) agree, whether the two NLPs' expression graphs of the
-objective and constraints serialize to the same bytes (then IPOPT sees the same functions and, from
-the same initial point and options, takes the same iterates: the N = 150 optimum of the committed
-records carries over), the initial points' largest difference, the objective and constraint values'
-largest relative difference at each initial guess, and whether the solver options agree.
+(:func:`predgait.solve.state.nlp_fingerprint`) agree, the record migration's proof (``proof``:
+the objective-and-constraint functions serialize to the same bytes, bounds, initial points and
+solver options agree; then IPOPT takes the same iterates, and the N = 150 optimum of the committed
+records carries over; benchmarks/migrate_study_records.py), the initial points' largest
+difference and the objective and constraint values' largest relative difference at each guess.
 """
 from __future__ import annotations
 
@@ -17,10 +17,11 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from migrate_study_records import compare_prepared  # noqa: E402 - the proof the record migration makes
 
 
 def _rel(a, b) -> float:
@@ -49,9 +50,8 @@ def compare(variant: str, mesh: int) -> dict:
     out["variables"] = [int(r.nlp.w.numel()) for r in (g, o)]
     out["constraints"] = [int(r.nlp.g.numel()) for r in (g, o)]
     out["fingerprints_agree"] = nlp_fingerprint(g.nlp) == nlp_fingerprint(o.nlp)
+    out["proof"] = compare_prepared(o, g, so, sg)   # functions, bounds, initial points, solver options
     fns = [ca.Function("fg", [r.nlp.w], [r.nlp.f, r.nlp.g]) for r in (g, o)]
-    out["expression_graphs_identical"] = fns[0].serialize() == fns[1].serialize()
-    out["solver_options_agree"] = asdict(sg.solver) == asdict(so.solver)
     out["guesses"] = []
     for (label, bg, tg), (_, bo, to) in zip(g.guesses, o.guesses):
         wg, wo = g.nlp.initial_guess(bg, tf=tg), o.nlp.initial_guess(bo, tf=to)

@@ -40,12 +40,16 @@ def _resolved(sc, out: Path):
 
 def same_computation(old_sc, new_sc) -> dict:
     """Which parts of the proof (module docstring) hold for two validated scenarios."""
+    from predgait.study.prepare import prepare
+
+    return compare_prepared(prepare(old_sc), prepare(new_sc), old_sc, new_sc)
+
+
+def compare_prepared(a, b, old_sc, new_sc) -> dict:
+    """:func:`same_computation` of the prepared runs ``a`` and ``b`` of the scenarios ``old_sc`` and ``new_sc``."""
     import casadi as ca
     import numpy as np
 
-    from predgait.study.prepare import prepare
-
-    a, b = prepare(old_sc), prepare(new_sc)
     fa, fb = (ca.Function("fg", [r.nlp.w], [r.nlp.f, r.nlp.g]) for r in (a, b))
     bounds = all(np.array_equal(np.asarray(getattr(a.nlp, k), float), np.asarray(getattr(b.nlp, k), float))
                  for k in ("lbw", "ubw", "lbg", "ubg"))

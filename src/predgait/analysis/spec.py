@@ -23,7 +23,7 @@ import numpy as np
 
 from ..problem.symmetry import side_of
 
-__all__ = ["ReportSpec", "cp_child_report", "system_report", "with_lab", "contact_feet", "side_stems", "point_function"]
+__all__ = ["ReportSpec", "cp_child_report", "system_report", "with_lab", "lab_experimental", "contact_feet", "side_stems", "point_function"]
 
 SIDES = ("r", "l")
 
@@ -174,6 +174,13 @@ def system_report(gp, experimental=None) -> ReportSpec:
                       stride_end_offset=int(getattr(spec, "speed_end_offset", 0) or 0))
 
 
+def lab_experimental(lab: Mapping) -> dict:
+    """Side ('r'/'l') → the ExperimentalData of an ``[analysis.lab]`` table (absolute ``right``/``left`` files)."""
+    from ..data.predictcpgait import load_experimental_data
+
+    return {"r": load_experimental_data(lab["right"]), "l": load_experimental_data(lab["left"])}
+
+
 def with_lab(spec: ReportSpec, lab: Mapping) -> ReportSpec:
     """``spec`` drawn and measured against a subject's processed gait-lab data ``lab`` (an
     ``[analysis.lab]`` table with absolute files: ``right``/``left`` ExperimentalData .mat, optional
@@ -182,10 +189,8 @@ def with_lab(spec: ReportSpec, lab: Mapping) -> ReportSpec:
     from dataclasses import replace
 
     from ..data.neuro import load_synergies
-    from ..data.predictcpgait import load_experimental_data
 
-    exp = {"r": load_experimental_data(lab["right"]), "l": load_experimental_data(lab["left"])}
     emg = dict(lab.get("emg") or {})
-    return replace(spec, experimental=exp, emg=emg, muscles=tuple(emg) or spec.muscles,
+    return replace(spec, experimental=lab_experimental(lab), emg=emg, muscles=tuple(emg) or spec.muscles,
                    joints=tuple((lab.get("joints") or {}).items()) or spec.joints,
                    synergies=load_synergies(lab["synergies"]) if lab.get("synergies") else None)

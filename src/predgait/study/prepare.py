@@ -254,10 +254,9 @@ def osim_measured(sc) -> dict | None:
     problem): the measured gait a comparison draws."""
     analysis = sc.raw.get("analysis") or {}
     if analysis.get("lab"):
-        from ..data.predictcpgait import load_experimental_data
+        from ..analysis.spec import lab_experimental
 
-        return {"r": load_experimental_data(analysis["lab"]["right"]),
-                "l": load_experimental_data(analysis["lab"]["left"])}
+        return lab_experimental(analysis["lab"])
     if not analysis.get("measured"):
         return None
     from ..problem.systems import build_system
