@@ -210,7 +210,7 @@ def test_findings_state_the_changes_from_the_numbers():
     text = "\n".join(comparison_findings([Comparison("TD", "personalized", ("track_td", "missing"))],
                                          [base, var]))
     assert "stance knee flexion right 30.0 → 10.0 ° (−20.0)" in text and "COT 3.50 → 4.20 J/kg/m (+0.70, +20 %)" in text
-    assert "metabolic energy +25 %" in text and "optimal cost 0.15 → 0.3 (+100.0 %)" in text
+    assert "metabolic energy +25 %" in text and "optimal cost 0.1500 → 0.3000 (+100.0 %)" in text
     assert "missing against personalized: not yet comparable" in text
 
 

@@ -114,6 +114,6 @@ def plausibility_warnings(traj, summary: dict, final_time_bounds=None, final_tim
         lo = min(objs)
         spread = (max(objs) - lo) / abs(lo) if lo else 0.0
         if spread > LIMITS["guess_objective_rel"]:
-            each = ", ".join(f"{g['guess']}: {g['objective']:.5g}" for g in conv)
+            each = ", ".join(f"{g['guess']}: {g['objective']:#.5g}" for g in conv)
             out.append(f"the converged guesses' optima differ by {100 * spread:.1f} % in objective ({each})")
     return out

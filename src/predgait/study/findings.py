@@ -63,7 +63,7 @@ def _sentence(base: dict, var: dict) -> str:
                          f"{fmt.format(abs(d))}{rel})")
     if "objective" in c:
         a, b, _ = c["objective"]
-        parts.append(f"optimal cost {a:.4g} → {b:.4g} ({100 * (b - a) / a:+.1f} %)")
+        parts.append(f"optimal cost {a:#.4g} → {b:#.4g} ({100 * (b - a) / a:+.1f} %)")
     text = f"**{var['condition']}** (case {var['case']}) against **{base['condition']}** (case {base['case']}): " \
            + "; ".join(parts) + "."
     big = sorted(((t, p) for t, (_, _, p) in c["cost_terms"].items() if p is not None),

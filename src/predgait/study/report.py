@@ -183,11 +183,11 @@ def _conditions_table(conds: list[dict]) -> str:
     rows = []
     for c in conds:
         k, r = c.get("stance_knee_flexion_deg") or {}, c.get("knee_rmse_deg") or {}
-        cand = ", ".join(f"{x['case']}: {x['state']}" + (f" {x['objective']:.5g}" if x.get("objective") is not None
+        cand = ", ".join(f"{x['case']}: {x['state']}" + (f" {x['objective']:#.5g}" if x.get("objective") is not None
                                                          and x["state"] == "converged" else "")
                          for x in c["candidates"])
         rows.append([c["condition"], str(c["case"] or "–"), cand, c.get("status") or "–",
-                     _cell(c.get("objective"), "{:.5g}"), _cell(c.get("cot_j_per_kg_m"), "{:.2f}"),
+                     _cell(c.get("objective"), "{:#.5g}"), _cell(c.get("cot_j_per_kg_m"), "{:.2f}"),
                      _cell(c.get("stride_length_m"), "{:.3f}"), _cell(c.get("gait_cycle_s"), "{:.3f}"),
                      _cell((c.get("step_width_m") or {}).get("mean"), "{:.3f}"),
                      f"{_cell(r.get('right'), '{:.1f}')} / {_cell(r.get('left'), '{:.1f}')}",
@@ -292,7 +292,7 @@ def study_table(records: list[dict]) -> str:
     from ..analysis.compare import COLUMNS, markdown_table, summary_cells
 
     cols = (("iterations", ("iterations",), "{}"), ("wall time (s)", ("wall_time_s",), "{:.1f}"),
-            ("objective", ("objective",), "{:.5g}")) + tuple(c for c in COLUMNS if c[0] != "converged")
+            ("objective", ("objective",), "{:#.5g}")) + tuple(c for c in COLUMNS if c[0] != "converged")
     rows = [[r["run"], r.get("state", "pending")] + summary_cells(r.get("summary") or {}, cols) for r in records]
     return markdown_table(["run", "state"] + [c[0] for c in cols], rows)
 
