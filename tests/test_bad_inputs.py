@@ -253,3 +253,34 @@ def test_the_written_scenario_is_valid_toml_whatever_the_description(tmp_path):
     assert "\n" in sc.description
     back = scenario_from_dict(tomllib.loads(sc.to_toml()), base_dir=cfg.parent)
     assert back.description == sc.description and back.to_dict() == sc.to_dict()
+
+
+@pytest.mark.parametrize("line, wrong, field, fragment", [
+    ('soleus = "SOL"', 'soleus = "SOLX"', "analysis.lab.emg.soleus", "no EMG channel RSOLX"),
+    ('soleus = "SOL"', 'solius = "SOL"', "analysis.lab.emg.solius", "no muscles solius_r and solius_l"),
+    ('knee_flex = "knee flexion"', 'knee_flexion = "knee"', "analysis.lab.joints.knee_flexion",
+     "no coordinates knee_flexion_r"),
+])
+def test_lab_names_the_model_or_data_lack_are_named(tmp_path, line, wrong, field, fragment):
+    from predgait.errors import ConfigError
+    from predgait.scenario import load_scenario
+    from predgait.study.prepare import osim_report
+
+    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    assert line in child.read_text()
+    text = child.read_text().replace(line, wrong, 1)
+    cfg = tmp_path / "lab.toml"
+    cfg.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        osim_report(load_scenario(cfg, ["mesh_intervals=6"]))
+    assert e.value.field == field and fragment in str(e.value) and str(cfg) in str(e.value)
+
+
+def test_the_child_lab_names_hold():
+    from predgait.scenario import load_scenario
+    from predgait.study.prepare import osim_report
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    spec = osim_report(load_scenario(cfg, ["mesh_intervals=6"]))
+    assert spec.muscles == ("rectus_fem", "vas_lat", "bi_fem_lh", "semiten", "tib_ant", "gas_med", "soleus", "glut_med2")
+    assert [j for j, _ in spec.joints][:4] == ["hip_flex", "hip_add", "hip_rot", "knee_flex"]

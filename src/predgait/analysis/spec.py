@@ -181,16 +181,38 @@ def lab_experimental(lab: Mapping) -> dict:
     return {"r": load_experimental_data(lab["right"]), "l": load_experimental_data(lab["left"])}
 
 
-def with_lab(spec: ReportSpec, lab: Mapping) -> ReportSpec:
+def _check_lab_names(spec: ReportSpec, experimental: Mapping, emg: Mapping, joints: Mapping, file) -> None:
+    """Every ``emg`` muscle stem a left/right muscle pair of the model, its channel in both sides'
+    EMG, every ``joints`` stem a left/right coordinate pair (ConfigError naming ``file`` and field)."""
+    from ..errors import ConfigError
+
+    muscles, stems = set(spec.muscles), {st for st, _ in spec.joints}
+    for m, ch in emg.items():
+        if muscles and m not in muscles:
+            raise ConfigError(f"analysis.lab.emg.{m}", f"no muscles {m}_r and {m}_l in the model", file)
+        for side, e in experimental.items():
+            if f"{side.upper()}{ch}" not in e.EMG.colheaders:
+                raise ConfigError(f"analysis.lab.emg.{m}", f"no EMG channel {side.upper()}{ch!s} in the "
+                                  f"lab's {side} data (have: {', '.join(e.EMG.colheaders)})", file)
+    for st in joints:
+        if stems and st not in stems:
+            raise ConfigError(f"analysis.lab.joints.{st}", f"no coordinates {st}_r and {st}_l in the model", file)
+
+
+def with_lab(spec: ReportSpec, lab: Mapping, file=None) -> ReportSpec:
     """``spec`` drawn and measured against a subject's processed gait-lab data ``lab`` (an
     ``[analysis.lab]`` table with absolute files: ``right``/``left`` ExperimentalData .mat, optional
     ``synergies``, ``emg`` muscle stem → channel stem, ``joints`` coordinate stem → title): its
-    mean ± SD bands, EMG panels of the ``emg`` muscles and reference synergies."""
+    mean ± SD bands, EMG panels of the ``emg`` muscles and reference synergies. A muscle, channel or
+    coordinate the model or the lab's data lack is a ConfigError naming ``file`` and the field."""
     from dataclasses import replace
 
     from ..data.neuro import load_synergies
 
     emg = dict(lab.get("emg") or {})
-    return replace(spec, experimental=lab_experimental(lab), emg=emg, muscles=tuple(emg) or spec.muscles,
-                   joints=tuple((lab.get("joints") or {}).items()) or spec.joints,
+    joints = dict(lab.get("joints") or {})
+    experimental = lab_experimental(lab)
+    _check_lab_names(spec, experimental, emg, joints, file)
+    return replace(spec, experimental=experimental, emg=emg, muscles=tuple(emg) or spec.muscles,
+                   joints=tuple(joints.items()) or spec.joints,
                    synergies=load_synergies(lab["synergies"]) if lab.get("synergies") else None)

@@ -236,7 +236,7 @@ def _report(sc, problem, measured):
 
     spec = system_report(problem, measured)
     lab = (sc.raw.get("analysis") or {}).get("lab")
-    return with_lab(spec, lab) if lab else spec
+    return with_lab(spec, lab, sc.file) if lab else spec
 
 
 def osim_report(sc):
