@@ -31,25 +31,23 @@ CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 def run_one(case: str, guess: str, mesh: int, hessian: str, parallelization: str, max_iter: int,
             max_wall: float | None) -> dict:
-    from predgait.data.subject import SubjectFiles
-    from predgait.problem.cp_child import cp_child_problem, data_guess
     from predgait.problem.nlp import transcribe
-    from predgait.problem.settings import ProblemSettings
     from predgait.scenario import load_scenario
+    from predgait.scenario_setup import setup_from_scenario
     from predgait.solve.ipopt import print_progress, solve_nlp
     from predgait.solve.process import blas_threads
 
-    opts = load_scenario(CONFIGS / f"cp_child_{case}.toml").solver
+    sc = load_scenario(CONFIGS / f"cp_child_{case}.toml", [f"mesh_intervals={mesh}", f'guess.kinds=["{guess}"]'])
+    opts = sc.solver
     changes = {"hessian_approximation": hessian, "parallelization": parallelization, "max_iter": max_iter,
                "max_wall_time_s": max_wall}
     opts = replace(opts, **{k: v for k, v in changes.items() if v is not None})
     hessian, parallelization = opts.hessian_approximation, opts.parallelization
-    files = SubjectFiles.locate()
     t0 = time.perf_counter()
-    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=mesh), mt_variant=case)
-    nlp = transcribe(gp.ocp, mesh, parallelization=parallelization)
+    setup = setup_from_scenario(sc.raw, sc.data_root)
+    nlp = transcribe(setup.problem.ocp, mesh, parallelization=parallelization)
     t_build = time.perf_counter() - t0
-    w0 = nlp.initial_guess(data_guess(files, gp.system, guess, mesh))
+    w0 = nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf)
     res = solve_nlp(nlp, w0, opts, progress=print_progress, progress_every=100)
     out = nlp.unpack(res.w)
     return {

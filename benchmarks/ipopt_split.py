@@ -51,16 +51,18 @@ def parse_variant(text: str) -> tuple[str, dict]:
 
 def child(mesh: int, iterations: int, case: str, guess: str, extra: dict) -> None:
     """Run inside the measured process: solve ``iterations`` iterations with timing statistics."""
-    from predgait.data.subject import SubjectFiles
-    from predgait.problem.cp_child import cp_child_problem, data_guess
+    from pathlib import Path
+
     from predgait.problem.nlp import transcribe
-    from predgait.problem.settings import ProblemSettings
+    from predgait.scenario import load_scenario
+    from predgait.scenario_setup import setup_from_scenario
     from predgait.solve.ipopt import SolverOptions, solve_nlp
 
-    files = SubjectFiles.locate()
-    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=mesh), mt_variant=case)
-    nlp = transcribe(gp.ocp, mesh, parallelization="thread")
-    w0 = nlp.initial_guess(data_guess(files, gp.system, guess, mesh))
+    config = Path(__file__).resolve().parent.parent / "configs" / f"cp_child_{case}.toml"
+    sc = load_scenario(config, [f"mesh_intervals={mesh}", f'guess.kinds=["{guess}"]'])
+    setup = setup_from_scenario(sc.raw, sc.data_root)
+    nlp = transcribe(setup.problem.ocp, mesh, parallelization="thread")
+    w0 = nlp.initial_guess(setup.guess.overrides(), tf=setup.guess.tf)
     opts = SolverOptions(max_iter=iterations, print_level=5, extra={"print_timing_statistics": "yes", **extra})
     t = time.perf_counter()
     res = solve_nlp(nlp, w0, opts)

@@ -33,9 +33,9 @@ TOLERANCE = 0.01
 
 
 def _command(profile: str, params: str, guess: str, out: Path) -> list[str]:
-    return [sys.executable, "-m", "predgait.cli", "simulate", str(ROOT / "configs" / "predictcpgait_personalized.toml"),
-            "--out", str(out), "--profile", profile, "--quiet", "--resume", "--set", f'guesses=["{guess}"]',
-            "--set", f'model.muscle_parameters="{params}"', "--set", "solver.guess_workers=1"]
+    return [sys.executable, "-m", "predgait.cli", "simulate", str(ROOT / "configs" / "cp_child_personalized.toml"),
+            "--out", str(out), "--profile", profile, "--quiet", "--resume", "--set", f'guess.kinds=["{guess}"]',
+            "--set", f'model.muscles.parameters="{params}"', "--set", "solver.guess_workers=1"]
 
 
 def _summary(folder: Path) -> dict | None:

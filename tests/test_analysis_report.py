@@ -19,19 +19,19 @@ N = 10
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
-    from predgait.problem.cp_child import cp_child_problem, data_guess
-    from predgait.problem.nlp import transcribe
-    from predgait.problem.settings import ProblemSettings
+    from child import child_run
     from predgait.solve.ipopt import SolverOptions, solve_nlp
 
     files = SubjectFiles.locate()
-    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=N), "personalized")
-    nlp = transcribe(gp.ocp, N)
-    w0 = nlp.initial_guess(data_guess(files, gp.system, "cp", N))
+    run = child_run(N=N, sets=['guess.kinds=["cp"]'])
+    gp, nlp = run.gp, run.nlp
+    _, over, tf = run.guesses[0]
+    w0 = nlp.initial_guess(over, tf=tf)
     res = solve_nlp(nlp, w0, SolverOptions(max_iter=5))
     guesses = [{"name": "cp", "objective": res.objective, "status": res.status}]
     out = tmp_path_factory.mktemp("results") / "case_cp"
-    summary = write_results(out, gp, nlp, res, guesses, files, extra={"name": "cp_short", "mt": "personalized"})
+    summary = write_results(out, gp, nlp, res, guesses, extra={"name": "cp_short", "mt": "personalized"},
+                            report=run.report)
     return {"files": files, "gp": gp, "nlp": nlp, "res": res, "out": out, "summary": summary}
 
 

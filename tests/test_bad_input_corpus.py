@@ -20,7 +20,7 @@ from predgait.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 GAIT2D = ROOT / "configs" / "gait2d_predictive.toml"
-CHILD = ROOT / "configs" / "predictcpgait_personalized.toml"
+CHILD = ROOT / "configs" / "cp_child_personalized.toml"
 SMALL = ("mesh_intervals=4", "solver.guess_workers=1")   # the child's problem at N = 4, one process
 
 
@@ -160,29 +160,30 @@ def _scenario_case(base: Path, old: str, new: str, field: str, says: str):
 SCENARIOS = {
     "syntax-error": (GAIT2D, "[solver]", "[solver", "(syntax)", "not valid TOML"),
     "unknown-top-key": (GAIT2D, "[model]", "colour = 3\n[model]", "colour", "unknown key"),
-    "unknown-table-key": (CHILD, "contact_friction =", "contact_frictions =", "model.contact_frictions",
-                          "unknown key"),
+    "unknown-table-key": (CHILD, 'kind = "osim"\n', 'kind = "osim"\nfriction = "smooth"\n', "model.friction",
+                          "Extra inputs are not permitted"),
     "wrong-type": (CHILD, "mesh_intervals = 150", 'mesh_intervals = "ten"', "problem.mesh_intervals",
                    "valid integer"),
-    "out-of-range": (CHILD, "synergies = 0", "synergies = 99", "problem.synergies", "0 (off) .. 43"),
-    "missing-name": (CHILD, 'name = "cp_child_personalized"', "", "'name'", "missing (required)"),
-    "bad-name": (CHILD, 'name = "cp_child_personalized"', 'name = "a b"', "'name'", "letters, digits"),
-    "data-root-not-a-folder": (CHILD, "# data_root =", 'data_root = "no/such/folder"\n#', "data_root",
-                               "is not a folder"),
-    "muscle-parameters-missing": (CHILD, 'muscle_parameters = "personalized"', 'muscle_parameters = "x.mat"',
-                                  "model.muscle_parameters", "not an existing .mat file"),
-    "no-guesses": (CHILD, 'guesses = ["td", "cp"]', "guesses = []", "guesses", "non-empty array"),
-    "unknown-guess": (CHILD, 'guesses = ["td", "cp"]', 'guesses = ["td", "xx"]', "guesses[1]", "must be one of"),
-    "repeated-guess": (CHILD, 'guesses = ["td", "cp"]', 'guesses = ["td", "td"]', "guesses[1]", "listed twice"),
-    "previous-not-a-result": (CHILD, 'guesses = ["td", "cp"]', 'guesses = [{previous = "."}]', "guesses[0].previous",
+    "out-of-range": (CHILD, "speed = 1.0", "speed = -1.0", "problem.speed", "greater than 0"),
+    "bad-name": (CHILD, 'name = "cp_child_personalized"', 'name = 3', "'name'", "non-empty string"),
+    "data-root-not-a-folder": (CHILD, 'name = "cp_child_personalized"', 'data_root = "no/such/folder"\nname = "x"',
+                               "data_root", "is not a folder"),
+    "muscle-parameters-missing": (CHILD, 'parameters = "personalized"', 'parameters = "x.mat"',
+                                  "model.muscles.parameters", "is not a file"),
+    "no-guesses": (CHILD, 'kinds = ["td", "cp"]', "kinds = []", "guess.kinds", "at least 1 item"),
+    "unknown-guess": (CHILD, 'kinds = ["td", "cp"]', 'kinds = ["td", "xx"]', "guess.kinds[1]",
+                      "a label of guess.trajectories"),
+    "repeated-guess": (CHILD, 'kinds = ["td", "cp"]', 'kinds = ["td", "td"]', "guess.kinds", "listed twice"),
+    "previous-not-a-result": (CHILD, 'kinds = ["td", "cp"]', 'kinds = [{previous = "."}]', "guess.kinds[0].previous",
                               "not a result folder"),
+    "lab-emg-channel": (CHILD, 'soleus = "SOL"', 'soleus = "SOLX"', "analysis.lab.emg.soleus", "no EMG channel RSOLX"),
     "solver-tol-negative": (GAIT2D, "tol = 1e-4", "tol = -1e-4", "solver.tol", "must be > 0"),
     "unknown-ipopt-option": (GAIT2D, "tol = 1e-4", "tol = 1e-4\nextra = {no_such_option = 1}",
                              "solver.extra.no_such_option", "No such IPOPT option"),
     "bad-ipopt-value": (GAIT2D, "tol = 1e-4", 'tol = 1e-4\nextra = {mu_strategy = "sideways"}',
                         "solver.extra.mu_strategy", "not a valid setting"),
-    "heel-strike-threshold": (CHILD, "[model]", "[analysis]\nright_heel_strike_threshold = -5\n[model]",
-                              "analysis.right_heel_strike_threshold", "> 0"),
+    "heel-strike-threshold": (CHILD, "[analysis.lab]", "[analysis]\nright_heel_strike_threshold = -5\n[analysis.lab]",
+                              "analysis.right_heel_strike_threshold", "greater than 0"),
     "gait2d-model-file-missing": (GAIT2D, 'file = "opensim-models/Models', 'file = "/no/such/dir/Models', "model.file",
                                   "is not a file"),
     "gait2d-sphere-radius": (GAIT2D, "radius = 0.035", "radius = -0.035", "model.contact.spheres[0].radius",
@@ -224,7 +225,7 @@ SETS = {
     "unknown-key": (CHILD, "mesh_intervalz=3", "mesh_intervalz", "unknown field to override"),
     "empty-key-part": (CHILD, "solver..tol=1", "solver..tol", "empty part"),
     "bad-value": (CHILD, "mesh_intervals=abc", "problem.mesh_intervals", "valid integer"),
-    "remove-required": (CHILD, "guesses=none", "'guesses'", "missing (required)"),
+    "remove-required": (CHILD, "guess.kinds=none", "guess.file", "needs a coordinates file"),
     "unknown-gait2d-key": (GAIT2D, "model.contact.stifness=1", "model.contact.stifness", "unknown field to override"),
     "table-into-ipopt-option": (GAIT2D, "solver.extra.tol.x=1", "solver.extra.tol", "expected a string or a finite number"),
     "unknown-ipopt-option": (GAIT2D, "solver.extra.speedup=2", "solver.extra.speedup", "No such IPOPT option"),
@@ -289,11 +290,11 @@ for _name, (_edit, _field, _says) in STO.items():
 
 
 def _mt_case(make, field: str, says: str):
-    """``model.muscle_parameters`` an MTParameters .mat file made by ``make(path)``."""
+    """``model.muscles.parameters`` an MTParameters .mat file made by ``make(path)``."""
     def build(tmp: Path) -> Bad:
         f = tmp / "MTParameters_x.mat"
         make(f)
-        return Bad(_simulate(CHILD, tmp, f'model.muscle_parameters="{f}"'), f, field, says)
+        return Bad(_simulate(CHILD, tmp, f'model.muscles.parameters="{f}"'), f, field, says)
     return build
 
 
@@ -328,7 +329,7 @@ for _name, (_make, _field, _says) in MATS.items():
 def _gains_case(text: str, field: str, says: str):
     def build(tmp: Path) -> Bad:
         f = _write(tmp / "gains.json", text)
-        return Bad(_simulate(CHILD, tmp, f'model.spasticity_gains="{f}"'), f, field, says)
+        return Bad(_simulate(CHILD, tmp, f'problem.spasticity.gains="{f}"'), f, field, says)
     return build
 
 
@@ -385,7 +386,7 @@ def _(tmp):
     stage = tmp / "out.partial" / "solver_states"
     stage.mkdir(parents=True)
     (stage / "td.npz").write_bytes(b"PK\x03\x04 truncated")
-    return Bad(_simulate(CHILD, tmp, 'guesses=["td"]', extra=["--resume"]), stage / "td.npz", "td.npz",
+    return Bad(_simulate(CHILD, tmp, 'guess.kinds=["td"]', extra=["--resume"]), stage / "td.npz", "td.npz",
                "cannot read the solver state")
 
 
@@ -394,27 +395,27 @@ def _(tmp):
     stage = tmp / "out.partial" / "solver_states"
     stage.mkdir(parents=True)
     np.savez(stage / "td.npz", w=np.zeros(3))
-    return Bad(_simulate(CHILD, tmp, 'guesses=["td"]', extra=["--resume"]), stage / "td.npz", "status",
+    return Bad(_simulate(CHILD, tmp, 'guess.kinds=["td"]', extra=["--resume"]), stage / "td.npz", "status",
                "cannot read the solver state")
 
 
 @case("state", "resume-of-a-missing-folder")
 def _(tmp):
-    return Bad(_simulate(CHILD, tmp, f'guesses=[{{resume = "{tmp / "gone"}", guess = "td"}}]'), CHILD,
-               "guesses[0].resume", "is not a result folder")
+    return Bad(_simulate(CHILD, tmp, f'guess.kinds=[{{resume = "{tmp / "gone"}", guess = "td"}}]'), CHILD,
+               "guess.kinds[0].resume", "is not a result folder")
 
 
 @case("state", "resume-of-an-unknown-guess")
 def _(tmp):
     folder = _states(tmp, {"cp": {"w": np.zeros(2)}})
-    return Bad(_simulate(CHILD, tmp, f'guesses=[{{resume = "{folder}", guess = "td"}}]', *SMALL),
+    return Bad(_simulate(CHILD, tmp, f'guess.kinds=[{{resume = "{folder}", guess = "td"}}]', *SMALL),
                folder / "solver_states" / "td.npz", "td.npz", "no solver state")
 
 
 @case("state", "resume-without-naming-the-guess")
 def _(tmp):
     folder = _states(tmp, {"cp": {"w": np.zeros(2)}, "td": {"w": np.zeros(2)}})
-    return Bad(_simulate(CHILD, tmp, f'guesses=[{{resume = "{folder}"}}]', *SMALL),
+    return Bad(_simulate(CHILD, tmp, f'guess.kinds=[{{resume = "{folder}"}}]', *SMALL),
                folder / "solver_states", "guess", "name the guess to resume")
 
 
@@ -422,7 +423,7 @@ def _(tmp):
 def _(tmp):
     folder = _states(tmp, {"td": {"w": np.zeros(2), "lam_g": np.zeros(1), "lam_x": np.zeros(2),
                                   "fingerprint": np.array("another"), "status": np.array("checkpoint")}})
-    return Bad(_simulate(CHILD, tmp, f'guesses=[{{resume = "{folder}", guess = "td"}}]', *SMALL),
+    return Bad(_simulate(CHILD, tmp, f'guess.kinds=[{{resume = "{folder}", guess = "td"}}]', *SMALL),
                folder / "solver_states" / "td.npz", "[fingerprint]", "of another problem")
 
 
@@ -430,7 +431,7 @@ def _(tmp):
 def _(tmp):
     folder = _states(tmp, {"td": {"w": np.zeros(2)}, "cp": {"w": np.zeros(2)}})
     _write(folder / "summary.json", '{"scenario": ')
-    return Bad(_simulate(CHILD, tmp, f'guesses=[{{resume = "{folder}"}}]', *SMALL),
+    return Bad(_simulate(CHILD, tmp, f'guess.kinds=[{{resume = "{folder}"}}]', *SMALL),
                folder / "summary.json", "summary.json", "cannot read it")
 
 
@@ -500,7 +501,7 @@ def _(tmp):
 @case("result", "previous-guess-truncated-trajectories")
 def _(tmp):
     nc = _trajectory(tmp / "r", truncate=True)
-    return Bad(_simulate(CHILD, tmp, f'guesses=[{{previous = "{tmp / "r"}"}}]', *SMALL), nc,
+    return Bad(_simulate(CHILD, tmp, f'guess.kinds=[{{previous = "{tmp / "r"}"}}]', *SMALL), nc,
                "trajectories.nc", "truncated or corrupt")
 
 
@@ -541,10 +542,10 @@ STUDIES = {   # name: (body, field, reason[, extra arguments, base scenario])
     "run-set-not-key-value": ('[[run]]\nname = "a"\nset = ["mesh_intervals"]\n', "run[0].set", "'key=value'"),
     "run-with-a-bad-override": ('[[run]]\nname = "a"\nset = ["mesh_intervals=0"]\n', "problem.mesh_intervals",
                                 "in run 'a'"),
-    "unknown-run-in-guesses": ('[[run]]\nname = "a"\nset = [\'guesses=[{run = "zz"}]\']\n', "run 'a'.guesses",
+    "unknown-run-in-guesses": ('[[run]]\nname = "a"\nset = [\'guess.kinds=[{run = "zz"}]\']\n', "run 'a'.guesses",
                                "names unknown run", (), CHILD),
-    "dependency-cycle": ('[[run]]\nname = "a"\nset = [\'guesses=[{run = "b"}]\']\n'
-                         '[[run]]\nname = "b"\nset = [\'guesses=[{run = "a"}]\']\n', ".guesses", "dependency cycle",
+    "dependency-cycle": ('[[run]]\nname = "a"\nset = [\'guess.kinds=[{run = "b"}]\']\n'
+                         '[[run]]\nname = "b"\nset = [\'guess.kinds=[{run = "a"}]\']\n', ".guesses", "dependency cycle",
                          (), CHILD),
     "unknown-profile": ('profile = "turbo"\n', "profile", "turbo"),
     "condition-unknown-run": (_RUNS + '[[condition]]\nname = "c"\ncandidates = ["zz"]\n', "condition[0].candidates",

@@ -245,13 +245,13 @@ def test_the_written_scenario_is_valid_toml_whatever_the_description(tmp_path):
 
     from predgait.scenario import load_scenario, scenario_from_dict
 
-    cfg = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
     text = cfg.read_text().replace('description = "Case 1:', 'description = """Two\nlines, a "quote" and \\\\ a backslash.\nCase 1:', 1)
     text = text.replace('guesses TD and CP."', 'guesses TD and CP."""', 1)
     f = _write(tmp_path, text, "multi.toml")
     sc = load_scenario(f)
     assert "\n" in sc.description
-    back = scenario_from_dict(tomllib.loads(sc.to_toml()), base_dir=cfg.parent)
+    back = scenario_from_dict(tomllib.loads(sc.to_toml()))
     assert back.description == sc.description and back.to_dict() == sc.to_dict()
 
 

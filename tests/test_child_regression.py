@@ -10,10 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from predgait.data.subject import SubjectFiles
-from predgait.problem.cp_child import cp_child_problem, data_guess
-from predgait.problem.nlp import transcribe
-from predgait.problem.settings import ProblemSettings
+from child import child_guess, child_run
 
 EXPECTED = json.loads((Path(__file__).with_name("data") / "child_nlp_N150.json").read_text())
 N = 150
@@ -27,11 +24,10 @@ def _close(a: float, b: float, what: str) -> None:
 @pytest.mark.parametrize("variant", ["personalized", "generic"])
 def test_child_nlp_is_unchanged(variant):
     exp = EXPECTED[variant]
-    files = SubjectFiles.locate()
-    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=N), variant)
-    nlp = transcribe(gp.ocp, N, parallelization="serial")
-    assert (nlp.n_variables, nlp.n_constraints) == (exp["n_variables"], exp["n_constraints"])
-    w0 = np.asarray(nlp.initial_guess(data_guess(files, gp.system, "td", N))).ravel()
+    run = child_run(variant, N=None)   # configs/cp_child_<variant>.toml at its N = 150
+    nlp = run.nlp
+    assert nlp.layout.N == N and (nlp.n_variables, nlp.n_constraints) == (exp["n_variables"], exp["n_constraints"])
+    w0 = np.asarray(nlp.initial_guess(child_guess(run, "td"))).ravel()
     _close(float(np.sum(w0)), exp["w0_sum"], "guess")
     lbw, ubw = np.asarray(nlp.lbw, dtype=float), np.asarray(nlp.ubw, dtype=float)
     _close(float(np.sum(lbw[np.isfinite(lbw)])), exp["lbw_sum"], "lower bounds")

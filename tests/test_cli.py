@@ -11,7 +11,7 @@ from predgait import bridge
 from predgait.cli import EXIT_ERROR, EXIT_SOLVER, main
 from predgait.osim.reader import read_osim
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
 REPORT_KEYS = {"n_coordinates", "n_muscles", "id_max_abs_error", "lmt_rmse_max_m", "moment_arm_rmse_max_m"}
 HAVE_REPORT = importlib.util.find_spec("predgait.analysis.report") is not None
 
@@ -85,7 +85,7 @@ def test_simulate_missing_data_exit_2(tmp_path, capsys):
     empty.mkdir()
     assert main(["simulate", str(CONFIG), "--out", str(tmp_path / "o"), "--set", f'data_root="{empty}"']) == EXIT_ERROR
     err = capsys.readouterr().err
-    assert "no predictcpgait data" in err and str(empty) in err
+    assert "is not a file" in err and str(empty) in err and str(CONFIG) in err
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def small_result(tmp_path_factory):
     """A converged child result: 4 intervals, TD guess, tolerance 1e-2 (a result folder, not a gait)."""
     out = tmp_path_factory.mktemp("small") / "run"
     r = _run("simulate", CONFIG, "--out", out, "--set", "mesh_intervals=4", "--set", "solver.tol=1e-2",
-             "--set", 'guesses=["td"]', "--set", "solver.guess_workers=1")
+             "--set", 'guess.kinds=["td"]', "--set", "solver.guess_workers=1")
     assert r.returncode == 0, r.stderr[-3000:]
     return out
 
@@ -133,7 +133,7 @@ def test_simulate_smoke_not_converged(smoke):
 def test_simulate_from_previous_result(smoke, tmp_path):
     prev, _ = smoke
     out = tmp_path / "again"
-    r = _run("simulate", prev / "scenario.toml", "--out", out, "--set", f'guesses=[{{previous = "{prev}"}}]',
+    r = _run("simulate", prev / "scenario.toml", "--out", out, "--set", f'guess.kinds=[{{previous = "{prev}"}}]',
              "--set", "mesh_intervals=12", "--set", "max_iter=1")
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     summary = json.loads((out.with_name(out.name + ".partial") / "summary.json").read_text())

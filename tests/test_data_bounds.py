@@ -128,17 +128,15 @@ def test_a_window_that_ends_before_it_starts_is_named():
 
 
 def test_the_childs_bounds_are_declared_data():
-    """The child's bounds are a [problem.bounds] table (predgait/models/problems/cp_child.toml):
-    valid as a scenario's, and bit-identical to the reference's rule computed from its two trajectories."""
+    """The child's bounds are the [problem.bounds] table of configs/cp_child_personalized.toml,
+    bit-identical to the reference's rule computed from its two trajectories."""
+    from child import child_setup
     from predgait.data.predictcpgait import load_gait_bounds
     from predgait.data.subject import SubjectFiles
-    from predgait.problem.cp_child import cp_child_system, joint_bounds as child_bounds, problem_data
-    from predgait.scenario_tables import Bounds
 
     files = SubjectFiles.locate()
-    Bounds.model_validate(problem_data()["bounds"], context={"root": files.subject_dir})
-    system = cp_child_system(files)
-    declared = child_bounds(files, system, 150)
+    setup = child_setup(N=150)
+    system, declared = setup.system, setup.spec.bounds
     rule = load_gait_bounds(files)
     idx = [rule.names.index(c) for c in system.coordinates]
     for got, lo, up in ((declared.q, rule.q_lower, rule.q_upper), (declared.qd, rule.qdot_lower, rule.qdot_upper),
@@ -160,22 +158,23 @@ def test_a_data_file_may_carry_its_own_cutoff_window_and_unit(tmp_path):
 def test_the_childs_guesses_and_tracking_reference_are_the_references_trajectories():
     """The declared data guesses and TD-tracking reference equal, bit for bit, the reference's
     preprocessing of the two trajectories (data.predictcpgait.reference_kinematics), resampled to the mesh."""
+    from child import child_setup
     from predgait.data.names import DOF_NAMES, TRUNK_DOFS
     from predgait.data.predictcpgait import reference_kinematics
     from predgait.data.subject import SubjectFiles
-    from predgait.problem.cp_child import cp_child_system, data_guess, tracking_reference
     from predgait.problem.guesses import resampled
 
     files = SubjectFiles.locate()
-    system = cp_child_system(files)
+    setup = child_setup("track_td", N=50)
+    system = setup.system
     for which in ("td", "cp"):
         ref = resampled(reference_kinematics(which, files, 150), 50)
-        g = data_guess(files, system, which, 50)
+        g = setup.make_guess(which).overrides()
         for key, attr in (("q", "q"), ("qd", "qdot"), ("qdd", "qddot")):
             for i, c in enumerate(system.coordinates):
                 want = np.zeros(50) if c in TRUNK_DOFS else getattr(ref, attr)[:, ref.names.index(c)]
                 assert np.array_equal(g[key][i, :50], want), (which, key, c)
-    tr = tracking_reference(files, system, 50)
+    tr = setup.spec.kinematics_tracking
     td = resampled(reference_kinematics("td", files, 150), 50)
     assert tr.coordinates == tuple(c for c in DOF_NAMES if c != "lower_torso_TY")
     assert np.array_equal(tr.q, np.vstack([td.q[:, td.names.index(c)] for c in tr.coordinates]))

@@ -37,16 +37,16 @@ def test_bad_edits_name_the_field(edits, field):
 def test_scenario_edit_reaches_the_muscle_model():
     """model.muscle_edits soleus fmax 0.5: the child's soleus tendon force at the same normalized
     tendon force halves, the other muscles are untouched."""
-    from predgait.data.subject import SubjectFiles
-    from predgait.problem.cp_child import cp_child_system
-    from predgait.scenario import load_scenario
+    from child import child_scenario
+    from predgait.problem.systems import build_system
+    from predgait.scenario_setup import model_description
 
-    sc = load_scenario("configs/predictcpgait_personalized.toml", ["model.muscle_edits={soleus = {fmax = 0.5}}"])
-    assert sc.model.muscle_edits == {"soleus": {"fmax": 0.5}}
-    files = SubjectFiles.locate()
+    edit = ["model.muscles.edits={soleus = {fmax = 0.5}}"]
+    sc = child_scenario(sets=edit)
+    assert sc.raw["model"]["muscles"]["edits"] == {"soleus": {"fmax": 0.5}}
     forces = []
-    for edits in (None, sc.model.muscle_edits):
-        sysm = cp_child_system(files, "personalized", muscle_edits=edits)
+    for s in (child_scenario(), sc):
+        sysm = build_system(model_description(s.raw["model"], s.data_root), s.data_root)
         M, n = len(sysm.muscles), len(sysm.coordinates)
         a, ft, dft = ca.SX.sym("a", M), ca.SX.sym("ft", M), ca.SX.sym("dft", M)
         q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)

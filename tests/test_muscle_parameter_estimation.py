@@ -16,7 +16,15 @@ from predgait.data.subject import SubjectFiles
 from predgait.errors import ConfigError, DataError
 from predgait.physics.polynomials import MusclePolynomial, MusclePolynomials, load_reference_polynomials, \
     monomial_exponents
-from predgait.problem.cp_child import mt_parameters
+from predgait.problem.model_description import packaged_description
+from predgait.problem.systems import muscle_parameters_of
+
+
+def mt_parameters(files, variant: str):
+    """The child's MT parameters 'generic', 'personalized' or of a .mat file, as its model
+    description reads them."""
+    desc = packaged_description("cp_child").with_updates(muscles={"parameters": str(variant)})
+    return muscle_parameters_of(desc, None, files.root)
 from predgait.problem.parameter_estimation import (REFERENCE_WEIGHTS, EmgPair, LegData,
                                                    parameter_estimation_problem)
 from predgait.study.muscle_parameters import load_parameter_config, solve_problem
@@ -146,8 +154,9 @@ def test_a_written_parameter_file_reads_back_and_feeds_the_prediction(files, tmp
     back = load_mt_parameters(p)
     assert np.array_equal(back.as_matrix(), table.as_matrix())
     assert mt_parameters(files, str(p)).lopt == pytest.approx(table.lMo)
-    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
-    assert load_scenario(child, [f'model.muscle_parameters="{p}"']).model.muscle_parameters == str(p)
+    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
+    sc = load_scenario(child, [f'model.muscles.parameters="{p}"'])
+    assert sc.raw["model"]["muscles"]["parameters"] == str(p)
 
 
 def test_the_command_writes_parameters_report_and_comparison(files, tmp_path):

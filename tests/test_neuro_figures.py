@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from predgait.analysis.neuro_figures import plot_neuro_figures, spasticity_figure, synergy_figure
-from predgait.analysis.spec import cp_child_report
 from predgait.analysis.trajectory import GaitTrajectory, read_netcdf
 from predgait.data.subject import SubjectFiles
 
@@ -20,22 +19,27 @@ def files():
 
 
 @pytest.fixture(scope="module")
-def spastic_traj(files):
-    from predgait.problem.cp_child import cp_child_problem, data_guess
-    from predgait.problem.nlp import transcribe
-    from predgait.problem.settings import ProblemSettings
+def report():
+    """The child's ReportSpec: its lab's bands, EMG channels and synergies."""
+    from child import child_scenario
+    from predgait.study.prepare import osim_report
 
-    N = 10
-    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=N, spasticity=True))
-    nlp = transcribe(gp.ocp, N, parallelization="serial")
-    w0 = nlp.initial_guess(data_guess(files, gp.system, "td", N))
-    return GaitTrajectory.from_solution(gp, nlp, np.asarray(w0).ravel())
+    return osim_report(child_scenario())
 
 
-def test_spasticity_figure_shows_every_spastic_muscle(files, spastic_traj):
+@pytest.fixture(scope="module")
+def spastic_traj():
+    from child import child_guess, child_run
+
+    run = child_run("spasticity", ['guess.kinds=["td"]'], N=10)
+    w0 = run.nlp.initial_guess(child_guess(run, "td"))
+    return GaitTrajectory.from_solution(run.gp, run.nlp, np.asarray(w0).ravel())
+
+
+def test_spasticity_figure_shows_every_spastic_muscle(report, spastic_traj):
     spastic = spastic_traj.labels["spastic_muscle"]
     assert {"gas_med_r", "semiten_l"} <= set(spastic)
-    fig = spasticity_figure(spastic_traj, cp_child_report(files).experimental, cp_child_report(files).emg)
+    fig = spasticity_figure(spastic_traj, report.experimental, report.emg)
     shown = [ax for ax in fig.axes if ax.get_visible()]
     assert len(shown) == len(spastic)
     titles = {ax.get_title() for ax in shown}
@@ -57,14 +61,13 @@ def test_synergy_figure_pairs_and_labels(files):
     assert all(ax.get_ylabel() for ax in fig.axes)
 
 
-def test_plot_neuro_figures_writes_what_applies(files, spastic_traj, tmp_path):
-    report = cp_child_report(files)
+def test_plot_neuro_figures_writes_what_applies(report, spastic_traj, tmp_path):
     paths = plot_neuro_figures(spastic_traj, report, 0, tmp_path)
     assert [p.name for p in paths] == ["spasticity.png"]
     assert paths[0].stat().st_size > 10_000
 
 
-def test_run_page_shows_the_synergy_panels(files, tmp_path):
+def test_run_page_shows_the_synergy_panels(report, tmp_path):
     import json
     import shutil
 
@@ -75,7 +78,7 @@ def test_run_page_shows_the_synergy_panels(files, tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     summary["scenario"]["problem"]["synergies"] = 3      # as a 3-synergy run's summary says
     (run / "summary.json").write_text(json.dumps(summary))
-    html = write_run_report(run, spec=cp_child_report(files)).read_text()
+    html = write_run_report(run, spec=report).read_text()
     assert "Muscle synergies (3 per leg) against the child" in html.replace("&#39;", "'")
     assert "Spastic feedback" not in html                 # no feedback states in this result
 

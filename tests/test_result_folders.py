@@ -76,44 +76,40 @@ def test_resume_with_nothing_saved_says_so_and_solves_from_the_guesses(tmp_path,
 
 def test_a_corrupted_solver_state_is_an_error_naming_the_file(tmp_path, capsys):
     """A truncated state file (BadZipFile) under --resume: one line naming it, with the advice."""
-    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
     states = staging_folder(tmp_path / "r") / "solver_states"
     states.mkdir(parents=True)
     (states / "td.npz").write_bytes(b"PK\x03\x04 truncated")
-    rc = main(["simulate", str(child), "--out", str(tmp_path / "r"), "--set", 'guesses=["td"]', "--resume", "--quiet"])
+    rc = main(["simulate", str(child), "--out", str(tmp_path / "r"), "--set", 'guess.kinds=["td"]', "--resume", "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "td.npz" in err and "without --resume" in err and "Traceback" not in err
 
 
 def test_a_checkpoint_that_cannot_be_written_is_an_error_with_its_path(tmp_path, capsys):
     """Not a stop reported as the user's: exit 2, the checkpoint's path named."""
-    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
     stage = staging_folder(tmp_path / "r")
     stage.mkdir()
     (stage / "solver_states").write_text("a file where the states folder goes")
-    rc = main(["simulate", str(child), "--out", str(tmp_path / "r"), "--set", 'guesses=["td"]', "--set",
+    rc = main(["simulate", str(child), "--out", str(tmp_path / "r"), "--set", 'guess.kinds=["td"]', "--set",
                "mesh_intervals=4", "--set", "solver.checkpoint_every_s=0", "--set", "solver.guess_workers=1", "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "cannot write the checkpoint" in err and "solver_states" in err and "Traceback" not in err
 
 
 def test_a_mesh_too_large_for_memory_is_refused_before_building(tmp_path, capsys):
-    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
     rc = main(["simulate", str(child), "--out", str(tmp_path / "big"), "--set", "mesh_intervals=5000000", "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "problem.mesh_intervals" in err and "GiB" in err and "Traceback" not in err
 
 
 def test_the_variable_count_is_estimated_exactly():
-    from predgait.data.subject import SubjectFiles
-    from predgait.problem.cp_child import cp_child_problem
+    from child import child_problem
     from predgait.problem.nlp import estimated_variables
-    from predgait.problem.settings import ProblemSettings
 
-    files = SubjectFiles.locate().check()
     for syn, n in ((0, 159_818), (4, 101_584), (3, 99_996)):   # the reference's sizes at N = 150
-        assert estimated_variables(cp_child_problem(files, ProblemSettings(mesh_intervals=150, synergies=syn)).ocp,
-                                   150) == n
+        assert estimated_variables(child_problem(sets=[f"problem.synergies={syn}"], N=150).ocp, 150) == n
 
 
 # ---------------------------------------------------------------------- a full disk

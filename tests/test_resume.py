@@ -14,7 +14,7 @@ import pytest
 
 from predgait.cli import EXIT_ERROR, EXIT_SOLVER
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
 SMALL = ["--set", "mesh_intervals=10", "--set", "solver.guess_workers=1"]
 
 
@@ -63,7 +63,7 @@ def test_resume_starts_at_the_saved_iterate_and_counts_on(stopped, tmp_path):
     with np.load(_partial(stopped) / "solver_states" / "cp.npz") as z:
         saved = float(z["objective"])
     out = tmp_path / "resumed"
-    r = _run(_partial(stopped) / "scenario.toml", out, f'guesses=[{{resume = "{stopped}", guess = "cp"}}]', "solver.max_iter=5")
+    r = _run(_partial(stopped) / "scenario.toml", out, f'guess.kinds=[{{resume = "{stopped}", guess = "cp"}}]', "solver.max_iter=5")
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     assert "resuming" in r.stderr and "Traceback" not in r.stderr
     label = f"resume:{stopped.name}:cp"
@@ -76,14 +76,14 @@ def test_resume_starts_at_the_saved_iterate_and_counts_on(stopped, tmp_path):
 
 
 def test_resume_of_another_problem_is_refused(stopped, tmp_path):
-    r = _run(_partial(stopped) / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "cp"}}]',
+    r = _run(_partial(stopped) / "scenario.toml", tmp_path / "x", f'guess.kinds=[{{resume = "{stopped}", guess = "cp"}}]',
              "mesh_intervals=12")
     assert r.returncode == EXIT_ERROR and "Traceback" not in r.stderr
     assert "cp.npz" in r.stderr and "another problem" in r.stderr
 
 
 def test_resume_needs_a_known_guess(stopped, tmp_path):
-    r = _run(_partial(stopped) / "scenario.toml", tmp_path / "x", f'guesses=[{{resume = "{stopped}", guess = "nope"}}]')
+    r = _run(_partial(stopped) / "scenario.toml", tmp_path / "x", f'guess.kinds=[{{resume = "{stopped}", guess = "nope"}}]')
     assert r.returncode == EXIT_ERROR and "nope.npz" in r.stderr and "Traceback" not in r.stderr
 
 
@@ -92,7 +92,7 @@ def test_a_killed_solve_resumes_from_its_checkpoint(tmp_path):
     an iterate with its multipliers, and a resumed run continues from it."""
     out = tmp_path / "killed"
     env = {**os.environ, "PREDGAIT_MALLOC_TUNING": "0"}
-    proc = subprocess.Popen(_cmd(CONFIG, out, 'guesses=["td"]', "solver.max_iter=100000",
+    proc = subprocess.Popen(_cmd(CONFIG, out, 'guess.kinds=["td"]', "solver.max_iter=100000",
                                  "solver.checkpoint_every_s=0"), stderr=subprocess.PIPE, text=True, env=env,
                             start_new_session=True)
     t0 = time.time()
@@ -106,7 +106,7 @@ def test_a_killed_solve_resumes_from_its_checkpoint(tmp_path):
         assert str(z["status"]) == "checkpoint"
         n, saved = int(z["iterations"]), float(z["objective"])
     assert n >= 10
-    r = subprocess.run(_cmd(CONFIG, out, 'guesses=["td"]', f"solver.max_iter={n + 2}") + ["--resume"],
+    r = subprocess.run(_cmd(CONFIG, out, 'guess.kinds=["td"]', f"solver.max_iter={n + 2}") + ["--resume"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     assert "resuming" in r.stderr
@@ -145,7 +145,7 @@ def test_resume_continues_a_solve_stopped_by_its_iteration_limit(stopped, tmp_pa
     shutil.copytree(_partial(stopped), _partial(out))
     with np.load(_partial(out) / "solver_states" / "td.npz") as z:
         saved = float(z["objective"])
-    r = subprocess.run(_cmd(_partial(out) / "scenario.toml", out, 'guesses=["td"]', "solver.max_iter=5") + ["--resume"],
+    r = subprocess.run(_cmd(_partial(out) / "scenario.toml", out, 'guess.kinds=["td"]', "solver.max_iter=5") + ["--resume"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == EXIT_SOLVER, r.stderr[-3000:]
     assert "resuming" in r.stderr and "no interrupted solve" not in r.stderr

@@ -4,29 +4,27 @@ import numpy as np
 import pytest
 
 from predgait.analysis.trajectory import GaitTrajectory
-from predgait.data.subject import SubjectFiles
+from child import child_guess, child_run
 from predgait.errors import DataError
-from predgait.problem.cp_child import cp_child_problem, data_guess
-from predgait.problem.nlp import transcribe
-from predgait.problem.settings import ProblemSettings
 from predgait.problem.transcribed import COLLOCATION
-from predgait.scenario import TRAJECTORIES_FILE, scenario_from_dict
+from predgait.errors import ConfigError
+from predgait.scenario import TRAJECTORIES_FILE, load_scenario
 from predgait.solve.ipopt import SolveResult
 from predgait.study.prepare import previous_guess
-from predgait.study.simulate import _best, run_scenario
+from predgait.study.simulate import _best
 
 
 def _problem(N):
-    files = SubjectFiles.locate().check()
-    gp = cp_child_problem(files, ProblemSettings(mesh_intervals=N), "personalized")
-    return files, gp, transcribe(gp.ocp, N, parallelization="serial")
+    """(TD guess, GaitProblem, NLP) of the child on N mesh intervals."""
+    run = child_run(N=N, sets=['guess.kinds=["td"]'])
+    return child_guess(run, "td"), run.gp, run.nlp
 
 
 @pytest.fixture(scope="module")
 def previous(tmp_path_factory):
     """A 10-interval 'result' (the TD guess itself) written as trajectories.nc, and its w."""
-    files, gp, nlp = _problem(10)
-    w = nlp.initial_guess(data_guess(files, gp.system, "td", 10), tf=0.8)
+    td, gp, nlp = _problem(10)
+    w = nlp.initial_guess(td, tf=0.8)
     w[nlp.layout.w_slices()["U"]] += 0.01          # controls not all at their default guess
     folder = tmp_path_factory.mktemp("prev")
     traj = GaitTrajectory.from_solution(gp, nlp, w)
@@ -88,11 +86,18 @@ def test_best_is_lowest_converged_else_least_infeasible():
 
 
 def test_missing_data_is_reported_before_any_work(tmp_path):
+    """The child's config over a data root without its files: the scenario is refused when read,
+    naming the file and the field, before any folder is written."""
+    from child import PERSONALIZED
+    from predgait.cli import main
+
     (tmp_path / "predictcpgait" / "OpenSimModel").mkdir(parents=True)
-    sc = scenario_from_dict({"name": "t", "guesses": ["td"], "data_root": str(tmp_path)})
-    with pytest.raises(DataError, match="missing file") as e:
-        run_scenario(sc, tmp_path / "out", progress=False)
-    assert "model" in e.value.field.split(",")
+    cfg = tmp_path / "t.toml"
+    cfg.write_text(f'data_root = "{tmp_path}"\n' + PERSONALIZED.read_text())
+    with pytest.raises(ConfigError, match="is not a file") as e:
+        load_scenario(cfg)
+    assert e.value.file == str(cfg) and e.value.field.startswith("problem.")
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     assert not (tmp_path / "out").exists()
 
 

@@ -65,7 +65,8 @@ def test_known_gains_are_recovered_from_noisy_synthetic_emg(knee):
 
 
 def test_json_trials_give_the_same_estimate_and_feed_the_prediction(knee, tmp_path):
-    from predgait.problem.cp_child import cp_child_system, spasticity_spec
+    from child import child_scenario
+    from predgait.scenario_setup import problem_from_scenario
 
     write_stretch_json(tmp_path / "knee.json", knee)
     back = load_stretch_trials(tmp_path / "knee.json", "knee")
@@ -80,7 +81,8 @@ def test_json_trials_give_the_same_estimate_and_feed_the_prediction(knee, tmp_pa
         "bi_fem_lh", "semimem", "semiten", "gas_med", "gas_lat"}
     comp = json.loads((tmp_path / "out" / "comparison.json").read_text())
     assert set(comp) == {"ankle"}   # the JSON trials carry no stored estimate
-    spec = spasticity_spec(files, cp_child_system(files), tmp_path / "out" / "gains.json")
+    sc = child_scenario(sets=[f'problem.spasticity.gains="{tmp_path / "out" / "gains.json"}"'])
+    spec = problem_from_scenario(sc.raw, sc.data_root)[2].spasticity
     assert spec.muscles[:5] == ("bi_fem_lh_l", "semimem_l", "semiten_l", "gas_med_l", "gas_lat_l")
     assert spec.g_force[0] == pytest.approx(gains["muscles"]["bi_fem_lh"]["force_gain"])
 
@@ -114,19 +116,19 @@ def test_scenario_names_a_gains_file(tmp_path):
     from predgait.scenario import load_scenario
 
     from pathlib import Path
-    child = Path(__file__).resolve().parents[1] / "configs" / "predictcpgait_personalized.toml"
+    child = Path(__file__).resolve().parents[1] / "configs" / "cp_child_personalized.toml"
     with pytest.raises(ConfigError) as e:
-        load_scenario(child, [f'model.spasticity_gains="{tmp_path / "none.json"}"'])
-    assert e.value.field == "model.spasticity_gains"
+        load_scenario(child, [f'problem.spasticity.gains="{tmp_path / "none.json"}"'])
+    assert e.value.field == "problem.spasticity.gains"
     (tmp_path / "g.json").write_text("{}")
     with pytest.raises(DataError) as e:   # checked when the scenario is read, not at solve time
-        load_scenario(child, [f'model.spasticity_gains="{tmp_path / "g.json"}"'])
+        load_scenario(child, [f'problem.spasticity.gains="{tmp_path / "g.json"}"'])
     assert e.value.field == "muscles"
     one = {"force_gain": 0.1, "force_rate_gain_s": 0.02, "force_threshold": 0.05, "force_rate_threshold_per_s": 0.0}
     names = ("bi_fem_lh", "semimem", "semiten", "gas_med", "gas_lat")
     (tmp_path / "g.json").write_text(json.dumps({"muscles": {m: one for m in names}}))
-    sc = load_scenario(child, [f'model.spasticity_gains="{tmp_path / "g.json"}"'])
-    assert sc.model.spasticity_gains == str(tmp_path / "g.json") and "spasticity_gains" in sc.to_toml()
+    sc = load_scenario(child, [f'problem.spasticity.gains="{tmp_path / "g.json"}"'])
+    assert sc.raw["problem"]["spasticity"]["gains"] == str(tmp_path / "g.json") and "[problem.spasticity]" in sc.to_toml()
     bad = {"muscles": {**{m: one for m in names}, "semiten": {**one, "force_gain": "high"}}}
     (tmp_path / "g.json").write_text(json.dumps(bad))
     with pytest.raises(DataError) as e:

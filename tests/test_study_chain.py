@@ -11,9 +11,9 @@ import pytest
 
 from predgait.cli import main
 from predgait.data.motion import write_kinematics
-from predgait.data.subject import SubjectFiles
+from child import child_setup, child_trajectory
 from predgait.errors import ConfigError
-from predgait.problem.cp_child import cp_child_system, data_guess, mesh_kinematics, solution_guess
+from predgait.problem.guesses import kinematic_guess, solution_kinematics_guess
 from predgait.solve.profiles import PROFILES
 from predgait.study.conditions import select_conditions
 from predgait.study.findings import changes, comparison_findings
@@ -21,7 +21,7 @@ from predgait.study.runner import RUN_RECORD, report_from_index, run_study
 from predgait.study.spec import Comparison, Condition, StudyRun, dependency_order, fingerprint, load_study
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-CHILD = CONFIGS / "predictcpgait_personalized.toml"
+CHILD = CONFIGS / "cp_child_personalized.toml"
 #: a child solve that converges in seconds (4 mesh intervals, loose tolerance): the runs'
 #: gaits mean nothing, their order, records and warm starts are what is tested
 TINY = ["mesh_intervals=4", "solver.tol=1e-2", "solver.max_iter=2000", "solver.guess_workers=1"]
@@ -59,8 +59,8 @@ def test_paper_study_holds_the_34_cases_and_11_conditions():
 
 def test_profile_names_settings_only(tmp_path):
     """A study's profile gives the same effective scenario (fingerprint) as its settings spelled out."""
-    named = load_study(_study(tmp_path, _run("a", 'guesses=["td"]'), head='profile = "reference"'))
-    spelled = StudyRun("a", CHILD, PROFILES["reference"] + tuple(TINY) + ('guesses=["td"]',))
+    named = load_study(_study(tmp_path, _run("a", 'guess.kinds=["td"]'), head='profile = "reference"'))
+    spelled = StudyRun("a", CHILD, PROFILES["reference"] + tuple(TINY) + ('guess.kinds=["td"]',))
     assert fingerprint(named.runs[0].load()) == fingerprint(spelled.load())
     sv = named.runs[0].load().solver
     assert sv.exact_hessian_on_stall is None and sv.lbfgs_restart_every is None and sv.lbfgs_aug_solver is None
@@ -72,11 +72,11 @@ def test_profile_names_settings_only(tmp_path):
 
 
 @pytest.mark.parametrize("runs, field, text", [
-    (_run("a", 'guesses=[{run = "b"}]'), "run 'a'.guesses", "unknown run"),
-    (_run("a", 'guesses=[{run = "b"}]') + _run("b", 'guesses=[{run = "c"}]') + _run("c", 'guesses=[{run = "a"}]'),
+    (_run("a", 'guess.kinds=[{run = "b"}]'), "run 'a'.guesses", "unknown run"),
+    (_run("a", 'guess.kinds=[{run = "b"}]') + _run("b", 'guess.kinds=[{run = "c"}]') + _run("c", 'guess.kinds=[{run = "a"}]'),
      "run 'a'.guesses", "cycle: a -> b -> c -> a"),
-    (_run("a", 'guesses=[{run = "a"}]'), "run 'a'.guesses", "cycle: a -> a"),
-    (_run("a", 'guesses=[{run = "b", warm = "some"}]') + _run("b"), "guesses[0].warm", "kinematics"),
+    (_run("a", 'guess.kinds=[{run = "a"}]'), "run 'a'.guesses", "cycle: a -> a"),
+    (_run("a", 'guess.kinds=[{run = "b", warm = "some"}]') + _run("b"), "guess.kinds[0].warm", "kinematics"),
     (_run("a") + '[[condition]]\nname = "x"\ncandidates = ["a", "z"]\n', "condition[0].candidates", "unknown"),
     (_run("a") + '[[condition]]\nname = "x"\ncandidates = ["a"]\n[[comparison]]\ntitle = "t"\nbaseline = "y"\n'
                  'variants = ["x"]\n', "comparison[0].baseline", "conditions"),
@@ -88,7 +88,7 @@ def test_bad_dependencies_are_load_time_errors(tmp_path, runs, field, text):
 
 
 def test_a_run_guess_outside_a_study_is_refused(tmp_path, capsys):
-    rc = main(["simulate", str(CHILD), "--out", str(tmp_path / "o"), "--set", 'guesses=[{run = "case_01"}]',
+    rc = main(["simulate", str(CHILD), "--out", str(tmp_path / "o"), "--set", 'guess.kinds=[{run = "case_01"}]',
                "--set", "mesh_intervals=4"])
     assert rc == 2 and "only in a study" in capsys.readouterr().err
 
@@ -98,10 +98,10 @@ def chain(tmp_path_factory):
     """a → b → c (full warm starts) converge; f stops at its iteration limit, so g, which
     starts from it, is skipped. Two workers of a local cluster."""
     tmp = tmp_path_factory.mktemp("chain")
-    runs = (_run("a", 'guesses=["td"]') + _run("b", 'guesses=[{run = "a", warm = "full"}]', "problem.speed=1.05")
-            + _run("c", 'guesses=[{run = "b", warm = "full"}]', "problem.speed=1.1")
-            + _run("f", 'guesses=["td"]', "solver.max_iter=3")
-            + _run("g", 'guesses=[{run = "f", warm = "full"}]'))
+    runs = (_run("a", 'guess.kinds=["td"]') + _run("b", 'guess.kinds=[{run = "a", warm = "full"}]', "problem.speed=1.05")
+            + _run("c", 'guess.kinds=[{run = "b", warm = "full"}]', "problem.speed=1.1")
+            + _run("f", 'guess.kinds=["td"]', "solver.max_iter=3")
+            + _run("g", 'guess.kinds=[{run = "f", warm = "full"}]'))
     path = _study(tmp, runs)
     logs: list[str] = []
     records = run_study(load_study(path), tmp / "out", workers=2, log=logs.append)
@@ -132,12 +132,14 @@ def test_chain_runs_in_dependency_order_and_skips_after_a_failure(chain):
 
 
 def test_rerun_resumes_a_half_finished_chain(chain):
-    """After b and c lose their records (interrupted), a rerun skips a, then runs b before c;
+    """After b and c are interrupted (no result folders), a rerun skips a, then runs b before c;
     the skipped g is decided again (f is still not converged)."""
     path, out, recs, _ = chain
     stamp_a = (out / "runs" / "a" / RUN_RECORD).stat().st_mtime_ns
-    for n in ("b", "c"):
-        (out / "runs" / n / RUN_RECORD).unlink()
+    import shutil
+
+    for n in ("b", "c"):   # interrupted: no result folder (a result without its record would be adopted)
+        shutil.rmtree(out / "runs" / n)
     logs: list[str] = []
     again = {r["run"]: r for r in run_study(load_study(path), out, workers=2, log=logs.append)}
     assert (out / "runs" / "a" / RUN_RECORD).stat().st_mtime_ns == stamp_a
@@ -153,8 +155,9 @@ def test_kinematics_warm_start_reads_the_earlier_runs_heel_strike_cycle(chain):
     from predgait.data.motion import read_motion
 
     _, out, _, _ = chain
-    system = cp_child_system(SubjectFiles.locate().check())
-    g = solution_guess(system, out / "runs" / "a" / "kinematics.mot", 4)
+    setup = child_setup(N=4)
+    system, zero = setup.system, child_trajectory(setup, "td")[1]
+    g = solution_kinematics_guess(system, out / "runs" / "a" / "kinematics.mot", 4, zero)
     assert set(g) == {"q", "qd", "qdd"} and g["q"].shape == (len(system.coordinates), 5)
     m = read_motion(out / "runs" / "a" / "kinematics.mot", in_degrees=True)
     knee = system.coordinates.index("knee_flex_r")
@@ -165,13 +168,13 @@ def test_kinematics_warm_start_reads_the_earlier_runs_heel_strike_cycle(chain):
 def test_kinematics_warm_start_of_a_150_sample_cycle_matches_the_data_pipeline(tmp_path):
     """Written as a result's kinematics file, the CP guess comes back through the seed's warm
     start: filtered at 6 Hz once more, so within 1° (q; 0.25° RMS) of the CP guess itself."""
-    files = SubjectFiles.locate().check()
-    system = cp_child_system(files)
-    kin = mesh_kinematics(files, system, "cp", 150)
+    setup = child_setup(N=150)
+    system = setup.system
+    kin, zero = child_trajectory(setup, "cp")
     write_kinematics(tmp_path / "kinematics.mot", kin.time - kin.time[0], kin.q, kin.names,
                      translations=[c for c in kin.names if "_T" in c])
-    g = solution_guess(system, tmp_path / "kinematics.mot", 150)
-    ref = data_guess(files, system, "cp", 150)
+    g = solution_kinematics_guess(system, tmp_path / "kinematics.mot", 150, zero)
+    ref = kinematic_guess(system, kin, 150, zero)
     rot = [i for i, c in enumerate(system.coordinates) if "_T" not in c]
     err = g["q"][rot] - ref["q"][rot]
     assert np.max(np.abs(err)) < np.radians(1.0) and np.sqrt(np.mean(err ** 2)) < np.radians(0.25)
@@ -251,20 +254,23 @@ def test_right_heel_strike_threshold_is_an_analysis_setting(tmp_path):
 
     plain = load_scenario(CHILD)
     set28 = load_scenario(CHILD, ["analysis.right_heel_strike_threshold=28.0"])
-    assert plain.analysis.right_heel_strike_threshold is None and "analysis" not in plain.to_dict()
-    assert set28.analysis.right_heel_strike_threshold == 28.0 and fingerprint(set28) != fingerprint(plain)
+    assert plain.right_heel_strike_threshold is None
+    assert "right_heel_strike_threshold" not in plain.to_dict().get("analysis", {})
+    assert set28.right_heel_strike_threshold == 28.0 and fingerprint(set28) != fingerprint(plain)
     back = scenario_from_dict(tomllib.loads(set28.to_toml()))
-    assert back.analysis == set28.analysis
+    assert back.right_heel_strike_threshold == 28.0 and fingerprint(back) == fingerprint(set28)
     with pytest.raises(ConfigError) as e:
         load_scenario(CHILD, ["analysis.right_heel_strike_threshold=-3"])
     assert e.value.field == "analysis.right_heel_strike_threshold"
 
 
 def test_only_runs_the_named_runs(chain, tmp_path):
-    """--only: the named runs run (here c again after its record is removed), the others are
+    """--only: the named runs run (here c again after its result is removed), the others are
     left as they are; an unknown name is refused."""
     path, out, _, _ = chain
-    (out / "runs" / "c" / RUN_RECORD).unlink()
+    import shutil
+
+    shutil.rmtree(out / "runs" / "c")
     logs: list[str] = []
     recs = {r["run"]: r for r in run_study(load_study(path), out, workers=1, log=logs.append, only=("c",))}
     assert recs["c"]["state"] == "converged" and any("1 run(s) to do" in m for m in logs)
@@ -273,3 +279,16 @@ def test_only_runs_the_named_runs(chain, tmp_path):
     with pytest.raises(ConfigError) as e:
         run_study(load_study(path), out, only=("zz",))
     assert e.value.field == "--only"
+
+
+def test_a_result_without_its_record_is_adopted(chain):
+    """A converged result whose run.json was lost (the run ended between moving its result into
+    place and writing its record): its scenario.toml is the run's scenario, so it is adopted,
+    not solved again."""
+    path, out, _, _ = chain
+    (out / "runs" / "a" / RUN_RECORD).unlink()
+    logs: list[str] = []
+    recs = {r["run"]: r for r in run_study(load_study(path), out, workers=1, log=logs.append)}
+    assert recs["a"]["state"] == "converged" and recs["a"]["adopted"] is True
+    assert any(m.startswith("a: already converged") for m in logs)
+    assert [recs[n]["state"] for n in "bc"] == ["converged"] * 2

@@ -134,7 +134,7 @@ def _model_to_check(path: Path) -> tuple[Path, list[Path], tuple | None]:
     (its model file and sets; the skeleton operators are predgait's own edits, checked apart)."""
     if path.suffix.lower() != ".toml":
         return path, [], None
-    from .problem.model_description import description_from_dict, packaged_description
+    from .problem.model_description import description_from_dict
     from .problem.systems import model_file, set_files
     from .tomlfile import read_toml
 
@@ -142,13 +142,10 @@ def _model_to_check(path: Path) -> tuple[Path, list[Path], tuple | None]:
     if "model" in raw and isinstance(raw["model"], dict):   # a scenario
         from .scenario import load_scenario
 
-        sc = load_scenario(path)
-        if sc.kind == "cp_child":
-            desc, root = packaged_description("cp_child"), sc.data_root
-        else:
-            from .scenario_setup import model_description
+        from .scenario_setup import model_description
 
-            desc, root = model_description(sc.raw["model"], sc.data_root), sc.data_root
+        sc = load_scenario(path)
+        desc, root = model_description(sc.raw["model"], sc.data_root), sc.data_root
     elif "osim" in raw:
         desc, root = description_from_dict(raw, path), None
     else:

@@ -104,6 +104,21 @@ class DescribedMuscles(MuscleOptions):
     parameters: Text | None = None
     edits: dict[str, dict[str, Positive]] | None = None
 
+    @field_validator("parameters")
+    @classmethod
+    def _parameter_file(cls, v, info: ValidationInfo):
+        """A parameter set's name, or an MTParameters .mat file (relative to the data root) that
+        exists and reads; the value itself is kept as written."""
+        if v is None or v in ("personalized", "generic", "osim", "none"):
+            return v
+        path = _data_file(v, info)
+        if not path.endswith(".mat"):
+            raise PydanticCustomError("no_mat", "{path} is not an MTParameters .mat file", {"path": path})
+        from .data.predictcpgait import load_mt_parameters
+
+        load_mt_parameters(path)   # a bad file is reported now (DataError naming it)
+        return v
+
 
 class GeometryOptions(_Strict):
     """``[model.geometry]``: the fitted muscle-path polynomials (``ranges_deg``: coordinate →
@@ -269,9 +284,19 @@ class SpasticitySection(_Strict):
     """``[problem.spasticity]``: force and force-rate feedback on the spastic muscles
     (docs/formulation.md, "Impairments") with the ``gains`` of a ``gains.json`` of ``predgait
     estimate spasticity`` or of a folder of the reference's estimation outputs (relative to the
-    data root). Compliant tendons only."""
+    data root). Compliant tendons only. A gains.json is read when the scenario is, so that a bad
+    file is reported before any run (DataError naming the file and field)."""
 
     gains: DataPath
+
+    @field_validator("gains")
+    @classmethod
+    def _readable(cls, v):
+        if Path(v).is_file():
+            from .data.neuro import load_gains_json
+
+            load_gains_json(v)
+        return v
 
 
 class KinematicsTrackingSection(_Strict):

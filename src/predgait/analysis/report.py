@@ -38,7 +38,7 @@ from .folders import fingerprint_files
 from .plausibility import plausibility_warnings
 from .figures import plot_gait_figures
 from .halfcycle import add_points, unfold_half_cycle
-from .spec import ReportSpec, cp_child_report, system_report
+from .spec import ReportSpec, system_report
 from .trajectory import GaitTrajectory
 
 __all__ = ["gait_metrics", "write_results", "jsonable", "solver_section", "SUMMARY_FILE"]
@@ -217,7 +217,7 @@ def _peak_rss_mib() -> float | None:
     return float(rss) / (1024.0 * 1024.0 if sys.platform == "darwin" else 1024.0)
 
 
-def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dict], files=None,
+def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dict],
                   extra: dict | None = None, report: ReportSpec | None = None,
                   right_heel_strike_n: float | None = None) -> dict:
     """Write the results folder of one solve (see module doc) and return the summary dict.
@@ -225,17 +225,16 @@ def write_results(out_dir: str | os.PathLike, gp, nlp, result, guesses: list[dic
     Args:
         out_dir: folder (created). gp: GaitProblem. nlp: TranscribedNLP. result: SolveResult.
         guesses: one dict per initial guess tried (e.g. name, objective, status).
-        files: SubjectFiles of the child (its experimental data); only used when ``report`` is None.
         extra: scenario description, stored under ``scenario``.
-        report: the model's :class:`ReportSpec`; default :func:`cp_child_report` of ``files``,
-            or :func:`system_report` of ``gp`` without ``files`` (no experimental bands).
+        report: the model's :class:`ReportSpec` (default :func:`system_report` of ``gp``, without
+            measured bands).
         right_heel_strike_n: vertical-GRF threshold (N) of the right heel strike the cycle is cut
             at (default :data:`~predgait.analysis.metrics.HEEL_STRIKE_THRESHOLD_N`).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if report is None:
-        report = cp_child_report(files) if files is not None else system_report(gp)
+        report = system_report(gp)
     name = str((extra or {}).get("name", out.name))
     solved = add_points(GaitTrajectory.from_solution(gp, nlp, result.w, name=name), report.points)
     solved.write_netcdf(out / "trajectories.nc")

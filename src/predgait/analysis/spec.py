@@ -9,10 +9,12 @@ solution is a symmetric half cycle to unfold into a full cycle.
 
 Builders:
 
-* :func:`cp_child_report` — the predictcpgait child: measured mean ± 2 SD bands, ``foot_r``/``foot_l``;
 * :func:`system_report` — any :class:`~predgait.problem.system.GaitSystem` with contact spheres
-  (e.g. gait10dof18musc): panels from its side-suffixed coordinate and muscle names, foot points
-  computed from the skeleton, the scenario's measured cycle (if any) as the experimental data.
+  (e.g. gait10dof18musc, the predictcpgait child): panels from its side-suffixed coordinate and
+  muscle names, foot points computed from the skeleton, the scenario's measured cycle (if any) as
+  the experimental data;
+* :func:`with_lab` — a spec drawn against a subject's processed gait-lab data (mean ± SD bands,
+  EMG channels, reference synergies).
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ import numpy as np
 
 from ..problem.symmetry import side_of
 
-__all__ = ["ReportSpec", "cp_child_report", "system_report", "with_lab", "lab_experimental", "contact_feet", "side_stems", "point_function"]
+__all__ = ["ReportSpec", "system_report", "with_lab", "lab_experimental", "contact_feet", "side_stems", "point_function"]
 
 SIDES = ("r", "l")
 
@@ -84,19 +86,6 @@ CP_JOINTS = (("hip_flex", "hip flexion"), ("hip_add", "hip adduction"), ("hip_ro
 #: The child's muscles with an EMG channel: muscle stem → channel stem (side letter prefixed: R/L).
 CP_EMG = {"rectus_fem": "REF", "vas_lat": "VAL", "bi_fem_lh": "BIF", "semiten": "MEH",
           "tib_ant": "TIA", "gas_med": "GAS", "soleus": "SOL", "glut_med2": "GLU"}
-
-
-def cp_child_report(files) -> ReportSpec:
-    """The predictcpgait child (``files``: SubjectFiles): its measured mean ± 2 SD per side,
-    loads on ``foot_r``/``foot_l``, calcaneus points ``point_calcn_*`` output by the problem."""
-    from ..data.neuro import load_synergies
-    from ..data.predictcpgait import load_experimental_data
-
-    exp = {s: load_experimental_data(files.experimental(s)) for s in SIDES}
-    return ReportSpec(experimental=exp, contact_bodies={s: f"foot_{s}" for s in SIDES},
-                      heel_points={s: f"point_calcn_{s}" for s in SIDES}, knee={s: f"knee_flex_{s}" for s in SIDES},
-                      joints=CP_JOINTS, muscles=tuple(CP_EMG), emg=dict(CP_EMG),
-                      synergies=load_synergies(files.synergies))
 
 
 def side_stems(names) -> tuple[str, ...]:

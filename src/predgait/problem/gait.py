@@ -14,8 +14,7 @@ follows the system's tendon:
   and joint equilibrium; a model without muscles is driven by its actuators alone.
 
 The scenario readers turn their sections into a :class:`ProblemSpec`
-(:func:`build_gait_problem` for the child's settings, :mod:`predgait.problem.predictive` and
-:mod:`predgait.problem.tracking` for OpenSim-model scenarios).
+(:mod:`predgait.problem.predictive` and :mod:`predgait.problem.tracking`).
 """
 from __future__ import annotations
 
@@ -172,6 +171,9 @@ def check_spec(system: GaitSystem, spec: ProblemSpec) -> None:
         raise ConfigError("problem.synergies", "synergies drive activation rates: they need compliant-tendon muscles")
     if spec.synergies and not system.legs:
         raise ConfigError("problem.synergies", "synergies need the muscles grouped by leg")
+    fewest = min((len(m) for m in system.legs.values()), default=0)
+    if spec.synergies > fewest > 0:
+        raise ConfigError("problem.synergies", f"{spec.synergies} synergies per leg, but a leg has {fewest} muscles")
     if spec.spasticity is not None and not compliant:
         raise ConfigError("problem.spasticity", "spastic feedback acts on tendon force and its rate: it needs "
                                                 "compliant-tendon muscles")
@@ -273,31 +275,3 @@ def build_problem(system: GaitSystem, spec: ProblemSpec, settings: ProblemSettin
     gp = GaitProblem(ocp=ocp, system=system, settings=settings, bounds=spec.bounds)
     gp.extras["symmetric"] = spec.cycle == "symmetric_half"
     return gp
-
-
-def spec_of_settings(system: GaitSystem, settings: ProblemSettings, bounds: JointBounds,
-                     spasticity: SpasticitySpec | None = None, tracking: TrackingSpec | None = None) -> ProblemSpec:
-    """The :class:`ProblemSpec` of the reference's full-cycle problem with ``settings``
-    (docs/formulation.md): its weights, the distance to mesh point N − 1, the forward
-    coordinate free at the ends, and the impairments the settings switch on."""
-    w = settings.weights
-    if settings.spasticity and spasticity is None:
-        raise ValueError("spasticity is on but no spastic muscles/gains were given")
-    if settings.track_td and tracking is None:
-        raise ValueError("tracking is on but no reference was given")
-    weights = CostWeights(acceleration=w.acceleration, metabolic=w.metabolic, metabolic_exponent=w.metabolic_exponent,
-                          activation=w.activation, activation_exponent=w.activation_exponent, rates=w.rates,
-                          passive_torque=w.passive_torque, actuator=w.trunk_excitation, actuator_mean=True,
-                          tracking=w.tracking)
-    return ProblemSpec(bounds, settings.mesh_intervals, settings.collocation_degree, tuple(settings.final_time),
-                       settings.speed, speed_end_offset=1, cycle="full", exclude=(system.forward_coordinate,),
-                       weights=weights, synergies=settings.synergies,
-                       spasticity=spasticity if settings.spasticity else None,
-                       kinematics_tracking=tracking if settings.track_td else None)
-
-
-def build_gait_problem(system: GaitSystem, settings: ProblemSettings, bounds: JointBounds,
-                       spasticity: SpasticitySpec | None = None,
-                       tracking: TrackingSpec | None = None) -> GaitProblem:
-    """The reference's full-cycle problem (docs/formulation.md) with ``settings`` on ``system``."""
-    return build_problem(system, spec_of_settings(system, settings, bounds, spasticity, tracking), settings)

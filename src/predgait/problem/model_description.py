@@ -309,17 +309,37 @@ class ModelDescription(_Strict):
         return out
 
 
+def _is_tag(part) -> bool:
+    """A location part pydantic adds for a union branch (``function-after[...]``, ``str``'s
+    constraints, a model's class name), not a field of the file."""
+    return isinstance(part, str) and (any(c in part for c in "[(-") or part[:1].isupper())
+
+
 def _field(loc) -> str:
     out = ""
     for p in loc:
+        if _is_tag(p):
+            continue
         out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
     return out
+
+
+def _first_problem(exc: ValidationError) -> dict:
+    """The first problem of a validation error; where it lies in a union, the branch that got
+    furthest into the value (an inline table's unknown key rather than "expected a string")."""
+    errors = exc.errors()
+    e = errors[0]
+    tag = next((i for i, p in enumerate(e["loc"]) if _is_tag(p)), None)
+    if tag is None:
+        return e
+    same = [x for x in errors if tuple(x["loc"][:tag]) == tuple(e["loc"][:tag])]
+    return max(same, key=lambda x: len(x["loc"]))
 
 
 def pydantic_error(exc: ValidationError, file=None, prefix: str = "") -> ConfigError:
     """The ConfigError of a pydantic validation error: its first problem's dotted field (under
     ``prefix``) and message, naming ``file``."""
-    e = exc.errors()[0]
+    e = _first_problem(exc)
     where = _field(e["loc"]) or "(table)"
     return ConfigError(f"{prefix}.{where}" if prefix and where != "(table)" else (prefix or where), e["msg"], file)
 

@@ -1,12 +1,11 @@
-"""Per-kind preparation of a run: problem, transcription, guesses and report data.
+"""Preparation of a run: problem, transcription, guesses and report data.
 
 :func:`prepare` turns a validated scenario into a :class:`PreparedRun`, the only model-specific
 step of ``predgait simulate``; solving (:mod:`predgait.study.solving`), selecting the best guess
 and writing the results folder (:func:`predgait.study.simulate.run_scenario`) are the same for
-every kind. A CP child guess (:class:`~predgait.scenario.GuessSpec`) is built by
-:func:`build_guess`: from the data, from an earlier result (:func:`previous_guess`) or from a
-saved solver state (:func:`resume_file`). :func:`viewer_model` is what the 3D viewer draws of a
-scenario's model.
+every model. A guess (:class:`~predgait.scenario.GuessSpec`) is built from the scenario's data,
+from an earlier result (:func:`previous_guess`, :func:`earlier_guess`) or from a saved solver state
+(:func:`resume_file`). :func:`viewer_model` is what the 3D viewer draws of a scenario's model.
 """
 from __future__ import annotations
 
@@ -18,16 +17,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..data.subject import SubjectFiles
 from ..errors import ConfigError, DataError
-from ..problem.cp_child import data_guess, solution_guess
 from ..problem.nlp import TranscribedNLP
 from ..problem.ocp import PARAMETER, STATE
 from ..problem.transcribed import COLLOCATION, interp_rows, resample_mesh
 from ..scenario import TRAJECTORIES_FILE, GuessSpec
-from ..solve.state import STATE_DIR, WarmStart, load_state, state_file
+from ..solve.state import STATE_DIR, load_state, state_file
 
-__all__ = ["PreparedRun", "prepare", "viewer_model", "build_guess", "earlier_guess", "previous_guess", "resume_file"]
+__all__ = ["PreparedRun", "prepare", "viewer_model", "earlier_guess", "previous_guess", "resume_file"]
 
 KINEMATICS_FILE = "kinematics.mot"   # a result folder's kinematics from right heel strike (analysis.report)
 
@@ -155,40 +152,9 @@ def earlier_guess(spec: GuessSpec, nlp: TranscribedNLP, warm_kinematics: Callabl
     return None
 
 
-def build_guess(spec: GuessSpec, files: SubjectFiles, gp, nlp: TranscribedNLP) -> tuple[dict | WarmStart,
-                                                                                         float | None]:
-    """(block overrides, tf or None) for one guess of the child's scenario; for a resume guess
-    (:class:`~predgait.solve.state.WarmStart`, None)."""
-    N = nlp.layout.N
-    got = earlier_guess(spec, nlp, lambda mot: (solution_guess(gp.system, mot, N), None))
-    if got is not None:
-        return got
-    if spec.kind in ("td", "cp"):
-        return data_guess(files, gp.system, spec.kind, N), None
-    raise ConfigError("guesses", f"unknown guess kind {spec.kind!r}")
-
-
-def _cp_child(sc) -> PreparedRun:
-    from ..analysis.spec import cp_child_report
-    from ..physics.contact import ContactParameters
-    from ..problem.cp_child import cp_child_problem
-    from ..problem.nlp import check_memory, transcribe
-
-    files = SubjectFiles.locate(sc.data_root).check()
-    t0 = time.perf_counter()
-    contact = ContactParameters(friction_law=sc.model.contact_friction)
-    gp = cp_child_problem(files, sc.problem, sc.model.muscle_parameters, contact, sc.model.muscle_edits,
-                          sc.model.spasticity_gains)
-    opts = sc.solver
-    check_memory(gp.ocp, sc.problem.mesh_intervals, sc.problem.collocation_degree)
-    nlp = transcribe(gp.ocp, sc.problem.mesh_intervals, degree=sc.problem.collocation_degree,
-                     parallelization=opts.parallelization, n_threads=opts.n_threads, compiled=opts.compiled)
-    build_s = time.perf_counter() - t0
-    guesses = [(g.label, *build_guess(g, files, gp, nlp)) for g in sc.guesses]
-    return PreparedRun(sc.name, gp, nlp, guesses, opts, cp_child_report(files), build_s)
-
-
-def _osim(sc) -> PreparedRun:
+def prepare(sc) -> PreparedRun:
+    """The :class:`PreparedRun` of a validated scenario. Raises DataError for missing data,
+    ConfigError for names the model lacks."""
     from ..scenario_setup import setup_from_scenario, model_description
     from ..problem.nlp import check_memory, transcribe
     from ..problem.guesses import solution_kinematics_guess
@@ -294,32 +260,9 @@ def measured_cycles_of(sc, system) -> dict | None:
                            m["start_time"], m["end_time"], contact_feet(system))
 
 
-#: model kind → preparation.
-PREPARE: dict[str, Callable] = {"cp_child": _cp_child, "gait2d": _osim}
-
-
-def prepare(scenario) -> PreparedRun:
-    """The :class:`PreparedRun` of a validated scenario (``scenario.kind`` selects the builder).
-    Raises DataError for missing data, ConfigError for names the model lacks."""
-    try:
-        fn = PREPARE[scenario.kind]
-    except KeyError:
-        raise ConfigError("model.kind", f"unsupported model kind {scenario.kind!r}", scenario.file) from None
-    return fn(scenario)
-
-
-def _cp_child_display(sc):
-    from ..analysis.viewer import ViewerModel
-    from ..problem.model_description import packaged_description
-
-    files = SubjectFiles.locate(sc.data_root)
-    contact = packaged_description("cp_child").contact
-    radius = contact.parameters().radius
-    spheres = tuple((s.body, tuple(s.center), s.radius or radius) for s in contact.spheres)
-    return ViewerModel(files.model, spheres, sc.name)
-
-
-def _osim_display(sc):
+def viewer_model(sc):
+    """The :class:`~predgait.analysis.viewer.ViewerModel` of a validated scenario: its model file
+    and contact spheres."""
     from ..analysis.viewer import ViewerModel
 
     from ..scenario_setup import model_description
@@ -329,16 +272,3 @@ def _osim_display(sc):
     spheres = tuple((s.body, tuple(s.center), s.params.radius)
                     for s in contact_spheres(desc, skeleton_model(desc, sc.data_root)))
     return ViewerModel(model_file(desc, sc.data_root), spheres, sc.name)
-
-
-#: model kind → what the 3D viewer draws of it.
-DISPLAY: dict[str, Callable] = {"cp_child": _cp_child_display, "gait2d": _osim_display}
-
-
-def viewer_model(scenario):
-    """The :class:`~predgait.analysis.viewer.ViewerModel` of a validated scenario."""
-    try:
-        fn = DISPLAY[scenario.kind]
-    except KeyError:
-        raise ConfigError("model.kind", f"unsupported model kind {scenario.kind!r}", scenario.file) from None
-    return fn(scenario)

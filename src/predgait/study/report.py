@@ -3,9 +3,9 @@ table of a study's runs (:func:`study_table`, also ``OUT/study.md``), and the st
 (``OUT/report.md`` and ``OUT/report.html``) written when a study's runs are done; and a run's
 own ``report.html`` (:func:`write_run_html`).
 
-The measured gait of a result is found through the ``scenario.toml`` its folder holds: for the
-CP child, the experimental mean ± SD of its data root; for an OpenSim-model scenario, the
-measured cycle of its ``[analysis.measured]``; a scenario without gait data has none.
+The measured gait of a result is found through the ``scenario.toml`` its folder holds: the
+measured cycle of its ``[analysis.measured]`` or the lab's data of its ``[analysis.lab]``; a
+scenario without gait data has none.
 """
 from __future__ import annotations
 
@@ -27,22 +27,16 @@ def measured_gait(folder: str | os.PathLike) -> Mapping | None:
     if not p.is_file():
         return None
     try:
-        sc = load_scenario(p)
-        if sc.kind != "cp_child":
-            from .prepare import osim_measured
+        from .prepare import osim_measured
 
-            return osim_measured(sc)
-        from ..analysis.spec import cp_child_report
-        from ..data.subject import SubjectFiles
-
-        return cp_child_report(SubjectFiles.locate(sc.data_root).check()).experimental
+        return osim_measured(load_scenario(p))
     except (ConfigError, DataError, OSError):
         return None
 
 
 def _osim_spec(sc):
     """The ReportSpec of an OpenSim-model scenario that declares a measured cycle, else None."""
-    analysis = (sc.raw.get("analysis") or {}) if sc.kind != "cp_child" else {}
+    analysis = sc.raw.get("analysis") or {}
     if not (analysis.get("measured") or analysis.get("lab")):
         return None
     from .prepare import osim_report
@@ -50,66 +44,25 @@ def _osim_spec(sc):
     return osim_report(sc)
 
 
-def _cp_child_files(folder: Path):
-    """The SubjectFiles of a CP-child result folder (its ``scenario.toml``, else its summary's
-    scenario), or None for another model or when the data are not found."""
-    import json
-
-    from ..errors import ConfigError, DataError
-    from ..data.subject import SubjectFiles
-
-    root, kind = None, None
-    try:
-        from ..scenario import load_scenario
-
-        sc = load_scenario(folder / "scenario.toml")
-        kind, root = sc.kind, sc.data_root
-    except (ConfigError, DataError, OSError, ValueError):
-        try:   # a scenario.toml the loader refuses: the summary's record of the scenario
-            sc = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("scenario") or {}
-            kind, root = (sc.get("model") or {}).get("kind"), sc.get("data_root")
-        except (OSError, ValueError, AttributeError):
-            return None
-    if kind != "cp_child":
-        return None
-    try:
-        return SubjectFiles.locate(root).check()
-    except (ConfigError, DataError, OSError):
-        return None
-
-
 def measured_reference(folder: str | os.PathLike):
-    """(ReportSpec, MeasuredGait) of the results ``folder``'s subject: for the CP child its
-    panels and measured cycles, with the model's muscle-path polynomials (muscle-tendon lengths
-    along the measured kinematics); for an OpenSim-model scenario its panels and the measured cycle
-    of its ``[analysis.measured]`` or ``[analysis.lab]`` (with the subject's polynomials when its
-    model's geometry is read from them); (None, None) for a model without measured gait or when the
+    """(ReportSpec, MeasuredGait) of the results ``folder``'s subject: the scenario's panels and the
+    measured cycle of its ``[analysis.measured]`` or ``[analysis.lab]`` (with the subject's
+    muscle-path polynomials when its model's geometry is read from them: muscle-tendon lengths
+    along the measured kinematics); (None, None) for a model without measured gait or when the
     data are not found."""
     from ..analysis.measures import measured_gait
     from ..errors import ConfigError, DataError
 
-    files = _cp_child_files(Path(folder))
-    if files is None:
-        try:
-            from ..scenario import load_scenario
-            from .prepare import osim_subject_polynomials
-
-            sc = load_scenario(Path(folder) / "scenario.toml")
-            spec = _osim_spec(sc)
-            geometry = None if spec is None else osim_subject_polynomials(sc)
-        except (ConfigError, DataError, OSError, ValueError):
-            return None, None
-        return (None, None) if spec is None else (spec, measured_gait(spec, geometry))
-    from ..analysis.spec import cp_child_report
-
-    spec = cp_child_report(files)
     try:
-        from ..physics.polynomials import load_reference_polynomials
+        from ..scenario import load_scenario
+        from .prepare import osim_subject_polynomials
 
-        geometry = {s: load_reference_polynomials(s, files.root) for s in ("r", "l")}
-    except (DataError, OSError, ValueError):
-        geometry = None
-    return spec, measured_gait(spec, geometry)
+        sc = load_scenario(Path(folder) / "scenario.toml")
+        spec = _osim_spec(sc)
+        geometry = None if spec is None else osim_subject_polynomials(sc)
+    except (ConfigError, DataError, OSError, ValueError):
+        return None, None
+    return (None, None) if spec is None else (spec, measured_gait(spec, geometry))
 
 
 def write_run_html(folder: str | os.PathLike, spec=None) -> Path:

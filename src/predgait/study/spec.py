@@ -4,21 +4,21 @@ A study TOML names one base scenario and the variants to run::
 
     name = "cp_child_mt_parameters"
     description = "Personalized vs generic muscle-tendon parameters, from both guesses."
-    scenario = "predictcpgait_personalized.toml"      # relative to this file
+    scenario = "cp_child_personalized.toml"      # relative to this file
     profile = "fast"                             # solver profile (optional; solve.profiles)
     set = ["solver.n_threads=1"]                 # applied to every run (optional)
 
     [grid]                                       # every combination of these values
-    "model.muscle_parameters" = ["personalized", "generic"]
+    "model.muscles.parameters" = ["personalized", "generic"]
     "problem.synergies" = [0, 4]
 
     [[run]]                                      # single runs besides the grid (optional)
     name = "td_tracking"
-    set = ["problem.track_td=true", "weights.tracking=100"]
+    set = ["problem.kinematics_tracking.weight=100"]
 
     [[run]]                                      # a run that starts from another run's solution
     name = "faster"
-    set = ['guesses=[{run = "slow", warm = "kinematics"}]', "problem.speed=1.2"]
+    set = ['guess.kinds=[{run = "slow", warm = "kinematics"}]', "problem.speed=1.2"]
 
     [[condition]]                                # a reported result: the best of its candidates
     name = "slow_walking"
