@@ -7,7 +7,7 @@ the iterates.
 Run 1 solves the scenario on the machine as it is; run 2 solves it again while K processes spin
 on the CPU (default 2, one per core of this machine), so every iteration takes a different wall
 and CPU time. Each run is ``predgait simulate CONFIG --out DIR --quiet`` plus the given
-arguments (one guess; see ``--set 'guesses=["cp"]'``). The objective and constraint violation of
+arguments (one guess; see ``--set 'guess.kinds=["cp"]'``). The objective and constraint violation of
 the two runs are compared at every ``--every``-th iteration from their ``summary.json`` traces.
 
 Writes ``benchmarks/results/determinism_<NAME>.json``: the command, both runs' wall time,

@@ -231,6 +231,11 @@ SETS = {
     "unknown-ipopt-option": (GAIT2D, "solver.extra.speedup=2", "solver.extra.speedup", "No such IPOPT option"),
     "negative-workers": (CHILD, "solver.guess_workers=0", "solver.guess_workers", "must be an integer >= 1"),
 }
+for _name, _text, _field, _says in (
+        ("synergies-over-muscles", "problem.synergies=50", "problem.synergies", "a leg has 43 muscles"),
+        ("edit-of-no-muscle", "model.muscles.edits={gas_medx = {fmax = 0.5}}", "model.muscles.edits.gas_medx",
+         "no such muscle")):
+    SETS[_name] = (CHILD, _text, _field, _says)
 for _name, (_base, _text, _field, _says) in SETS.items():
     case("set", _name)(_set_case(_base, _text, _field, _says))
 

@@ -170,3 +170,19 @@ def test_study_report_sets_the_conditions_side_by_side(tmp_path):
         assert "None found in the compared solutions" in section
     for run in ("case_01", "case_03"):   # the runs' folders get their schema
         assert (out / "runs" / run / "summary_schema.json").is_file()
+
+
+def test_cost_weights_are_read_from_either_layout_of_the_scenario_record():
+    """A summary of the one scenario schema ([problem] metabolic_weight, kinematics_tracking.weight)
+    and one written before it ([problem.weights]) both show each term's weight and its field."""
+    from predgait.analysis.html_report import _cost_rows
+
+    terms = {"metabolic_energy": 0.1, "kinematics_tracking": 0.2, "tendon_force_rate": 0.0}
+    new = {"cost_terms": terms, "scenario": {"problem": {"metabolic_weight": 0.25, "rates_weight": 0.001,
+                                                         "kinematics_tracking": {"weight": 100.0}}}}
+    old = {"cost_terms": terms, "scenario": {"problem": {"weights": {"metabolic": 0.25, "tracking": 100.0,
+                                                                     "rates": 0.001}}}}
+    got = {k: [(r["weight"], r["weight_key"]) for r in _cost_rows(s)[0]] for k, s in (("new", new), ("old", old))}
+    assert got["new"] == [("0.25", "metabolic_weight"), ("100", "kinematics_tracking.weight"), ("0.001", "rates_weight")]
+    assert got["old"] == [("0.25", "weights.metabolic"), ("100", "weights.tracking"), ("0.001", "weights.rates")]
+    assert _cost_rows({"cost_terms": terms, "scenario": {"problem": {}}})[0][0]["weight"] == "–"

@@ -56,7 +56,7 @@ def test_the_drive_follows_the_tendon(child, planar):
 
 @pytest.mark.parametrize("change, field", [
     ({"synergies": 3}, "problem.synergies"),
-    ({"weights": CostWeights(excitation=1.0, rates=0.001)}, "weights.rates"),
+    ({"weights": CostWeights(excitation=1.0, rates=0.001)}, "problem.rates_weight"),
     ({"weights": CostWeights(excitation=1.0, passive_torque=1000.0)}, "problem.passive_torque_weight"),
     ({"speed": None, "weights": CostWeights(excitation=1.0)}, "problem.speed"),
     ({"cycle": "half"}, "cycle"),
@@ -190,6 +190,7 @@ def test_the_childs_study_poses_each_variant_as_the_seed_did(run, variant):
 
     general = prepare(runs[run].load().with_mesh(6))
     assert nlp_fingerprint(general.nlp) == json.loads(CHILD_NLPS.read_text())[variant]["nlp"]
+    assert [g[0] for g in general.guesses] == (["cp"] if run.endswith("kinds-cp") else ["td", "cp"])
 
 
 def _measures(summary: dict, prefix: str = "") -> dict:

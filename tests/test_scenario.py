@@ -116,20 +116,23 @@ def test_unknown_key_names_field_and_file(tmp_path, old, new, field):
 def test_bad_value_names_field_and_file(override, field):
     with pytest.raises(ConfigError) as e:
         load_scenario(PERSONALIZED, [override])
-    assert e.value.field.startswith(field), str(e.value)
+    assert e.value.field == field or e.value.field.startswith(f"{field}["), str(e.value)
     assert str(PERSONALIZED) in str(e.value)
 
 
 def test_what_the_model_decides_is_checked_when_the_problem_is_built():
-    """A parameter file the data root lacks, more synergies per leg than the leg's 43 muscles:
-    refused naming the field before any transcription."""
-    from child import child_problem
+    """A parameter file the data root lacks, more synergies per leg than the leg's 43 muscles, an
+    edit of a muscle the model lacks: refused naming the scenario file and the field before any
+    transcription."""
+    from child import child_run
 
     for sets, field, words in ((["model.muscles.parameters='missing.mat'"], "model.muscles.parameters", "not a file"),
-                               (["problem.synergies=50"], "problem.synergies", "43 muscles")):
+                               (["problem.synergies=50"], "problem.synergies", "43 muscles"),
+                               (["model.muscles.edits={soleux = {fmax = 0.5}}"], "model.muscles.edits.soleux",
+                                "no such muscle")):
         with pytest.raises(ConfigError) as e:
-            child_problem(sets=sets)
-        assert e.value.field == field and words in str(e.value)
+            child_run(sets=sets)
+        assert e.value.field == field and words in str(e.value) and e.value.file == str(PERSONALIZED), str(e.value)
 
 
 def test_the_childs_own_kind_points_to_its_config(tmp_path):

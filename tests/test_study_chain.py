@@ -13,7 +13,7 @@ from predgait.cli import main
 from predgait.data.motion import write_kinematics
 from child import child_setup, child_trajectory
 from predgait.errors import ConfigError
-from predgait.problem.guesses import kinematic_guess, solution_kinematics_guess
+from predgait.problem.guesses import solution_kinematics_guess
 from predgait.solve.profiles import PROFILES
 from predgait.study.conditions import select_conditions
 from predgait.study.findings import changes, comparison_findings
@@ -174,7 +174,7 @@ def test_kinematics_warm_start_of_a_150_sample_cycle_matches_the_data_pipeline(t
     write_kinematics(tmp_path / "kinematics.mot", kin.time - kin.time[0], kin.q, kin.names,
                      translations=[c for c in kin.names if "_T" in c])
     g = solution_kinematics_guess(system, tmp_path / "kinematics.mot", 150, zero)
-    ref = kinematic_guess(system, kin, 150, zero)
+    ref = setup.make_guess("cp").overrides()   # the config's own CP guess
     rot = [i for i, c in enumerate(system.coordinates) if "_T" not in c]
     err = g["q"][rot] - ref["q"][rot]
     assert np.max(np.abs(err)) < np.radians(1.0) and np.sqrt(np.mean(err ** 2)) < np.radians(0.25)

@@ -31,8 +31,14 @@ __all__ = ["REPORT_FILE", "VIEWER_FILE", "RunView", "load_run_view", "render_run
 
 REPORT_FILE = "report.html"
 VIEWER_FILE = "viewer.html"
-#: cost term → the ``problem.weights`` entry that weighs it
-COST_WEIGHTS = {"metabolic_energy": "metabolic", "muscle_activity": "activation", "joint_acceleration": "acceleration",
+#: cost term → the ``[problem]`` field of the scenario that weighs it
+COST_WEIGHTS = {"metabolic_energy": "metabolic_weight", "muscle_activity": "activation_weight",
+                "joint_acceleration": "acceleration_weight", "passive_torque": "passive_torque_weight",
+                "actuator_excitation": "actuator_weight", "activation_rate": "rates_weight",
+                "tendon_force_rate": "rates_weight", "kinematics_tracking": "kinematics_tracking.weight",
+                "muscle_excitation": "excitation_weight"}
+#: the same in the ``[problem.weights]`` table of summaries written before scenarios had one schema
+_OLD_WEIGHTS = {"metabolic_energy": "metabolic", "muscle_activity": "activation", "joint_acceleration": "acceleration",
                 "passive_torque": "passive_torque", "actuator_excitation": "trunk_excitation",
                 "activation_rate": "rates", "tendon_force_rate": "rates", "kinematics_tracking": "tracking"}
 #: decimals per measure unit
@@ -267,18 +273,30 @@ def _warnings(view: RunView) -> tuple[list[str], str]:
         return [f"the plausibility checks failed: {type(e).__name__}: {e}"], "computed"
 
 
+def _weight(problem: dict, term: str) -> tuple[float | None, str]:
+    """(weight, its dotted field under ``problem.``) of a cost term in a summary's ``[problem]``
+    record, or (None, "")."""
+    if isinstance(problem.get("weights"), dict):
+        key = _OLD_WEIGHTS.get(term)
+        w = problem["weights"].get(key)
+        return (w, f"weights.{key}") if _finite(w) else (None, "")
+    node, key = problem, COST_WEIGHTS.get(term) or ""
+    for part in key.split(".") if key else ():
+        node = node.get(part) if isinstance(node, dict) else None
+    return (node, key) if _finite(node) else (None, "")
+
+
 def _cost_rows(summary: dict) -> tuple[list[dict], float | None]:
     from .summary_schema import COST_TERM_DEFINITIONS
 
     terms = summary.get("cost_terms") if isinstance(summary.get("cost_terms"), dict) else {}
-    weights = (((summary.get("scenario") or {}).get("problem") or {}).get("weights") or {})
+    problem = ((summary.get("scenario") or {}).get("problem") or {})
     total = sum(v for v in terms.values() if _finite(v)) if terms else None
     rows = []
     for t, v in terms.items():
-        wkey = COST_WEIGHTS.get(t)
-        rows.append({"term": t.replace("_", " "),
-                     "weight": f"{weights[wkey]:g}" if _finite(weights.get(wkey)) else "–",
-                     "weight_key": wkey if wkey in weights else "", "value": v if _finite(v) else None,
+        w, wkey = _weight(problem, t)
+        rows.append({"term": t.replace("_", " "), "weight": f"{w:g}" if w is not None else "–",
+                     "weight_key": wkey, "value": v if _finite(v) else None,
                      "percent": 100.0 * v / total if _finite(v) and total else None,
                      "definition": COST_TERM_DEFINITIONS.get(t, "")})
     return rows, total

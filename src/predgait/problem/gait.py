@@ -189,16 +189,16 @@ def check_spec(system: GaitSystem, spec: ProblemSpec) -> None:
         raise ConfigError("problem.actuator_mean", "with compliant-tendon muscles the torque actuators cost "
                                                    "mean(e²)")
     if not compliant and w.rates:
-        raise ConfigError("weights.rates", "rate terms belong to compliant-tendon muscles")
+        raise ConfigError("problem.rates_weight", "rate terms belong to compliant-tendon muscles")
     if not compliant and w.passive_torque and system.passive_cost_torques is None:
         raise ConfigError("problem.passive_torque_weight", "the model has no passive torques on its muscle-driven "
                                                            "coordinates and declares no passive.cost_only ones")
     if spec.kinematics_tracking is not None:
         tr = spec.kinematics_tracking
         if w.tracking <= 0:
-            raise ConfigError("weights.tracking", "tracking is on but its weight is 0")
+            raise ConfigError("problem.kinematics_tracking.weight", "tracking is on but its weight is 0")
         if tr.q.shape != (len(tr.coordinates), spec.mesh_intervals):
-            raise ConfigError("problem.track_td", f"the tracking reference is {tr.q.shape[0]} × {tr.q.shape[1]}, "
+            raise ConfigError("problem.kinematics_tracking", f"the tracking reference is {tr.q.shape[0]} × {tr.q.shape[1]}, "
                                                   f"need {len(tr.coordinates)} × {spec.mesh_intervals}")
     if spec.speed is None and (compliant or w.acceleration or w.metabolic or w.activation or w.passive_torque or
                                (w.per_distance and (w.excitation or w.actuator))):

@@ -309,10 +309,19 @@ class ModelDescription(_Strict):
         return out
 
 
+def _model_names(cls=None) -> set[str]:
+    """Class names of every pydantic model defined so far (a union branch's location tag)."""
+    cls = cls or BaseModel
+    out = set()
+    for sub in cls.__subclasses__():
+        out |= {sub.__name__} | _model_names(sub)
+    return out
+
+
 def _is_tag(part) -> bool:
-    """A location part pydantic adds for a union branch (``function-after[...]``, ``str``'s
-    constraints, a model's class name), not a field of the file."""
-    return isinstance(part, str) and (any(c in part for c in "[(-") or part[:1].isupper())
+    """A location part pydantic adds for a union branch (``function-after[...]``, a constrained
+    type's ``constrained-str``, a model's class name), not a field of the file."""
+    return isinstance(part, str) and ("[" in part or part.startswith("constrained-") or part in _model_names())
 
 
 def _field(loc) -> str:

@@ -6,7 +6,7 @@ For each joint, :func:`estimate_joint` solves the convex program of
 output folder:
 
 * ``gains.json``: per spastic muscle the force gain (–), the force-rate gain (s) and the gait
-  thresholds (the minimum over the trials), for ``[model] spasticity_gains``;
+  thresholds (the minimum over the trials), for ``[problem.spasticity] gains``;
 * ``comparison.json`` (when the trials come with a stored estimate, as the seed's forceModel
   files do): per joint the estimated and stored objectives and each gain side by side with its
   relative difference, and for every gain more than 5 % away the objective of the program with

@@ -6,7 +6,7 @@ its gait cycles, EMG and inverse-dynamics torques (docs/muscle-parameter-estimat
 writes into the output folder:
 
 * ``MTParameters_estimated.mat``: the 86 muscles' parameters (``MTParameters``, 5×86) with lMo
-  and lTs estimated, vmax = 10·lMo, FMo and α₀ generic; ``[model] muscle_parameters = "DIR/
+  and lTs estimated, vmax = 10·lMo, FMo and α₀ generic; ``[model.muscles] parameters = "DIR/
   MTParameters_estimated.mat"`` predicts with it;
 * ``fit_report.json`` and ``fit_report.md``: the solve, torque residuals and reserve use per cycle,
   EMG against activation per (channel, muscle) pair, parameters and constraints at their bounds,

@@ -168,9 +168,12 @@ def prepare(sc) -> PreparedRun:
     try:
         setup = setup_from_scenario(sc.raw, data_root=sc.data_root, guess=own[0] if own else None)
     except ConfigError as e:   # attach the scenario file to the builder's errors that name none
-        if e.file is not None:
+        field = e.field
+        if field.startswith("muscle_edits"):   # the scenario's edits, applied to its model description
+            field = "model.muscles.edits" + field[len("muscle_edits"):]
+        elif e.file is not None:
             raise
-        raise ConfigError(e.field, str(e).split(f"field '{e.field}': ", 1)[-1], sc.file) from None
+        raise ConfigError(field, str(e).split(f"field '{e.field}': ", 1)[-1], sc.file) from None
     measured = measured_cycles_of(sc, setup.system)   # a bad measured file stops the run before it is built
     opts = sc.solver
     check_memory(setup.problem.ocp, setup.spec.mesh_intervals, setup.spec.collocation_degree)

@@ -98,8 +98,8 @@ def write_report_page(folder, spec=None) -> None:
 
 
 def run_scenario(scenario, out_dir, progress: bool | Callable[[dict], None] = True, overwrite: bool = False) -> dict:
-    """Solve ``scenario`` (a :class:`~predgait.scenario.Scenario` or a
-    :class:`~predgait.scenario_osim.OsimScenario`) from each of its guesses and write the
+    """Solve ``scenario`` (an :class:`~predgait.scenario_osim.OsimScenario`) from each of its
+    guesses and write the
     best result to ``out_dir``.
 
     ``progress``: True prints IPOPT progress lines (iteration, objective, infeasibility,
