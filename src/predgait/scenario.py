@@ -132,5 +132,4 @@ def load_scenario(path: str | Path, overrides=()):
     path = Path(path)
     raw = read_toml(path, "scenario")
     overrides = tuple(overrides)
-    _check_kind(raw, path)
     return scenario_from_dict(apply_overrides(raw, overrides, path), file=path, overrides=overrides)

@@ -318,27 +318,27 @@ def _model_names(cls=None) -> set[str]:
     return out
 
 
-def _is_tag(part) -> bool:
+def _is_tag(part, models: set[str]) -> bool:
     """A location part pydantic adds for a union branch (``function-after[...]``, a constrained
-    type's ``constrained-str``, a model's class name), not a field of the file."""
-    return isinstance(part, str) and ("[" in part or part.startswith("constrained-") or part in _model_names())
+    type's ``constrained-str``, one of the ``models``' class names), not a field of the file."""
+    return isinstance(part, str) and ("[" in part or part.startswith("constrained-") or part in models)
 
 
-def _field(loc) -> str:
+def _field(loc, models: set[str]) -> str:
     out = ""
     for p in loc:
-        if _is_tag(p):
+        if _is_tag(p, models):
             continue
         out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
     return out
 
 
-def _first_problem(exc: ValidationError) -> dict:
+def _first_problem(exc: ValidationError, models: set[str]) -> dict:
     """The first problem of a validation error; where it lies in a union, the branch that got
     furthest into the value (an inline table's unknown key rather than "expected a string")."""
     errors = exc.errors()
     e = errors[0]
-    tag = next((i for i, p in enumerate(e["loc"]) if _is_tag(p)), None)
+    tag = next((i for i, p in enumerate(e["loc"]) if _is_tag(p, models)), None)
     if tag is None:
         return e
     same = [x for x in errors if tuple(x["loc"][:tag]) == tuple(e["loc"][:tag])]
@@ -348,8 +348,9 @@ def _first_problem(exc: ValidationError) -> dict:
 def pydantic_error(exc: ValidationError, file=None, prefix: str = "") -> ConfigError:
     """The ConfigError of a pydantic validation error: its first problem's dotted field (under
     ``prefix``) and message, naming ``file``."""
-    e = _first_problem(exc)
-    where = _field(e["loc"]) or "(table)"
+    models = _model_names()   # once per error
+    e = _first_problem(exc, models)
+    where = _field(e["loc"], models) or "(table)"
     return ConfigError(f"{prefix}.{where}" if prefix and where != "(table)" else (prefix or where), e["msg"], file)
 
 
